@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.25)
+project(batrig VERSION 0.1.0 DESCRIPTION "HIL test rig for ultrasonic ego-velocity sensing"
+        LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(RIG_WERROR "Treat warnings as errors (on in scripts/build and CI)" OFF)
+option(RIG_BUILD_TESTS "Build the Catch2 tests and benchmarks" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# Every dependency comes from a Debian package (scripts/setup installs them); nothing downloads.
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Boost 1.81 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SERIALPORT REQUIRED IMPORTED_TARGET libserialport)
+pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
+
+# Warning set shared by every target.
+add_library(rig_warnings INTERFACE)
+target_compile_options(rig_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Woverloaded-virtual -Wcast-align
+  -Wimplicit-fallthrough $<$<BOOL:${RIG_WERROR}>:-Werror>
+  # GCC 12 reports false -Wrestrict positives inside libstdc++'s std::string at -O3 (GCC PR 105329).
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+add_library(rig::warnings ALIAS rig_warnings)
+
+# rig_add_library(<name> SOURCES ... DEPS ...): static library rig_<name>, alias rig::<name>,
+# public headers under <dir>/include.
+function(rig_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(rig_${name} STATIC ${ARG_SOURCES})
+  add_library(rig::${name} ALIAS rig_${name})
+  target_include_directories(rig_${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  target_link_libraries(rig_${name} PUBLIC ${ARG_DEPS} PRIVATE rig::warnings ${ARG_PRIVATE_DEPS})
+endfunction()
+
+function(rig_add_executable name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE rig::warnings ${ARG_DEPS})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endfunction()
+
+configure_file(rig/version.hpp.in ${PROJECT_BINARY_DIR}/generated/rig/version.hpp @ONLY)
+add_library(rig_version INTERFACE)
+target_include_directories(rig_version INTERFACE ${PROJECT_BINARY_DIR}/generated)
+add_library(rig::version ALIAS rig_version)
+
+add_subdirectory(protocols)
+add_subdirectory(firmware_stub)
+add_subdirectory(rig)
+
+if(RIG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

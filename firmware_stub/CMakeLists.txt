@@ -1,0 +1,2 @@
+add_subdirectory(acoustics)
+add_subdirectory(tools)

@@ -1,0 +1,34 @@
+#pragma once
+// Scoring estimates against ground truth (physics.md §4): the reference is interpolated at each
+// estimate's epoch, a residual time shift is searched over ±max_shift in `step`, and metrics are
+// reported at zero shift and at the best shift, over all finite estimates and over accepted ones.
+// MSE is in (m/s)², RMSE in m/s. Pure computation, any thread.
+
+#include <cstddef>
+#include <vector>
+
+#include "rig/analysis/series.hpp"
+
+namespace rig::analysis {
+
+struct Metrics {
+  std::size_t n = 0;
+  double mse = 0, rmse = 0, bias = 0, std = 0;  ///< (m/s)², m/s, m/s, m/s; NaN when n = 0
+};
+
+struct Score {
+  double best_shift_s = 0;  ///< estimate time + shift best matches the truth
+  std::size_t total = 0, rejected = 0;
+  Metrics all_zero, accepted_zero, all_best, accepted_best;
+};
+
+struct Sample {
+  double t = 0, v = 0;
+  bool accepted = true;
+};
+
+Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only);
+Score score(const std::vector<Sample>& s, const Series& truth, double max_shift_s = 0.05,
+            double step_s = 0.001);
+
+}  // namespace rig::analysis
