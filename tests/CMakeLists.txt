@@ -1,1 +1,32 @@
+find_package(Catch2 2.13 REQUIRED)
+include(Catch)
 
+# Catch2's main, compiled once for all test executables.
+add_library(rig_test_main STATIC support/catch_main.cpp)
+target_link_libraries(rig_test_main PUBLIC Catch2::Catch2)
+
+# rig_add_test(<name> SOURCES ... LIBS ... [LABELS ...]): a Catch2 executable whose cases are
+# discovered by ctest; each case times out after 60 s.
+function(rig_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE rig_test_main rig::warnings ${ARG_LIBS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+  target_compile_definitions(${name} PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+  catch_discover_tests(${name} PROPERTIES TIMEOUT 60 LABELS "unit;${ARG_LABELS}")
+endfunction()
+
+rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocols)
+rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics rig::analysis)
+rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)
+rig_add_test(test_scoring SOURCES unit/test_scoring.cpp LIBS rig::analysis)
+rig_add_test(test_scenario SOURCES unit/test_scenario.cpp LIBS rig::sim_acoustics rig::analysis)
+
+# Command-line tools: error messages and exit codes, end to end through real files.
+add_test(NAME cli.tools
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_tools.sh ${PROJECT_BINARY_DIR}/bin
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.tools PROPERTIES TIMEOUT 120 LABELS "cli")
+
+add_subdirectory(bench)

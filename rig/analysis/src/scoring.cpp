@@ -5,12 +5,13 @@
 
 namespace rig::analysis {
 
-Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only) {
+Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only,
+                double max_gap) {
   Metrics m;
   double se = 0, sum = 0, sum2 = 0;
   for (const auto& x : s) {
     if ((accepted_only && !x.accepted) || !std::isfinite(x.v)) continue;
-    auto ref = truth.at(x.t + shift);
+    auto ref = truth.at(x.t + shift, max_gap);
     if (!ref) continue;
     const double e = x.v - *ref;
     se += e * e;
@@ -30,24 +31,25 @@ Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift,
   return m;
 }
 
-Score score(const std::vector<Sample>& s, const Series& truth, double max_shift, double step) {
+Score score(const std::vector<Sample>& s, const Series& truth, double max_shift, double step,
+            double max_gap) {
   Score r;
   r.total = s.size();
   for (const auto& x : s) r.rejected += x.accepted ? 0 : 1;
-  r.all_zero = metrics(s, truth, 0.0, false);
-  r.accepted_zero = metrics(s, truth, 0.0, true);
+  r.all_zero = metrics(s, truth, 0.0, false, max_gap);
+  r.accepted_zero = metrics(s, truth, 0.0, true, max_gap);
   double best = std::numeric_limits<double>::infinity();
   const int steps = static_cast<int>(std::lround(max_shift / step));
   for (int k = -steps; k <= steps; ++k) {
     const double sh = k * step;
-    const Metrics m = metrics(s, truth, sh, true);
+    const Metrics m = metrics(s, truth, sh, true, max_gap);
     if (m.n > 0 && m.mse < best) {
       best = m.mse;
       r.best_shift_s = sh;
       r.accepted_best = m;
     }
   }
-  r.all_best = metrics(s, truth, r.best_shift_s, false);
+  r.all_best = metrics(s, truth, r.best_shift_s, false, max_gap);
   return r;
 }
 

@@ -3,6 +3,7 @@
 // CSV: a header line with column names, then numeric rows; '#' lines are comments.
 // Loading throws std::runtime_error naming the file, line and column. Immutable afterwards.
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -14,7 +15,7 @@ class Series {
   Series() = default;
   Series(std::vector<double> t, std::vector<double> v);
   /// Linear interpolation; nullopt outside [front, back] or in a gap longer than max_gap.
-  std::optional<double> at(double t, double max_gap = 0.1) const;
+  std::optional<double> at(double t, double max_gap = std::numeric_limits<double>::infinity()) const;
   /// ∫ v dt over [t0, t1] by the trapezoid rule on the samples (nullopt outside the data).
   std::optional<double> integral(double t0, double t1) const;
   bool empty() const { return t_.empty(); }

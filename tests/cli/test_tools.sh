@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# CLI behaviour of rig-synth and rig-estimate: a working round trip and the documented errors.
+# usage: test_tools.sh BIN_DIR SOURCE_DIR
+set -u
+bin=$1 src=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+failures=0
+
+# expect CODE PATTERN -- COMMAND...: exit code and a stderr/stdout substring.
+expect() {
+  local code=$1 pattern=$2
+  shift 3
+  local out rc
+  out=$("$@" 2>&1)
+  rc=$?
+  if [ "$rc" -ne "$code" ] || ! grep -qF -- "$pattern" <<<"$out"; then
+    echo "FAIL: $* -> exit $rc (want $code), output:"
+    echo "$out" | head -5
+    echo "      expected to contain: $pattern"
+    failures=$((failures + 1))
+  fi
+}
+
+expect 0 "records over" -- "$bin/rig-synth" --surface carpet --height 0.4 --duration 1.5 --seed 3 --out "$tmp/rec"
+for f in rec.rslog rec_truth.csv rec_imu.csv; do
+  [ -s "$tmp/$f" ] || { echo "FAIL: rig-synth did not write $f"; failures=$((failures + 1)); }
+done
+expect 0 "batrig filtered" -- "$bin/rig-estimate" "$tmp/rec.rslog" --truth "$tmp/rec_truth.csv" --imu "$tmp/rec_imu.csv" --out "$tmp/est.csv"
+head -1 "$tmp/est.csv" | grep -q '^index,t_s,' || { echo "FAIL: estimates CSV header"; failures=$((failures + 1)); }
+
+expect 2 "cannot open log '$tmp/missing.rslog'" -- "$bin/rig-estimate" "$tmp/missing.rslog"
+expect 2 "no log given" -- "$bin/rig-estimate"
+expect 2 "unknown option '--frobnicate'" -- "$bin/rig-estimate" "$tmp/rec.rslog" --frobnicate
+expect 2 "--odr must be 2, 4, 8, 16 or 32" -- "$bin/rig-estimate" "$tmp/rec.rslog" --odr 3
+expect 2 "sensor id 5 is not in the log header" -- "$bin/rig-estimate" "$tmp/rec.rslog" --sensor-b 5
+expect 2 "no column 'speed'" -- "$bin/rig-estimate" "$tmp/rec.rslog" --truth "$tmp/rec_truth.csv" --truth-column speed
+expect 2 "amplitude data only" -- "$bin/rig-estimate" "$src/protocols/vectors/redswallow_chirp_amp.rslog"
+printf 'hello\r\nworld\r\n' >"$tmp/empty.rslog"
+expect 2 "no chlog records" -- "$bin/rig-estimate" "$tmp/empty.rslog"
+# A garbled line inside a good log is reported with its line number and skipped.
+awk 'NR==40 {print "chlog, 1, 0.5, 0, 1, garbage"; next} {print}' "$tmp/rec.rslog" >"$tmp/garbled.rslog"
+expect 0 ":40: chlog line has 6 fields, needs at least 9" -- "$bin/rig-estimate" "$tmp/garbled.rslog"
+
+expect 2 "--out PREFIX is required" -- "$bin/rig-synth" --surface table
+expect 2 "no surface file" -- "$bin/rig-synth" --surface velvet --out "$tmp/x"
+expect 2 "option --height: 'tall' is not a number" -- "$bin/rig-synth" --height tall --out "$tmp/x"
+expect 2 "cannot open file" -- "$bin/rig-synth" --scenario "$tmp/none.json" --out "$tmp/x"
+echo '{"name": "x", "surface": "table", "height_m": 0.5, "pulses": {"samples": 500}}' >"$tmp/bad.json"
+expect 2 "field 'pulses.samples'" -- "$bin/rig-synth" --scenario "$tmp/bad.json" --out "$tmp/x"
+echo '{"name": "x",' >"$tmp/broken.json"
+expect 2 "not valid JSON" -- "$bin/rig-synth" --scenario "$tmp/broken.json" --out "$tmp/x"
+
+[ "$failures" -eq 0 ] && echo "cli tools: all checks passed"
+exit "$failures"
