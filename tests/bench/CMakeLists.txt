@@ -1,1 +1,15 @@
+# Benchmarks: executables that print measured figures (scripts/bench runs them). Only the
+# calibration check below runs under ctest: it asserts accuracy on fixed seeds, never timing.
+function(rig_add_bench name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE rig::warnings rig::sim_acoustics rig::analysis)
+  target_compile_definitions(${name} PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+endfunction()
 
+rig_add_bench(bench_paper_table)
+rig_add_bench(bench_estimator)
+rig_add_bench(bench_signal_model)
+
+add_test(NAME calibration.paper_table COMMAND bench_paper_table --check)
+set_tests_properties(calibration.paper_table PROPERTIES TIMEOUT 300 LABELS "calibration")

@@ -55,6 +55,10 @@ const std::vector<double>& CsvTable::column(const std::string& name, const std::
 CsvTable read_csv(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open file");
+  return read_csv(in, path);
+}
+
+CsvTable read_csv(std::istream& in, const std::string& path) {
   CsvTable t;
   std::string line;
   std::size_t lineno = 0;
@@ -100,7 +104,10 @@ CsvTable read_csv(const std::string& path) {
 }
 
 Series load_series(const std::string& path, const std::string& tc, const std::string& vc) {
-  CsvTable t = read_csv(path);
+  return series_from(read_csv(path), path, tc, vc);
+}
+
+Series series_from(const CsvTable& t, const std::string& path, const std::string& tc, const std::string& vc) {
   const auto& tt = t.column(tc, path);
   for (std::size_t i = 1; i < tt.size(); ++i) {
     if (tt[i] < tt[i - 1]) {

@@ -19,7 +19,7 @@ namespace rig::sim {
 /// command as a fraction of full scale; everything scales from the values at hover thrust.
 struct AirflowParams {
   double hover_thrust = 0.6;
-  double motor_noise_lsb_at_hover = 150;  ///< σ_motor per IQ component
+  double motor_noise_lsb_at_hover = 130;  ///< σ_motor per IQ component
   double motor_noise_exponent = 1.5;      ///< σ_motor ∝ (thrust/hover)^n
   double sigma_u_at_hover_mps = 0.005;    ///< propwash turbulence along the ray, ∝ √thrust
   double sigma_t_at_hover_k = 0.01;

@@ -3,6 +3,7 @@
 // CSV: a header line with column names, then numeric rows; '#' lines are comments.
 // Loading throws std::runtime_error naming the file, line and column. Immutable afterwards.
 
+#include <iosfwd>
 #include <limits>
 #include <optional>
 #include <string>
@@ -34,9 +35,13 @@ struct CsvTable {
   bool has(const std::string& name) const;
 };
 CsvTable read_csv(const std::string& path);
+/// From any stream; `origin` names it in errors.
+CsvTable read_csv(std::istream& in, const std::string& origin);
 
 /// Series of `value_column` against `time_column` from a CSV file (rows must be time-ordered).
 Series load_series(const std::string& path, const std::string& time_column,
+                   const std::string& value_column);
+Series series_from(const CsvTable& t, const std::string& origin, const std::string& time_column,
                    const std::string& value_column);
 
 }  // namespace rig::analysis
