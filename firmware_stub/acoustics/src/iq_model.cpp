@@ -24,7 +24,7 @@ using cf = std::complex<float>;
 struct IqModel::Impl {
   std::map<std::tuple<int, int, int>, Envelope> envelopes;
   // Diffuse gain cache, keyed by height in mm and rounded c, α.
-  std::map<std::tuple<long, long, long, int>, double> gains;
+  std::map<std::tuple<std::string, long, long, long, int>, double> gains;
   std::vector<cf> z, bins;  // bins: delay bins of the diffuse convolution
 };
 
@@ -55,10 +55,12 @@ void IqModel::set_surface(const Surface& s) {
   // The salt keeps each surface's scatterers independent of the others'.
   uint64_t salt = 0;
   for (char ch : s.name) salt = salt * 131 + static_cast<unsigned char>(ch);
-  field_ = s.has_diffuse()
-               ? std::make_unique<ScatterField>(hash_seed(seed_, 11, salt), s.scatterer_density_per_m2)
-               : nullptr;
-  impl_->gains.clear();
+  field_ = nullptr;
+  if (s.has_diffuse()) {
+    auto& f = fields_[s.name];
+    if (!f) f = std::make_unique<ScatterField>(hash_seed(seed_, 11, salt), s.scatterer_density_per_m2);
+    field_ = f.get();
+  }
 }
 
 int IqModel::index_of(int id) const {
@@ -89,7 +91,7 @@ const Envelope& IqModel::envelope(int tx, int rx, int odr) {
 // Gain G_d that puts the mean diffuse peak power diffuse_level_db below a table (R = 1) echo at
 // this height: E|z_diff(t)|² = G_d²·density·∫ w(ρ)²|E(t − τ(ρ))|² dA, maximised over t.
 double IqModel::diffuse_gain(double h, double c, double alpha, double f, const Envelope& env) {
-  const auto key = std::make_tuple(std::lround(h * 1000), std::lround(c * 10),
+  const auto key = std::make_tuple(surface_.name, std::lround(h * 1000), std::lround(c * 10),
                                    std::lround(alpha * 100), static_cast<int>(env.samples().size()));
   auto it = impl_->gains.find(key);
   if (it != impl_->gains.end()) return it->second;

@@ -27,8 +27,6 @@ double Scenario::record_interval_s() const {
   return pulses.samples / fs + pulses.overhead_s;
 }
 
-namespace {
-
 void read_acoustics(const JsonReader& r, AcousticParams& a) {
   r.only({"fop_hz", "fn_spread_hz", "q_m", "tx_cycles", "beam_exponent", "a_ref_lsb", "l_ref_m",
           "thermal_noise_lsb", "ringdown_lsb", "ringdown_tau_us", "ringdown_freq_hz",
@@ -88,8 +86,6 @@ void read_imu(const JsonReader& r, ImuParams& m) {
   m.acc_bias_mps2 = r.number("acc_bias_mps2", m.acc_bias_mps2, -10, 10);
   m.range_noise_m = r.number("range_noise_m", m.range_noise_m, 0, 0.5);
 }
-
-}  // namespace
 
 Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin,
                             const std::string& base_dir, const std::string& surfaces_dir) {

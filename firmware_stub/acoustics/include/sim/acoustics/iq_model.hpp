@@ -14,7 +14,9 @@
 
 #include <complex>
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <string>
 #include <optional>
 #include <vector>
 
@@ -85,6 +87,8 @@ class IqModel {
   ~IqModel();
   IqModel(IqModel&&) noexcept;
 
+  /// Switches the floor under the sensors. Each surface keeps its own scatterer field, so
+  /// coming back to a surface finds the same scatterers where they were.
   void set_surface(const Surface& surface);
   const Surface& surface() const { return surface_; }
   const AcousticParams& params() const { return p_; }
@@ -111,7 +115,8 @@ class IqModel {
   uint64_t seed_;
   Rng rng_;
   Medium medium_;
-  std::unique_ptr<ScatterField> field_;
+  std::map<std::string, std::unique_ptr<ScatterField>> fields_;
+  ScatterField* field_ = nullptr;
   std::unique_ptr<Impl> impl_;
   std::size_t last_scatterers_ = 0;
 };

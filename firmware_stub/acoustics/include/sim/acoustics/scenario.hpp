@@ -82,6 +82,13 @@ struct Scenario {
   double record_interval_s() const;
 };
 
+class JsonReader;
+/// Readers for the parameter blocks (shared by scenario files and the simulator's config).
+void read_acoustics(const JsonReader& r, AcousticParams& a);
+void read_airflow(const JsonReader& r, AirflowParams& a);
+void read_platform(const JsonReader& r, PlatformParams& p);
+void read_imu(const JsonReader& r, ImuParams& m);
+
 /// Parses a scenario; `origin` names it in errors. "surface": "<name>" resolves to
 /// <surfaces_dir>/<name>.json (default <base_dir>/../surfaces); a value containing '/' or ending
 /// in .json is a path relative to base_dir.

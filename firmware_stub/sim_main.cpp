@@ -1,0 +1,189 @@
+// rig-sim: the simulated rig. One process, one world, every device on its real transport.
+//
+//   rig-sim --config fixtures/sim.json [--seed N] [--run-dir DIR]
+//
+// Prints exactly one line to stdout once every endpoint is open:
+//   READY {"evalkit":"<dir>/evalkit", "control":"<dir>/control.sock", ...}
+// writes the same JSON to <dir>/ready.json, and serves until SIGINT/SIGTERM. Bad options or
+// config: a one-line error on stderr and exit status 2.
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <string>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <nlohmann/json.hpp>
+
+#include "control/control_server.hpp"
+#include "sim/acoustics/json_read.hpp"
+#include "sim/devices/evalkit_device.hpp"
+#include "sim/devices/iq_worker.hpp"
+#include "sim/world/world.hpp"
+
+namespace {
+
+using namespace rig::sim;
+namespace fs = std::filesystem;
+
+int usage_error(const std::string& msg) {
+  std::cerr << "rig-sim: " << msg << "\n"
+            << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR]\n";
+  return 2;
+}
+
+double num_field(const nlohmann::json& req, const char* key) {
+  if (!req.contains(key) || !req[key].is_number()) throw std::runtime_error(std::string("field '") + key + "' must be a number");
+  return req[key].get<double>();
+}
+
+std::string str_field(const nlohmann::json& req, const char* key) {
+  if (!req.contains(key) || !req[key].is_string()) throw std::runtime_error(std::string("field '") + key + "' must be a string");
+  return req[key].get<std::string>();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::map<std::string, std::string> opt;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      std::cout << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR]\n";
+      return 0;
+    }
+    if (a != "--config" && a != "--seed" && a != "--run-dir") return usage_error("unknown option '" + a + "'");
+    if (i + 1 >= argc) return usage_error("option " + a + " needs a value");
+    opt[a] = argv[++i];
+  }
+  if (!opt.count("--config")) return usage_error("--config FILE is required");
+  uint64_t seed = 1;
+  if (opt.count("--seed")) {
+    char* end = nullptr;
+    seed = std::strtoull(opt["--seed"].c_str(), &end, 10);
+    if (*end != '\0' || opt["--seed"].empty()) return usage_error("--seed '" + opt["--seed"] + "' is not a number");
+  }
+
+  try {
+    const std::string cfg_path = opt["--config"];
+    const nlohmann::json cfg = read_json_file(cfg_path);
+    JsonReader top(cfg, cfg_path);
+    top.only({"world", "evalkit", "stand", "crazyflie", "natnet"});
+    if (!top.has("world")) top.fail("world", "is required");
+    const std::string base = fs::path(cfg_path).parent_path().string();
+    WorldConfig wc = world_config_from_json(cfg.at("world"), cfg_path, base.empty() ? "." : base);
+    double kit_baud = 921600;
+    if (auto k = top.object("evalkit")) {
+      k->only({"baud"});
+      kit_baud = k->number("baud", kit_baud, 0, 1e8);
+    }
+
+    std::string dir = opt.count("--run-dir") ? opt["--run-dir"] : "";
+    if (dir.empty()) {
+      char tmpl[] = "/tmp/rig-sim.XXXXXX";
+      if (!::mkdtemp(tmpl)) throw std::runtime_error("cannot create a run directory in /tmp");
+      dir = tmpl;
+    }
+    fs::create_directories(dir);
+
+    boost::asio::io_context io;
+    SimTime time;
+    World world(wc, seed);
+    IqWorker worker(io, IqModel(wc.acoustics, world.sensors(), world.surface(wc.surface), seed));
+    EvalKitDevice kit(io, world, time, worker, dir + "/evalkit", kit_baud);
+
+    ControlServer control(
+        io, dir + "/control.sock", dir + "/truth.jsonl",
+        [&](const nlohmann::json& req) -> nlohmann::json {
+          const std::string cmd = req["cmd"];
+          const double now = time.now();
+          if (cmd == "ping") return {{"t", now}};
+          if (cmd == "truth") {
+            const Truth t = world.truth(now);
+            return {{"t", t.t},
+                    {"x_m", t.body.pos.x},
+                    {"vx_mps", t.body.vel.x},
+                    {"z_m", t.body.pos.z},
+                    {"height_m", t.sensor_height_m},
+                    {"pitch_rad", t.body.pitch},
+                    {"thrust", t.thrust},
+                    {"surface", t.surface},
+                    {"temperature_c", t.temperature_c},
+                    {"humidity_pct", t.humidity_pct}};
+          }
+          if (cmd == "surface") {
+            world.set_default_surface(str_field(req, "name"));
+            return {};
+          }
+          if (cmd == "height") {
+            const double h = num_field(req, "value");
+            if (!(h > 0.05 && h < 5)) throw std::runtime_error("field 'value': height must be in (0.05, 5) m");
+            world.set_base_height(h);
+            return {};
+          }
+          if (cmd == "temp" || cmd == "humidity") {
+            AirState a = world.air();
+            (cmd == "temp" ? a.temperature_c : a.humidity_pct) = num_field(req, "value");
+            world.set_air(a);
+            return {};
+          }
+          if (cmd == "thrust") {
+            world.set_thrust(now, num_field(req, "value"));
+            return {};
+          }
+          if (cmd == "fault") {
+            const std::string dev = str_field(req, "device"), kind = str_field(req, "kind");
+            if (dev != "evalkit") throw std::runtime_error("field 'device': unknown device '" + dev + "'");
+            if (kind == "stall") {
+              kit.endpoint().set_stalled(true);
+            } else if (kind == "unstall") {
+              kit.endpoint().set_stalled(false);
+            } else if (kind == "drop") {
+              kit.endpoint().drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
+            } else if (kind == "garbage") {
+              kit.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 64));
+            } else if (kind == "no-echo") {
+              kit.faults().no_echo_sensor = static_cast<int>(num_field(req, "sensor"));
+            } else if (kind == "saturate") {
+              kit.faults().saturate_sensor = static_cast<int>(num_field(req, "sensor"));
+            } else if (kind == "clear") {
+              kit.faults() = EvalKitFaults{};
+              kit.endpoint().set_stalled(false);
+            } else {
+              throw std::runtime_error("field 'kind': unknown evalkit fault '" + kind + "'");
+            }
+            return {};
+          }
+          throw std::runtime_error("unknown command '" + cmd + "'");
+        },
+        [&] { return time.now(); });
+
+    boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+    signals.async_wait([&](boost::system::error_code, int) { io.stop(); });
+
+    const nlohmann::json ready = {{"evalkit", kit.endpoint().link()},
+                                  {"control", control.path()},
+                                  {"truth_log", dir + "/truth.jsonl"},
+                                  {"run_dir", dir},
+                                  {"seed", seed},
+                                  {"pid", ::getpid()}};
+    {
+      std::ofstream f(dir + "/ready.json");
+      f << ready.dump(2) << "\n";
+    }
+    std::cout << "READY " << ready.dump() << std::endl;
+    io.run();
+    std::cerr << "rig-sim: shutting down\n";
+  } catch (const std::exception& e) {
+    std::cerr << "rig-sim: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}
