@@ -147,6 +147,8 @@ int main(int argc, char** argv) {
               kit.endpoint().set_stalled(false);
             } else if (kind == "drop") {
               kit.endpoint().drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
+            } else if (kind == "reconnect") {
+              kit.endpoint().reopen();
             } else if (kind == "garbage") {
               kit.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 64));
             } else if (kind == "no-echo") {

@@ -14,7 +14,10 @@ function(rig_add_test name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
   target_compile_definitions(${name} PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                              RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
-  catch_discover_tests(${name} PROPERTIES TIMEOUT 60 LABELS "unit;${ARG_LABELS}")
+  if(NOT ARG_LABELS)
+    set(ARG_LABELS unit)
+  endif()
+  catch_discover_tests(${name} PROPERTIES TIMEOUT 60 LABELS "${ARG_LABELS}")
 endfunction()
 
 rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocols)
@@ -22,6 +25,17 @@ rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics 
 rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_scoring SOURCES unit/test_scoring.cpp LIBS rig::analysis)
 rig_add_test(test_scenario SOURCES unit/test_scenario.cpp LIBS rig::sim_acoustics rig::analysis)
+
+# Integration: rig-sim as a process, devices over their real transports.
+add_library(rig_test_sim STATIC support/sim_process.cpp)
+target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings)
+target_compile_definitions(rig_test_sim PRIVATE RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+function(rig_add_integration_test name)
+  rig_add_test(${name} ${ARGN} LABELS integration)
+  target_link_libraries(${name} PRIVATE rig_test_sim)
+  add_dependencies(${name} rig-sim)
+endfunction()
+rig_add_integration_test(test_sim_evalkit SOURCES integration/test_sim_evalkit.cpp LIBS rig::protocols)
 
 # Command-line tools: error messages and exit codes, end to end through real files.
 add_test(NAME cli.tools

@@ -217,7 +217,7 @@ std::string format_reply(const Reply& r) {
 }
 
 std::optional<Reply> parse_reply(std::string_view line) {
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  while (!line.empty() && (line.back() == '\r' || line.back() == '\n' || line.back() == ' ')) line.remove_suffix(1);
   if (!line.empty() && line[0] == '#') line.remove_prefix(1);
   if (line.substr(0, 4) != "rig ") return std::nullopt;
   const auto tok = split(line.substr(4), ' ');

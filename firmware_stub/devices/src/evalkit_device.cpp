@@ -177,7 +177,7 @@ void EvalKitDevice::write_header() {
   }
   std::string out;
   protocols::rs_write_header(out, h);
-  if (!pty_.write(std::move(out), kUartBuffer)) ++overruns_;
+  pty_.write(std::move(out));  // ch_log_init prints synchronously: never dropped
 }
 
 void EvalKitDevice::start(std::optional<uint32_t> count, std::optional<uint32_t> period_us, bool once) {
@@ -188,11 +188,13 @@ void EvalKitDevice::start(std::optional<uint32_t> count, std::optional<uint32_t>
   double sum = 0;
   for (const auto& s : seq_.slots) sum += s.gap_us ? s.gap_us * 1e-6 : min_gap_s();
   period_s_ = period_us ? std::max(sum, *period_us * 1e-6) : sum;
-  cycle_t0_ = time_.now() + kStartLeadS;
   cycle_ = 0;
   next_slot_ = 0;
   if (!once) reply(ek::OkReply{"start"});
   if (!binary_) write_header();
+  // The firmware prints the header before it starts measuring: the first trigger waits for it.
+  const double drain_s = pty_.baud() > 0 ? static_cast<double>(pty_.queued()) / (pty_.baud() / 10) : 0.0;
+  cycle_t0_ = time_.now() + drain_s + kStartLeadS;
   schedule_next();
 }
 

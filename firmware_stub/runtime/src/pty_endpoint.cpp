@@ -144,9 +144,15 @@ void PtyEndpoint::drop(double reopen_after_s) {
   reopen_timer_.expires_after(std::chrono::microseconds(static_cast<int64_t>(reopen_after_s * 1e6)));
   reopen_timer_.async_wait([this, alive = alive_](boost::system::error_code e) {
     if (!*alive || e) return;
-    open();
-    read_loop();
+    reopen();
   });
+}
+
+void PtyEndpoint::reopen() {
+  if (master_) return;
+  reopen_timer_.cancel();
+  open();
+  read_loop();
 }
 
 }  // namespace rig::sim

@@ -33,11 +33,11 @@ void decode_iq(const std::vector<protocols::IqSample>& iq, std::vector<cf>& z) {
 }
 
 EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c,
-                     const EchoConfig& cfg, std::vector<float>& p) {
+                     const EchoConfig& cfg, std::vector<float>& p, int first) {
   EchoWindow w;
   const int n = static_cast<int>(std::min(ab.size(), ba.size()));
-  const int k0 = std::max(static_cast<int>(cfg.gate_s * fs), static_cast<int>(2 * cfg.min_height_m / c * fs));
-  const int k1 = std::min(n - 1, static_cast<int>(2 * cfg.max_height_m / c * fs) + 1);
+  const int k0 = std::max(0, std::max(static_cast<int>(cfg.gate_s * fs), static_cast<int>(2 * cfg.min_height_m / c * fs)) - first);
+  const int k1 = std::min(n - 1, static_cast<int>(2 * cfg.max_height_m / c * fs) + 1 - first);
   if (k1 - k0 < 4) return w;
   // Power product |z_AB|²|z_BA|², smoothed over three samples against noise wiggles.
   p.assign(static_cast<std::size_t>(n), 0.0f);
@@ -110,7 +110,7 @@ CoherentPhase coherent_phase(const std::vector<cf>& a, const std::vector<cf>& b,
 }
 
 VelocityEstimator::VelocityEstimator(EstimatorConfig cfg, const protocols::RsHeader& header)
-    : cfg_(std::move(cfg)) {
+    : cfg_(std::move(cfg)), header_(header) {
   if (!(cfg_.baseline_m > 0)) throw std::invalid_argument("baseline must be > 0");
   if (cfg_.sensor_a == cfg_.sensor_b) throw std::invalid_argument("sensors A and B must differ");
   if (cfg_.phase_sign != 1.0 && cfg_.phase_sign != -1.0) throw std::invalid_argument("phase sign must be +1 or -1");
@@ -156,7 +156,7 @@ struct VelocityEstimator::Measured {
 
 VelocityEstimator::Measured VelocityEstimator::measure(const Rec& ab, const Rec& ba) const {
   Measured m;
-  m.w = find_echo(ab.z, ba.z, fs_, c_, cfg_.echo, power_);
+  m.w = find_echo(ab.z, ba.z, fs_, c_, cfg_.echo, power_, ab.first);
   if (!m.w.found) return m;
   m.coh = coherent_phase(ab.z, ba.z, m.w.k_lo, m.w.k_hi);
   m.dphi_paper = std::arg(std::complex<double>(ab.z[static_cast<std::size_t>(m.w.k_peak_a)] *
@@ -178,7 +178,8 @@ void VelocityEstimator::push(const protocols::RsRecord& r, std::vector<Estimate>
   }
   ++stats_.used;
   if (std::isnan(t_first_)) t_first_ = r.time_s;
-  Rec rec{r.time_s, 0, {}};
+  Rec rec{r.time_s, 0, 0, {}};
+  if (const auto* si = header_.sensor(r.rx_id)) rec.first = si->first_skipped;
   decode_iq(r.iq, rec.z);
   if (is_ab) {
     if (ba_pending_) {
@@ -194,7 +195,8 @@ void VelocityEstimator::push(const protocols::RsRecord& r, std::vector<Estimate>
   // B→A: a pending one that never got its second A→B is finished as a sequential pair.
   if (ba_pending_) on_ba(out, false);
   rec.ordinal = ba_count_++;
-  if (!ab_prev_ || rec.t - ab_prev_->t > kMaxPairGapS || ab_prev_->z.size() != rec.z.size()) {
+  if (!ab_prev_ || rec.t - ab_prev_->t > kMaxPairGapS || ab_prev_->z.size() != rec.z.size() ||
+      ab_prev_->first != rec.first) {
     ++stats_.too_short;
     return;
   }
@@ -217,7 +219,7 @@ void VelocityEstimator::on_ba(std::vector<Estimate>& out, bool have_next) {
   double dphi_b = m.coh.dphi;
   e.coherence = m.coh.coherence;
   if (m.w.found) {
-    e.tof_s = (m.w.k_peak_a + 1) / fs_ - cfg_.echo_peak_delay_s;
+    e.tof_s = (m.w.k_peak_a + ab.first + 1) / fs_ - cfg_.echo_peak_delay_s;
     const double half = 0.5 * c_ * e.tof_s, a2 = 0.5 * cfg_.baseline_m;
     e.height_m = half > a2 ? std::sqrt(half * half - a2 * a2) : 0.0;
   }

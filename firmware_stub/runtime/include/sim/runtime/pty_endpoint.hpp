@@ -40,6 +40,9 @@ class PtyEndpoint {
   /// Fault injection: close the pseudo-terminal (the host sees a hang-up), then open a new one
   /// behind the same symlink after `reopen_after_s` (< 0: never).
   void drop(double reopen_after_s);
+  /// Opens a new pseudo-terminal behind the symlink now (after drop); no-op when open.
+  void reopen();
+  bool is_open() const { return master_ != nullptr; }
 
   const std::string& link() const { return link_; }
   const std::string& slave_path() const { return slave_; }

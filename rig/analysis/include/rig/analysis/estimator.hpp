@@ -123,6 +123,7 @@ class VelocityEstimator {
  private:
   struct Rec {
     double t = 0;
+    int first = 0;  // index of z[0] in the full record (windowed readout)
     uint64_t ordinal = 0;
     std::vector<cf> z;
   };
@@ -134,6 +135,7 @@ class VelocityEstimator {
   void calibrate_and_flush(std::vector<Estimate>& out);
 
   EstimatorConfig cfg_;
+  protocols::RsHeader header_;
   double fs_ = 0, f_ = 0, c_ = 0;
   GyroLookup gyro_;
   std::optional<Rec> ab_prev_, ba_pending_, ab_next_;
@@ -158,8 +160,10 @@ struct EchoWindow {
   double snr_db = 0;
   bool saturated = false;
 };
+/// `first` is the record's first sample index in the full record (windowed readout); the
+/// returned indices are positions in the given vectors.
 EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c,
-                     const EchoConfig& cfg, std::vector<float>& scratch);
+                     const EchoConfig& cfg, std::vector<float>& scratch, int first = 0);
 
 /// C = Σ_{k∈[lo,hi]} a[k]·conj(b[k]); returns arg C and ρ.
 struct CoherentPhase {
