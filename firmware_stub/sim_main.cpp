@@ -25,6 +25,7 @@
 #include "control/control_server.hpp"
 #include "sim/acoustics/json_read.hpp"
 #include "sim/devices/evalkit_device.hpp"
+#include "sim/devices/grbl_device.hpp"
 #include "sim/devices/iq_worker.hpp"
 #include "sim/world/world.hpp"
 
@@ -79,10 +80,27 @@ int main(int argc, char** argv) {
     if (!top.has("world")) top.fail("world", "is required");
     const std::string base = fs::path(cfg_path).parent_path().string();
     WorldConfig wc = world_config_from_json(cfg.at("world"), cfg_path, base.empty() ? "." : base);
-    double kit_baud = 921600;
+    double kit_baud = 921600, stand_baud = 115200;
     if (auto k = top.object("evalkit")) {
       k->only({"baud"});
       kit_baud = k->number("baud", kit_baud, 0, 1e8);
+    }
+    GrblConfig gc;
+    gc.has_z = wc.has_z;
+    if (auto s = top.object("stand")) {
+      s->only({"baud", "settings", "boot_x_mm", "boot_z_mm"});
+      stand_baud = s->number("baud", stand_baud, 0, 1e8);
+      gc.boot_x_mm = s->number("boot_x_mm", gc.boot_x_mm, -10000, 0);
+      gc.boot_z_mm = s->number("boot_z_mm", gc.boot_z_mm, -10000, 0);
+      if (auto st = s->object("settings")) {
+        for (auto it = st->raw().begin(); it != st->raw().end(); ++it) {
+          const std::string key = it.key();
+          char* end = nullptr;
+          const long n = key.size() > 1 && key[0] == '$' ? std::strtol(key.c_str() + 1, &end, 10) : -1;
+          if (n < 0 || *end != '\0' || !it.value().is_number()) st->fail(key, "must be \"$<n>\": <number>");
+          gc.settings[static_cast<int>(n)] = it.value().get<double>();
+        }
+      }
     }
 
     std::string dir = opt.count("--run-dir") ? opt["--run-dir"] : "";
@@ -98,6 +116,7 @@ int main(int argc, char** argv) {
     World world(wc, seed);
     IqWorker worker(io, IqModel(wc.acoustics, world.sensors(), world.surface(wc.surface), seed));
     EvalKitDevice kit(io, world, time, worker, dir + "/evalkit", kit_baud);
+    GrblDevice stand(io, world, time, dir + "/stand", gc, stand_baud);
 
     ControlServer control(
         io, dir + "/control.sock", dir + "/truth.jsonl",
@@ -107,7 +126,10 @@ int main(int argc, char** argv) {
           if (cmd == "ping") return {{"t", now}};
           if (cmd == "truth") {
             const Truth t = world.truth(now);
+            const auto m = stand.mpos();
             return {{"t", t.t},
+                    {"stand_state", stand.state_name()},
+                    {"stand_mpos", {m[0], m[1], m[2]}},
                     {"x_m", t.body.pos.x},
                     {"vx_mps", t.body.vel.x},
                     {"z_m", t.body.pos.z},
@@ -140,6 +162,29 @@ int main(int argc, char** argv) {
           }
           if (cmd == "fault") {
             const std::string dev = str_field(req, "device"), kind = str_field(req, "kind");
+            if (dev == "stand") {
+              auto& ep = stand.endpoint();
+              if (kind == "limit") {
+                const std::string axis = req.contains("axis") ? str_field(req, "axis") : "X";
+                if (axis != "X" && axis != "Z") throw std::runtime_error("field 'axis' must be X or Z");
+                stand.trip_limit(axis[0]);
+              } else if (kind == "homing-fail") {
+                stand.fail_next_homing();
+              } else if (kind == "stall") {
+                ep.set_stalled(true);
+              } else if (kind == "unstall") {
+                ep.set_stalled(false);
+              } else if (kind == "drop") {
+                ep.drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
+              } else if (kind == "reconnect") {
+                ep.reopen();
+              } else if (kind == "garbage") {
+                stand.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 32));
+              } else {
+                throw std::runtime_error("field 'kind': unknown stand fault '" + kind + "'");
+              }
+              return {};
+            }
             if (dev != "evalkit") throw std::runtime_error("field 'device': unknown device '" + dev + "'");
             if (kind == "stall") {
               kit.endpoint().set_stalled(true);
@@ -171,6 +216,7 @@ int main(int argc, char** argv) {
     signals.async_wait([&](boost::system::error_code, int) { io.stop(); });
 
     const nlohmann::json ready = {{"evalkit", kit.endpoint().link()},
+                                  {"stand", stand.endpoint().link()},
                                   {"control", control.path()},
                                   {"truth_log", dir + "/truth.jsonl"},
                                   {"run_dir", dir},

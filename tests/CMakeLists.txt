@@ -36,6 +36,7 @@ function(rig_add_integration_test name)
   add_dependencies(${name} rig-sim)
 endfunction()
 rig_add_integration_test(test_sim_evalkit SOURCES integration/test_sim_evalkit.cpp LIBS rig::protocols)
+rig_add_integration_test(test_sim_stand SOURCES integration/test_sim_stand.cpp LIBS rig::protocols)
 
 # Command-line tools: error messages and exit codes, end to end through real files.
 add_test(NAME cli.tools

@@ -104,6 +104,7 @@ SerialClient::SerialClient(const std::string& path) {
   ::tcgetattr(fd_, &t);
   ::cfmakeraw(&t);
   ::tcsetattr(fd_, TCSANOW, &t);
+  ::tcflush(fd_, TCIFLUSH);  // like a driver: drop whatever the device printed before we came
 }
 
 SerialClient::~SerialClient() {

@@ -103,13 +103,11 @@ JitterWindow window_of(const std::deque<std::pair<double, double>>& s, double t_
 
 WorldConfig world_config_from_json(const nlohmann::json& j, const std::string& origin, const std::string& base_dir) {
   JsonReader r(j, origin, "world");
-  r.only({"height_m", "has_z", "x_travel_m", "z_travel_m", "surface", "layout", "surfaces_dir", "air", "acoustics",
+  r.only({"height_m", "has_z", "surface", "layout", "surfaces_dir", "air", "acoustics",
           "airflow", "platform", "lift_tau_s", "clocks"});
   WorldConfig c;
   c.height_m = r.number("height_m", c.height_m, 0.05, 5.0);
   c.has_z = r.boolean("has_z", c.has_z);
-  c.x_travel_m = r.number("x_travel_m", c.x_travel_m, 0.01, 10);
-  c.z_travel_m = r.number("z_travel_m", c.z_travel_m, 0.0, 5);
   c.surface = r.string("surface", c.surface);
   namespace fs = std::filesystem;
   c.surfaces_dir = (fs::path(base_dir) / r.string("surfaces_dir", "surfaces")).lexically_normal().string();

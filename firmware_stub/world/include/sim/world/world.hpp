@@ -47,7 +47,6 @@ struct SurfaceSpan {
 struct WorldConfig {
   double height_m = 0.56;          ///< sensor height with z = 0 and motors off
   bool has_z = false;              ///< the Z axis moves the drone up (height = height_m + z)
-  double x_travel_m = 0.6, z_travel_m = 0.3;
   std::string surface = "table";   ///< default surface
   std::vector<SurfaceSpan> layout;
   std::string surfaces_dir;        ///< where <name>.json live
