@@ -31,8 +31,9 @@ add_library(rig_warnings INTERFACE)
 target_compile_options(rig_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Woverloaded-virtual -Wcast-align
   -Wimplicit-fallthrough $<$<BOOL:${RIG_WERROR}>:-Werror>
-  # GCC 12 reports false -Wrestrict positives inside libstdc++'s std::string at -O3 (GCC PR 105329).
-  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+  # GCC 12 reports false -Wrestrict and -Wmaybe-uninitialized positives inside libstdc++'s
+  # std::string and std::variant at -O3 (GCC PR 105329, 105562).
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict -Wno-maybe-uninitialized>)
 add_library(rig::warnings ALIAS rig_warnings)
 
 # rig_add_library(<name> SOURCES ... DEPS ...): static library rig_<name>, alias rig::<name>,

@@ -21,6 +21,8 @@ function(rig_add_test name)
 endfunction()
 
 rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocols)
+rig_add_test(test_evalkit_codec SOURCES unit/test_evalkit_codec.cpp LIBS rig::protocols)
+rig_add_test(test_grbl_codec SOURCES unit/test_grbl_codec.cpp LIBS rig::protocols)
 rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_scoring SOURCES unit/test_scoring.cpp LIBS rig::analysis)
@@ -37,6 +39,7 @@ function(rig_add_integration_test name)
 endfunction()
 rig_add_integration_test(test_sim_evalkit SOURCES integration/test_sim_evalkit.cpp LIBS rig::protocols)
 rig_add_integration_test(test_sim_stand SOURCES integration/test_sim_stand.cpp LIBS rig::protocols)
+rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.
 add_test(NAME cli.tools

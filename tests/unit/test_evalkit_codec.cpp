@@ -1,0 +1,108 @@
+// batrig eval-kit protocol v1: golden vectors (commands, errors, replies, a binary frame), frame
+// decoding with resynchronisation after garbage and CRC damage.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+#include "protocols/evalkit.hpp"
+
+using namespace rig::protocols;
+namespace ek = rig::protocols::evalkit;
+
+namespace {
+std::string unhex(const std::string& h) {
+  std::string out;
+  for (std::size_t i = 0; i + 1 < h.size(); i += 2) out += static_cast<char>(std::stoi(h.substr(i, 2), nullptr, 16));
+  return out;
+}
+std::vector<std::pair<std::string, std::string>> vectors() {
+  std::ifstream in(std::string(RIG_SOURCE_DIR) + "/protocols/vectors/evalkit_v1.txt");
+  REQUIRE(in);
+  std::vector<std::pair<std::string, std::string>> v;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const auto sp = line.find(' ');
+    v.emplace_back(line.substr(0, sp), line.substr(sp + 1));
+  }
+  return v;
+}
+}  // namespace
+
+TEST_CASE("eval-kit golden vectors round-trip and bad lines name their error") {
+  int n = 0;
+  for (const auto& [kind, text] : vectors()) {
+    INFO(kind << " " << text);
+    if (kind == "cmd") {
+      const auto r = ek::parse_command(text);
+      REQUIRE(std::holds_alternative<ek::Command>(r));
+      CHECK(ek::format_command(std::get<ek::Command>(r)) == text);
+    } else if (kind == "bad") {
+      const auto sp = text.find(' ');
+      const auto r = ek::parse_command(text.substr(sp + 1));
+      REQUIRE(std::holds_alternative<ek::EvalKitError>(r));
+      CHECK(static_cast<int>(std::get<ek::EvalKitError>(r).code) == std::stoi(text.substr(0, sp)));
+      CHECK_FALSE(std::get<ek::EvalKitError>(r).reason.empty());
+    } else if (kind == "reply") {
+      const auto r = ek::parse_reply(text);
+      REQUIRE(r);
+      CHECK(ek::format_reply(*r) == text);
+    } else if (kind == "frame") {
+      ek::KitStreamDecoder d;
+      d.feed(unhex(text));
+      const auto it = d.poll();
+      REQUIRE(it);
+      const auto& f = std::get<ek::KitStreamDecoder::Frame>(*it).record;
+      CHECK(f.log_id == 3);
+      CHECK(f.rx_id == 1);
+      CHECK(f.time_us == 12345678u);
+      CHECK(f.range_q5 == 18000u);
+      CHECK(f.first == 250);
+      REQUIRE(f.iq.size() == 2);
+      CHECK(f.iq[0] == IqSample{100, -200});
+      std::string again;
+      ek::encode_frame(again, f);
+      CHECK(again == unhex(text));
+      const RsRecord rs = ek::to_rs_record(f);
+      CHECK(rs.range_cm == Approx(56.25));
+      CHECK(rs.time_s == Approx(12.345678).margin(1e-6));
+    }
+    ++n;
+  }
+  CHECK(n >= 29);
+}
+
+TEST_CASE("the stream decoder separates lines and frames and resynchronises after damage") {
+  ek::BinaryRecord r;
+  r.log_id = 1;
+  r.tx_id = 0;
+  r.rx_id = 1;
+  r.time_us = 42;
+  r.iq = {{1, 2}, {3, 4}, {5, 6}};
+  std::string good;
+  ek::encode_frame(good, r);
+  std::string bad = good;
+  bad[10] ^= 0x40;  // payload bit flip: CRC mismatch
+  const std::string stream = "#rig ok start\r\n" + good + std::string("\x01\x02\xff garbage\r\n") + bad + good +
+                             "chlog, 1, 0.1\r\n";
+  for (std::size_t chunk : {1u, 3u, 7u, 1000u}) {
+    ek::KitStreamDecoder d;
+    std::vector<ek::KitStreamDecoder::Item> items;
+    for (std::size_t i = 0; i < stream.size(); i += chunk) {
+      d.feed(stream.substr(i, chunk));
+      while (auto it = d.poll()) items.push_back(std::move(*it));
+    }
+    int frames = 0, lines = 0, garbage = 0;
+    for (const auto& it : items) {
+      frames += std::holds_alternative<ek::KitStreamDecoder::Frame>(it);
+      lines += std::holds_alternative<ek::KitStreamDecoder::Line>(it);
+      garbage += std::holds_alternative<ek::KitStreamDecoder::Garbage>(it);
+    }
+    INFO("chunk " << chunk);
+    CHECK(frames == 2);
+    CHECK(d.crc_errors() == 1);
+    CHECK(garbage >= 2);
+    CHECK(lines >= 2);
+    CHECK(std::get<ek::KitStreamDecoder::Line>(items.front()).text == "#rig ok start");
+  }
+}
