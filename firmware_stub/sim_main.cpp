@@ -26,6 +26,7 @@
 #include "sim/acoustics/json_read.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
+#include "sim/devices/natnet_device.hpp"
 #include "sim/devices/iq_worker.hpp"
 #include "sim/world/world.hpp"
 
@@ -36,7 +37,7 @@ namespace fs = std::filesystem;
 
 int usage_error(const std::string& msg) {
   std::cerr << "rig-sim: " << msg << "\n"
-            << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR]\n";
+            << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports]\n";
   return 2;
 }
 
@@ -57,8 +58,13 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "-h" || a == "--help") {
-      std::cout << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR]\n";
+      std::cout << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports]\n"
+                   "  --ephemeral-ports  bind UDP endpoints to free ports (parallel test runs); READY lists them\n";
       return 0;
+    }
+    if (a == "--ephemeral-ports") {
+      opt[a] = "1";
+      continue;
     }
     if (a != "--config" && a != "--seed" && a != "--run-dir") return usage_error("unknown option '" + a + "'");
     if (i + 1 >= argc) return usage_error("option " + a + " needs a value");
@@ -85,6 +91,21 @@ int main(int argc, char** argv) {
       k->only({"baud"});
       kit_baud = k->number("baud", kit_baud, 0, 1e8);
     }
+    NatNetConfig nc;
+    if (auto n = top.object("natnet")) {
+      n->only({"command_port", "data_port", "rate_hz", "rigid_body_id", "rigid_body_name", "position_noise_m",
+               "latency_ms", "untracked_probability", "client_timeout_s"});
+      nc.command_port = static_cast<uint16_t>(n->number("command_port", nc.command_port, 0, 65535));
+      nc.data_port = static_cast<uint16_t>(n->number("data_port", nc.data_port, 0, 65535));
+      nc.rate_hz = n->number("rate_hz", nc.rate_hz, 1, 360);
+      nc.rigid_body_id = static_cast<int32_t>(n->number("rigid_body_id", nc.rigid_body_id, 0, 1e6));
+      nc.rigid_body_name = n->string("rigid_body_name", nc.rigid_body_name);
+      nc.position_noise_m = n->number("position_noise_m", nc.position_noise_m, 0, 0.1);
+      nc.latency_s = n->number("latency_ms", nc.latency_s * 1e3, 0, 500) * 1e-3;
+      nc.untracked_probability = n->number("untracked_probability", nc.untracked_probability, 0, 1);
+      nc.client_timeout_s = n->number("client_timeout_s", nc.client_timeout_s, 0.1, 3600);
+    }
+    if (opt.count("--ephemeral-ports")) nc.command_port = nc.data_port = 0;
     GrblConfig gc;
     gc.has_z = wc.has_z;
     if (auto s = top.object("stand")) {
@@ -117,6 +138,7 @@ int main(int argc, char** argv) {
     IqWorker worker(io, IqModel(wc.acoustics, world.sensors(), world.surface(wc.surface), seed));
     EvalKitDevice kit(io, world, time, worker, dir + "/evalkit", kit_baud);
     GrblDevice stand(io, world, time, dir + "/stand", gc, stand_baud);
+    NatNetDevice mocap(io, world, time, nc, seed);
 
     ControlServer control(
         io, dir + "/control.sock", dir + "/truth.jsonl",
@@ -185,6 +207,18 @@ int main(int argc, char** argv) {
               }
               return {};
             }
+            if (dev == "natnet") {
+              if (kind == "dropout") {
+                mocap.dropout(num_field(req, "ms") / 1e3);
+              } else if (kind == "silent") {
+                mocap.set_silent(true);
+              } else if (kind == "resume") {
+                mocap.set_silent(false);
+              } else {
+                throw std::runtime_error("field 'kind': unknown natnet fault '" + kind + "'");
+              }
+              return {};
+            }
             if (dev != "evalkit") throw std::runtime_error("field 'device': unknown device '" + dev + "'");
             if (kind == "stall") {
               kit.endpoint().set_stalled(true);
@@ -217,6 +251,8 @@ int main(int argc, char** argv) {
 
     const nlohmann::json ready = {{"evalkit", kit.endpoint().link()},
                                   {"stand", stand.endpoint().link()},
+                                  {"natnet", "127.0.0.1:" + std::to_string(mocap.command_port())},
+                                  {"natnet_data_port", mocap.data_port()},
                                   {"control", control.path()},
                                   {"truth_log", dir + "/truth.jsonl"},
                                   {"run_dir", dir},

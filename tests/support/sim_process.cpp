@@ -40,7 +40,7 @@ SimProcess::SimProcess(const std::string& config, uint64_t seed, std::vector<std
   int out[2], err[2];
   if (::pipe(out) != 0 || ::pipe(err) != 0) throw std::runtime_error("pipe failed");
   std::vector<std::string> args = {RIG_BIN_DIR "/rig-sim", "--config", config, "--seed", std::to_string(seed),
-                                   "--run-dir", dir_};
+                                   "--run-dir", dir_, "--ephemeral-ports"};
   args.insert(args.end(), extra.begin(), extra.end());
   pid_ = ::fork();
   if (pid_ == 0) {
