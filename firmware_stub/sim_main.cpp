@@ -24,6 +24,7 @@
 
 #include "control/control_server.hpp"
 #include "sim/acoustics/json_read.hpp"
+#include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
 #include "sim/devices/natnet_device.hpp"
@@ -105,7 +106,15 @@ int main(int argc, char** argv) {
       nc.untracked_probability = n->number("untracked_probability", nc.untracked_probability, 0, 1);
       nc.client_timeout_s = n->number("client_timeout_s", nc.client_timeout_s, 0.1, 3600);
     }
-    if (opt.count("--ephemeral-ports")) nc.command_port = nc.data_port = 0;
+    CrazyflieConfig cc;
+    if (auto c = top.object("crazyflie")) {
+      c->only({"udp_port", "link_timeout_ms", "protocol_version", "light"});
+      cc.udp_port = static_cast<uint16_t>(c->number("udp_port", cc.udp_port, 0, 65535));
+      cc.link_timeout_s = c->number("link_timeout_ms", cc.link_timeout_s * 1e3, 10, 1e6) * 1e-3;
+      cc.protocol_version = static_cast<uint8_t>(c->number("protocol_version", cc.protocol_version, 1, 255));
+      cc.light = c->number("light", cc.light, 0, 1);
+    }
+    if (opt.count("--ephemeral-ports")) nc.command_port = nc.data_port = cc.udp_port = 0;
     GrblConfig gc;
     gc.has_z = wc.has_z;
     if (auto s = top.object("stand")) {
@@ -139,6 +148,9 @@ int main(int argc, char** argv) {
     EvalKitDevice kit(io, world, time, worker, dir + "/evalkit", kit_baud);
     GrblDevice stand(io, world, time, dir + "/stand", gc, stand_baud);
     NatNetDevice mocap(io, world, time, nc, seed);
+    Crazyflie cf(io, world, time, cc, seed);
+    CrazyflieUdp cf_udp(io, cf, cc.udp_port);
+    CrazyflieCpx cf_serial(io, cf, dir + "/cf_serial");
 
     ControlServer control(
         io, dir + "/control.sock", dir + "/truth.jsonl",
@@ -158,6 +170,8 @@ int main(int argc, char** argv) {
                     {"height_m", t.sensor_height_m},
                     {"pitch_rad", t.body.pitch},
                     {"thrust", t.thrust},
+                    {"cf_supervisor", cf.supervisor_bits()},
+                    {"cf_log_blocks", cf.log_blocks()},
                     {"surface", t.surface},
                     {"temperature_c", t.temperature_c},
                     {"humidity_pct", t.humidity_pct}};
@@ -176,10 +190,6 @@ int main(int argc, char** argv) {
             AirState a = world.air();
             (cmd == "temp" ? a.temperature_c : a.humidity_pct) = num_field(req, "value");
             world.set_air(a);
-            return {};
-          }
-          if (cmd == "thrust") {
-            world.set_thrust(now, num_field(req, "value"));
             return {};
           }
           if (cmd == "fault") {
@@ -204,6 +214,14 @@ int main(int argc, char** argv) {
                 stand.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 32));
               } else {
                 throw std::runtime_error("field 'kind': unknown stand fault '" + kind + "'");
+              }
+              return {};
+            }
+            if (dev == "crazyflie") {
+              if (kind == "link-loss") {
+                cf.link_loss(num_field(req, "ms") / 1e3);
+              } else {
+                throw std::runtime_error("field 'kind': unknown crazyflie fault '" + kind + "'");
               }
               return {};
             }
@@ -253,6 +271,8 @@ int main(int argc, char** argv) {
                                   {"stand", stand.endpoint().link()},
                                   {"natnet", "127.0.0.1:" + std::to_string(mocap.command_port())},
                                   {"natnet_data_port", mocap.data_port()},
+                                  {"crtp_udp", "127.0.0.1:" + std::to_string(cf_udp.port())},
+                                  {"cf_serial", cf_serial.endpoint().link()},
                                   {"control", control.path()},
                                   {"truth_log", dir + "/truth.jsonl"},
                                   {"run_dir", dir},

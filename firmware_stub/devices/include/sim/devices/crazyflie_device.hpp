@@ -1,0 +1,153 @@
+#pragma once
+// Simulated Crazyflie 2.1 with a Flow deck v2, answering CRTP as the firmware does
+// (protocols/docs/crtp-notes.md, behaviour summary in protocols/docs/crazyflie-behaviour.md):
+// link source/echo/null, platform version and arming, memory count, the param subsystem (TOC V2,
+// read, write, set-by-name; read-only writes get no reply), the log subsystem (TOC V2,
+// create/append/delete/start/stop/reset with the firmware's errno replies, data packets with the
+// 24-bit ms timestamp), the supervisor port (state bits, arm, e-stop, e-stop watchdog), the
+// localization e-stop packets and the RPYT commander.
+//
+// One CRTP state behind two links: UDP (one packet per datagram, replies to the last peer) and
+// CPX over a 576000-baud pseudo-terminal (cflib's serial://).
+//
+// Firmware behaviour the daemon's motor safety depends on, reproduced here:
+//  * motorPowerSet.enable/m1..m4 override the motor ratios *below* the supervisor: they apply
+//    while disarmed, locked or e-stopped, and nothing clears them on link loss;
+//  * the e-stop watchdog (first 0x04 arms it) locks the supervisor after 1000 ms without one:
+//    commander thrust stops, motorPowerSet does not;
+//  * commander setpoints older than 500 ms level out, older than 2000 ms lock (when flying);
+//  * with no packet for link_timeout (1000 ms, as the radio link) every log block is deleted.
+// Sensors: PMW3901 flow (accumulating counts, noise and squal from the surface texture), VL53L1
+// range at 10 Hz, gyro and accelerometer from the drone's motion, a complementary filter standing
+// in for the EKF, battery voltage sagging with thrust. Threading: I/O thread.
+
+#include <array>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/udp.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include "protocols/crtp.hpp"
+#include "sim/devices/evalkit_device.hpp"
+#include "sim/runtime/pty_endpoint.hpp"
+#include "sim/world/world.hpp"
+
+namespace rig::sim {
+
+struct CrazyflieConfig {
+  uint16_t udp_port = 19850;  ///< 0: any free port
+  double link_timeout_s = 1.0;
+  uint8_t protocol_version = 12;
+  double light = 1.0;  ///< 0 dark .. 1 lit: the flow sensor needs light
+};
+
+class Crazyflie {
+ public:
+  using Packet = protocols::crtp::Packet;
+  using Sink = std::function<void(const Packet&)>;
+
+  Crazyflie(boost::asio::io_context& io, World& world, const SimTime& time, CrazyflieConfig cfg, uint64_t seed);
+
+  /// A packet from a link; replies and log data go to `sink` (the last active link).
+  void receive(const Packet& p, Sink sink);
+  /// Fault: the link is dead for `seconds` (nothing in, nothing out).
+  void link_loss(double seconds) { dead_until_ = time_.now() + seconds; }
+  double thrust() const { return thrust_; }
+  uint16_t supervisor_bits() const;
+  std::size_t log_blocks() const { return blocks_.size(); }
+
+ private:
+  struct Param {
+    std::string group, name;
+    uint8_t type;
+    double value;
+  };
+  struct LogVar {
+    std::string group, name;
+    uint8_t type;
+    std::function<double()> value;
+  };
+  struct Block {
+    std::vector<std::pair<std::size_t, uint8_t>> ops;  // var index, fetch type
+    int period_ms = 0;
+    bool running = false;
+    std::unique_ptr<boost::asio::steady_timer> timer;
+  };
+
+  void param_port(const Packet& p);
+  void log_port(const Packet& p);
+  void supervisor_port(const Packet& p);
+  /// `reuse`: the firmware answers by editing the received packet, so its header bits stay.
+  void send(uint8_t port, uint8_t channel, std::string data, bool reuse = false);
+  void log_control(const Packet& p);
+  void run_block(uint8_t id, uint64_t gen);
+  void sensor_step();
+  void update_motors(double now);
+  uint32_t toc_crc(bool log) const;
+  int find_param(const std::string& g, const std::string& n) const;
+  double param(const std::string& g, const std::string& n) const { return params_[static_cast<std::size_t>(find_param(g, n))].value; }
+
+  boost::asio::io_context& io_;
+  World& world_;
+  const SimTime& time_;
+  CrazyflieConfig cfg_;
+  Rng rng_;
+  Sink sink_;
+  bool request_bits_ = false;  // header bits 2–3 of the packet being answered
+  std::vector<Param> params_;
+  std::vector<LogVar> logs_;
+  std::map<uint8_t, Block> blocks_;
+  uint64_t block_gen_ = 0;
+  boost::asio::steady_timer sensor_timer_;
+  double last_rx_ = 0, dead_until_ = -1;
+  // Supervisor.
+  bool armed_ = true, locked_ = false, flying_ = false, estop_wd_armed_ = false;
+  double estop_wd_last_ = 0;
+  double setpoint_thrust_ = 0, setpoint_t_ = -1e9;
+  bool thrust_unlocked_ = false;
+  double thrust_ = 0;  // applied, 0..1
+  std::array<double, 4> motor_ratio_{};
+  // Sensors.
+  std::array<double, 2> flow_accum_{}, flow_delta_{};
+  double squal_ = 0, zrange_mm_ = 0, next_zrange_ = 0, v_est_ = 0, vbat_ = 4.1, t_sensor_ = 0;
+  double gyro_bias_ = 0;
+};
+
+/// CRTP over UDP: one datagram per packet; answers cflib's scan byte 0xFF.
+class CrazyflieUdp {
+ public:
+  CrazyflieUdp(boost::asio::io_context& io, Crazyflie& cf, uint16_t port);
+  uint16_t port() const { return sock_.local_endpoint().port(); }
+
+ private:
+  void receive();
+  Crazyflie& cf_;
+  boost::asio::ip::udp::socket sock_;
+  boost::asio::ip::udp::endpoint from_, peer_;
+  std::array<char, 64> buf_{};
+};
+
+/// CRTP in CPX frames on a pseudo-terminal at 576000 baud, with cflib's clear-to-send tokens.
+class CrazyflieCpx {
+ public:
+  CrazyflieCpx(boost::asio::io_context& io, Crazyflie& cf, std::string link);
+  PtyEndpoint& endpoint() { return pty_; }
+
+ private:
+  void on_bytes(std::string_view b);
+  void flush();
+  void sync_tick();
+  Crazyflie& cf_;
+  PtyEndpoint pty_;
+  boost::asio::steady_timer sync_timer_;
+  protocols::crtp::cpx::Decoder dec_;
+  std::deque<std::string> out_;
+  bool synced_ = false, host_ready_ = false;
+};
+
+}  // namespace rig::sim

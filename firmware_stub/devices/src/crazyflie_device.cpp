@@ -1,0 +1,435 @@
+#include "sim/devices/crazyflie_device.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+namespace rig::sim {
+namespace crtp = protocols::crtp;
+using crtp::Packet;
+
+namespace {
+constexpr double kSensorDt = 0.01;            // flow deck and estimator task: 100 Hz
+constexpr double kNpix = 35, kThetaPix = 0.71674;  // PMW3901: pixels across its 42° field of view
+constexpr double kRad2Deg = 180.0 / std::numbers::pi;
+constexpr double kG = 9.81;
+
+template <class T>
+T le(const std::string& d, std::size_t off) {
+  T v{};
+  if (off + sizeof(T) <= d.size()) std::memcpy(&v, d.data() + off, sizeof(T));
+  return v;
+}
+std::string u16(uint16_t v) { return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)}; }
+
+uint32_t crc32(const std::string& s) {
+  uint32_t c = 0xFFFFFFFF;
+  for (unsigned char b : s) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+}  // namespace
+
+Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& time, CrazyflieConfig cfg,
+                     uint64_t seed)
+    : io_(io), world_(world), time_(time), cfg_(cfg), rng_(hash_seed(seed, 71)), sensor_timer_(io) {
+  namespace P = crtp::ptype;
+  params_ = {{"motorPowerSet", "enable", P::kUint8 | P::kCore, 0}, {"motorPowerSet", "m1", P::kUint16 | P::kCore, 0},
+             {"motorPowerSet", "m2", P::kUint16 | P::kCore, 0},    {"motorPowerSet", "m3", P::kUint16 | P::kCore, 0},
+             {"motorPowerSet", "m4", P::kUint16 | P::kCore, 0},    {"stabilizer", "stop", P::kUint8 | P::kCore, 0},
+             {"deck", "bcFlow2", P::kUint8 | P::kReadOnly | P::kCore, 1}, {"deck", "bcZRanger2", P::kUint8 | P::kReadOnly, 1},
+             {"motion", "disable", P::kUint8, 0},              {"firmware", "revision0", P::kUint32 | P::kReadOnly | P::kCore, 0x2b1e5e01}};
+  namespace L = crtp::ltype;
+  auto body = [this] { return world_.body(time_.now()); };
+  logs_ = {
+      {"motion", "deltaX", L::kInt16, [this] { return flow_delta_[0]; }},
+      {"motion", "deltaY", L::kInt16, [this] { return flow_delta_[1]; }},
+      {"motion", "squal", L::kUint8, [this] { return squal_; }},
+      {"range", "zrange", L::kUint16, [this] { return zrange_mm_; }},
+      {"stateEstimate", "vx", L::kFloat, [this] { return v_est_; }},
+      {"stateEstimate", "vy", L::kFloat, [this] { return 0.01 * rng_.normal(); }},
+      {"stateEstimate", "vz", L::kFloat, [body] { return body().vel.z; }},
+      {"gyro", "x", L::kFloat, [this] { return 0.05 * rng_.normal(); }},
+      {"gyro", "y", L::kFloat, [this, body] { return body().pitch_rate * kRad2Deg + gyro_bias_ + 0.05 * rng_.normal(); }},
+      {"gyro", "z", L::kFloat, [this] { return 0.05 * rng_.normal(); }},
+      {"acc", "x", L::kFloat, [this, body] { const auto b = body(); return (b.acc.x + kG * b.pitch) / kG + 0.004 * rng_.normal(); }},
+      {"acc", "y", L::kFloat, [this] { return 0.004 * rng_.normal(); }},
+      {"acc", "z", L::kFloat, [this, body] { return 1.0 + body().acc.z / kG + 0.004 * rng_.normal(); }},
+      {"pm", "vbat", L::kFloat, [this] { return vbat_; }},
+      {"motor", "m1", L::kUint32, [this] { return motor_ratio_[0]; }},
+      {"motor", "m2", L::kUint32, [this] { return motor_ratio_[1]; }},
+      {"motor", "m3", L::kUint32, [this] { return motor_ratio_[2]; }},
+      {"motor", "m4", L::kUint32, [this] { return motor_ratio_[3]; }},
+      {"supervisor", "info", L::kUint16, [this] { return supervisor_bits(); }},
+  };
+  gyro_bias_ = 0.2 * rng_.normal();
+  t_sensor_ = time_.now();
+  sensor_step();
+}
+
+uint16_t Crazyflie::supervisor_bits() const {
+  const bool can_fly = armed_ && !locked_;
+  return static_cast<uint16_t>((!armed_ && !locked_ ? 1 : 0) | (armed_ ? 2 : 0) | 4 | (can_fly ? 8 : 0) |
+                               (flying_ ? 16 : 0) | (locked_ ? 64 : 0));
+}
+
+uint32_t Crazyflie::toc_crc(bool log) const {
+  std::string s = log ? "log" : "param";
+  if (log) {
+    for (const auto& v : logs_) s += static_cast<char>(v.type) + v.group + "." + v.name;
+  } else {
+    for (const auto& p : params_) s += static_cast<char>(p.type) + p.group + "." + p.name;
+  }
+  return crc32(s);
+}
+
+int Crazyflie::find_param(const std::string& g, const std::string& n) const {
+  for (std::size_t i = 0; i < params_.size(); ++i)
+    if (params_[i].group == g && params_[i].name == n) return static_cast<int>(i);
+  return -1;
+}
+
+void Crazyflie::send(uint8_t port, uint8_t channel, std::string data, bool reuse) {
+  if (sink_ && time_.now() >= dead_until_) sink_(Packet{port, channel, std::move(data), reuse && request_bits_});
+}
+
+void Crazyflie::receive(const Packet& p, Sink sink) {
+  const double now = time_.now();
+  if (now < dead_until_) return;  // link loss: the radio hears nothing
+  sink_ = std::move(sink);
+  request_bits_ = p.link_bits;
+  last_rx_ = now;
+  switch (p.port) {
+    case crtp::port::kLink:
+      if (p.channel == 1 && !p.data.empty() && p.data[0] == 0) {
+        std::string src = "Bitcraze Crazyflie";
+        src.resize(30, '\0');
+        return send(15, 1, src);
+      }
+      if (p.channel == 0) return send(15, 0, p.data, true);  // echo, unchanged
+      return;                                        // sink, null packets
+    case crtp::port::kPlatform:
+      if (p.channel == 1 && !p.data.empty() && p.data[0] == 0) {
+        std::string v(1, '\0');
+        v += static_cast<char>(cfg_.protocol_version);
+        v += std::string(3, '\0');
+        return send(13, 1, v, true);  // getProtocolVersion: int32
+      }
+      if (p.channel == 0 && p.data.size() >= 2 && p.data[0] == 1) {  // armSystem (deprecated path)
+        const bool arm = p.data[1] != 0;
+        const bool ok = !locked_ && !flying_;
+        if (ok) armed_ = arm;
+        return send(13, 0, std::string{'\x01', static_cast<char>(ok ? 1 : 0)}, true);  // size 2: isArmed cut off
+      }
+      if (p.channel == 0) return send(13, 0, p.data, true);
+      return;
+    case crtp::port::kMem:
+      if (p.channel == 0 && !p.data.empty() && p.data[0] == 1) return send(4, 0, std::string{'\x01', '\x00'});  // GET_NBR: no memories
+      return;
+    case crtp::port::kParam:
+      return param_port(p);
+    case crtp::port::kLog:
+      return log_port(p);
+    case crtp::port::kSupervisor:
+      return supervisor_port(p);
+    case crtp::port::kLocalization:
+      if (p.channel == 1 && !p.data.empty()) {
+        if (p.data[0] == 3) locked_ = true;  // emergency stop: latching
+        if (p.data[0] == 4) {
+          estop_wd_armed_ = true;
+          estop_wd_last_ = now;
+        }
+      }
+      return;
+    case crtp::port::kCommander:
+      if (p.channel == 0 && p.data.size() >= 14) {
+        const double thrust = le<uint16_t>(p.data, 12);
+        if (thrust == 0) thrust_unlocked_ = true;
+        setpoint_thrust_ = thrust_unlocked_ ? thrust : 0.0;
+        setpoint_t_ = now;
+        update_motors(now);
+      }
+      return;
+    default:
+      return;
+  }
+}
+
+void Crazyflie::param_port(const Packet& p) {
+  const auto& d = p.data;
+  if (p.channel == 0) {  // TOC
+    if (d.empty()) return;
+    if (d[0] == 3) {  // info V2
+      std::string r(1, 3);
+      r += u16(static_cast<uint16_t>(params_.size()));
+      const uint32_t crc = toc_crc(false);
+      r.append(reinterpret_cast<const char*>(&crc), 4);
+      return send(2, 0, r);
+    }
+    if (d[0] == 2 && d.size() >= 3) {
+      const uint16_t id = le<uint16_t>(d, 1);
+      if (id >= params_.size()) return send(2, 0, std::string(1, 2));
+      const auto& e = params_[id];
+      return send(2, 0, crtp::encode_toc_item({id, e.type, e.group, e.name}));
+    }
+    return;
+  }
+  if (p.channel == 1 && d.size() >= 2) {  // read V2
+    const uint16_t id = le<uint16_t>(d, 0);
+    if (id >= params_.size()) return send(2, 1, u16(id) + std::string(1, crtp::errno_::kNoEnt), true);
+    std::string r = u16(id) + std::string(1, 0);
+    crtp::pack_param_value(r, params_[id].type, params_[id].value);
+    return send(2, 1, r, true);
+  }
+  if (p.channel == 2 && d.size() >= 2) {  // write V2: echoed unchanged; read-only gets no reply
+    const uint16_t id = le<uint16_t>(d, 0);
+    if (id >= params_.size()) return send(2, 2, u16(id) + std::string(1, crtp::errno_::kNoEnt), true);
+    auto& e = params_[id];
+    if (e.type & crtp::ptype::kReadOnly) return;
+    const auto v = crtp::unpack_param_value(std::string_view(d).substr(2), e.type);
+    if (!v) return;  // wrong length: the firmware copies what it gets; we ignore it
+    e.value = *v;
+    if (e.group == "stabilizer" && e.name == "stop" && *v != 0) locked_ = true;
+    send(2, 2, d, true);
+    return update_motors(time_.now());
+  }
+  if (p.channel == 3 && !d.empty() && d[0] == 0) {  // set by name
+    const auto g_end = d.find('\0', 1);
+    if (g_end == std::string::npos) return;
+    const auto n_end = d.find('\0', g_end + 1);
+    if (n_end == std::string::npos || n_end + 1 >= d.size()) return;
+    const std::string g = d.substr(1, g_end - 1), n = d.substr(g_end + 1, n_end - g_end - 1);
+    const uint8_t type = static_cast<uint8_t>(d[n_end + 1]);
+    const int i = find_param(g, n);
+    uint8_t err = crtp::errno_::kOk;
+    if (i < 0) {
+      err = crtp::errno_::kNoEnt;
+    } else if (params_[static_cast<std::size_t>(i)].type & crtp::ptype::kReadOnly) {
+      err = crtp::errno_::kAccess;
+    } else if ((params_[static_cast<std::size_t>(i)].type & ~(crtp::ptype::kCore | crtp::ptype::kReadOnly)) != type) {
+      err = crtp::errno_::kInval;
+    } else if (auto v = crtp::unpack_param_value(std::string_view(d).substr(n_end + 2), type)) {
+      params_[static_cast<std::size_t>(i)].value = *v;
+      update_motors(time_.now());
+    } else {
+      err = crtp::errno_::kInval;
+    }
+    return send(2, 3, d.substr(0, n_end + 1) + std::string(1, static_cast<char>(err)), true);
+  }
+}
+
+void Crazyflie::log_port(const Packet& p) {
+  const auto& d = p.data;
+  if (p.channel == 0 && !d.empty()) {
+    if (d[0] == 3) {
+      std::string r(1, 3);
+      r += u16(static_cast<uint16_t>(logs_.size()));
+      const uint32_t crc = toc_crc(true);
+      r.append(reinterpret_cast<const char*>(&crc), 4);
+      r += '\x10';
+      r += '\x80';
+      return send(5, 0, r);
+    }
+    if (d[0] == 2 && d.size() >= 3) {
+      const uint16_t id = le<uint16_t>(d, 1);
+      if (id >= logs_.size()) return send(5, 0, std::string(1, 2));
+      const auto& v = logs_[id];
+      return send(5, 0, crtp::encode_toc_item({id, v.type, v.group, v.name}));
+    }
+    return;
+  }
+  if (p.channel == 1) log_control(p);
+}
+
+void Crazyflie::log_control(const Packet& p) {
+  const auto& d = p.data;
+  if (d.empty()) return;
+  const uint8_t cmd = static_cast<uint8_t>(d[0]);
+  const uint8_t id = d.size() > 1 ? static_cast<uint8_t>(d[1]) : 0;
+  uint8_t ret = crtp::errno_::kNoExec;
+  auto append = [&](Block& b) -> uint8_t {
+    int size = 0;
+    for (const auto& [var, fetch] : b.ops) size += crtp::log_size(fetch);
+    std::vector<std::pair<std::size_t, uint8_t>> add;
+    for (std::size_t k = 2; k + 3 <= d.size(); k += 3) {
+      const uint8_t type = static_cast<uint8_t>(d[k]);
+      const uint16_t var = le<uint16_t>(d, k + 1);
+      if (var == 0xFFFF || var >= logs_.size()) return crtp::errno_::kNoEnt;  // raw memory: not simulated
+      const uint8_t fetch = type & 0x0F;
+      if (crtp::log_size(fetch) == 0) return crtp::errno_::kNoEnt;
+      size += crtp::log_size(fetch);
+      if (size > 26) return crtp::errno_::kTooBig;  // LOG_MAX_LEN
+      add.emplace_back(var, fetch);
+    }
+    b.ops.insert(b.ops.end(), add.begin(), add.end());
+    return crtp::errno_::kOk;
+  };
+  switch (cmd) {
+    case 0x06:  // CREATE_BLOCK_V2
+      if (blocks_.count(id)) {
+        ret = crtp::errno_::kExist;
+      } else if (blocks_.size() >= 16) {
+        ret = crtp::errno_::kNoMem;
+      } else {
+        Block b;
+        ret = append(b);
+        if (ret == crtp::errno_::kOk) blocks_.emplace(id, std::move(b));
+      }
+      break;
+    case 0x07:  // APPEND_BLOCK_V2
+      ret = blocks_.count(id) ? append(blocks_.at(id)) : crtp::errno_::kNoEnt;
+      break;
+    case 0x02:  // DELETE
+      ret = blocks_.erase(id) ? crtp::errno_::kOk : crtp::errno_::kNoEnt;
+      break;
+    case 0x03:    // START: period in 10 ms units
+    case 0x08: {  // START_V2: period in ms (u16)
+      auto it = blocks_.find(id);
+      if (it == blocks_.end()) {
+        ret = crtp::errno_::kNoEnt;
+        break;
+      }
+      const int period = cmd == 0x03 ? (d.size() > 2 ? static_cast<uint8_t>(d[2]) * 10 : 0) : le<uint16_t>(d, 2);
+      it->second.period_ms = period;
+      it->second.running = true;
+      it->second.timer = std::make_unique<boost::asio::steady_timer>(io_);
+      run_block(id, ++block_gen_);
+      ret = crtp::errno_::kOk;
+      break;
+    }
+    case 0x04: {  // STOP
+      auto it = blocks_.find(id);
+      if (it == blocks_.end()) {
+        ret = crtp::errno_::kNoEnt;
+      } else {
+        it->second.running = false;
+        if (it->second.timer) it->second.timer->cancel();
+        ret = crtp::errno_::kOk;
+      }
+      break;
+    }
+    case 0x05:  // RESET
+      blocks_.clear();
+      ret = crtp::errno_::kOk;
+      break;
+    default:
+      break;
+  }
+  send(5, 1, std::string{static_cast<char>(cmd), static_cast<char>(id), static_cast<char>(ret)}, true);
+}
+
+void Crazyflie::run_block(uint8_t id, uint64_t gen) {
+  auto it = blocks_.find(id);
+  if (it == blocks_.end() || !it->second.running) return;
+  Block& b = it->second;
+  const double now = time_.now();
+  crtp::LogData ld;
+  ld.block = id;
+  ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(now) * 1000)) & 0xFFFFFF;
+  for (const auto& [var, fetch] : b.ops) crtp::pack_log_value(ld.values, fetch, logs_[var].value());
+  send(5, 2, crtp::encode_log_data(ld));
+  if (b.period_ms <= 0) {
+    b.running = false;  // one shot
+    return;
+  }
+  b.timer->expires_after(std::chrono::milliseconds(b.period_ms));
+  b.timer->async_wait([this, id, gen](boost::system::error_code ec) {
+    if (!ec) run_block(id, gen);
+  });
+}
+
+void Crazyflie::supervisor_port(const Packet& p) {
+  const auto& d = p.data;
+  if (d.empty()) return;
+  const uint8_t cmd = static_cast<uint8_t>(d[0]);
+  if (p.channel == 0) {
+    if (cmd == 0x0C) return send(9, 0, std::string(1, static_cast<char>(0x8C)) + u16(supervisor_bits()));
+    if (cmd >= 1 && cmd <= 0x0B) {
+      const bool bit = (supervisor_bits() >> (cmd - 1)) & 1;
+      return send(9, 0, std::string{static_cast<char>(0x80 | cmd), static_cast<char>(bit ? 1 : 0)});
+    }
+    return;
+  }
+  if (cmd == 0x01 && d.size() >= 2) {  // ARM_SYSTEM
+    const bool arm = d[1] != 0;
+    const bool ok = !locked_ && !flying_;
+    if (ok) armed_ = arm;
+    return send(9, 1, std::string{static_cast<char>(0x81), static_cast<char>(ok ? 1 : 0), static_cast<char>(armed_ ? 1 : 0)});
+  }
+  if (cmd == 0x02) return send(9, 1, std::string{static_cast<char>(0x82), 0, static_cast<char>(1)});
+  if (cmd == 0x03) locked_ = true;
+  if (cmd == 0x04) {
+    estop_wd_armed_ = true;
+    estop_wd_last_ = time_.now();
+  }
+  update_motors(time_.now());
+}
+
+void Crazyflie::update_motors(double now) {
+  // Supervisor conditions.
+  if (estop_wd_armed_ && now - estop_wd_last_ > 1.0) locked_ = true;
+  const double age = now - setpoint_t_;
+  if (flying_ && age > 2.0) locked_ = true;  // commander watchdog: free fall, then Locked
+  const bool allowed = armed_ && !locked_;
+  const double cmd = allowed && age <= 2.0 ? setpoint_thrust_ : 0.0;
+  for (std::size_t i = 0; i < 4; ++i) motor_ratio_[i] = std::clamp(cmd, 0.0, 65535.0);
+  // motorPowerSet sits below the supervisor: it applies whatever the state.
+  const int en = static_cast<int>(param("motorPowerSet", "enable"));
+  if (en == 1) {
+    for (std::size_t i = 0; i < 4; ++i) motor_ratio_[i] = param("motorPowerSet", "m" + std::to_string(i + 1));
+  } else if (en >= 2) {
+    motor_ratio_.fill(param("motorPowerSet", "m1"));
+  }
+  double mean = 0;
+  for (double r : motor_ratio_) mean += r / 65535.0 / 4;
+  flying_ = mean > 0.1;
+  if (std::abs(mean - thrust_) > 1e-9) {
+    thrust_ = mean;
+    world_.set_thrust(now, mean);
+  }
+}
+
+void Crazyflie::sensor_step() {
+  const double now = time_.now();
+  const double dt = std::max(1e-4, now - t_sensor_);
+  t_sensor_ = now;
+  update_motors(now);
+  // Link loss: the firmware deletes every log block once the link has been silent too long.
+  if (!blocks_.empty() && now - last_rx_ > cfg_.link_timeout_s) blocks_.clear();
+
+  const BodyState b = world_.body(now);
+  const double h = std::max(0.02, b.pos.z - world_.config().platform.sensor_below_com_m);
+  // PMW3901: the motion registers accumulate until read; texture and light set quality and noise.
+  const Surface& s = world_.surface(world_.surface_at(b.pos.x));
+  const double quality = std::clamp(s.optical_texture * cfg_.light, 0.0, 1.0);
+  squal_ = std::clamp(std::round(10 + 140 * quality + 5 * rng_.normal()), 0.0, 255.0);
+  const double px_per_rad = kNpix / kThetaPix;
+  const double sigma_px = 0.08 + 1.6 * (1 - quality) * (1 - quality);
+  const double truth_px = dt * px_per_rad * (b.vel.x / h - b.pitch_rate);
+  flow_accum_[0] += truth_px + sigma_px * rng_.normal();
+  flow_accum_[1] += sigma_px * rng_.normal();
+  for (std::size_t i = 0; i < 2; ++i) {
+    flow_delta_[i] = std::trunc(flow_accum_[i]);
+    flow_accum_[i] -= flow_delta_[i];
+  }
+  // VL53L1 ToF: a new range every 100 ms.
+  if (now >= next_zrange_) {
+    zrange_mm_ = std::clamp(std::round(h * 1000 + 1.5 * rng_.normal()), 0.0, 65535.0);
+    next_zrange_ = now + 0.1;
+  }
+  // Stand-in for the EKF: integrate the accelerometer, pull toward flow with a quality gain.
+  const double v_flow = (flow_delta_[0] / (dt * px_per_rad) + b.pitch_rate) * zrange_mm_ / 1000;
+  v_est_ += (b.acc.x + 0.02 * rng_.normal()) * dt;
+  v_est_ += (0.02 + 0.2 * quality) * (v_flow - v_est_);
+  vbat_ = 4.1 - 0.35 * thrust_ - 2e-5 * now + 0.005 * rng_.normal();
+
+  sensor_timer_.expires_at(time_.at(now + kSensorDt));
+  sensor_timer_.async_wait([this](boost::system::error_code ec) {
+    if (!ec) sensor_step();
+  });
+}
+
+}  // namespace rig::sim

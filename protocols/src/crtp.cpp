@@ -1,0 +1,237 @@
+#include "protocols/crtp.hpp"
+
+#include <cmath>
+#include <cstring>
+
+namespace rig::protocols::crtp {
+namespace {
+
+template <class T>
+void put(std::string& o, T v) {
+  char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  o.append(b, sizeof(T));
+}
+template <class T>
+T get(std::string_view s) {
+  T v{};
+  std::memcpy(&v, s.data(), sizeof(T));
+  return v;
+}
+
+uint16_t to_half(float f) {
+  uint32_t x;
+  std::memcpy(&x, &f, 4);
+  const uint32_t sign = (x >> 16) & 0x8000;
+  const int exp = static_cast<int>((x >> 23) & 0xff) - 127 + 15;
+  uint32_t mant = x & 0x7fffff;
+  if (exp <= 0) return static_cast<uint16_t>(sign);
+  if (exp >= 31) return static_cast<uint16_t>(sign | 0x7c00);
+  return static_cast<uint16_t>(sign | static_cast<uint32_t>(exp) << 10 | (mant >> 13));
+}
+float from_half(uint16_t h) {
+  const uint32_t sign = static_cast<uint32_t>(h & 0x8000) << 16;
+  const int exp = (h >> 10) & 0x1f;
+  const uint32_t mant = h & 0x3ff;
+  if (exp == 0) return sign ? -0.0f : 0.0f;
+  const uint32_t x = sign | static_cast<uint32_t>(exp - 15 + 127) << 23 | mant << 13;
+  float f;
+  std::memcpy(&f, &x, 4);
+  return f;
+}
+
+}  // namespace
+
+std::optional<Packet> parse(std::string_view b) {
+  if (b.empty() || b.size() > 1 + kMaxPayload) return std::nullopt;
+  const auto h = static_cast<uint8_t>(b[0]);
+  return Packet{static_cast<uint8_t>(h >> 4), static_cast<uint8_t>(h & 3), std::string(b.substr(1)), (h & 0x0C) == 0x0C};
+}
+
+int param_size(uint8_t type) { return 1 << (type & 0x03); }
+
+int log_size(uint8_t t) {
+  switch (t & 0x0F) {
+    case ltype::kUint8: case ltype::kInt8: return 1;
+    case ltype::kUint16: case ltype::kInt16: case ltype::kFp16: return 2;
+    case ltype::kUint32: case ltype::kInt32: case ltype::kFloat: return 4;
+    default: return 0;
+  }
+}
+
+void pack_log_value(std::string& o, uint8_t t, double v) {
+  switch (t & 0x0F) {
+    case ltype::kUint8: put<uint8_t>(o, static_cast<uint8_t>(static_cast<int64_t>(v))); break;
+    case ltype::kUint16: put<uint16_t>(o, static_cast<uint16_t>(static_cast<int64_t>(v))); break;
+    case ltype::kUint32: put<uint32_t>(o, static_cast<uint32_t>(static_cast<int64_t>(v))); break;
+    case ltype::kInt8: put<int8_t>(o, static_cast<int8_t>(static_cast<int64_t>(v))); break;
+    case ltype::kInt16: put<int16_t>(o, static_cast<int16_t>(static_cast<int64_t>(v))); break;
+    case ltype::kInt32: put<int32_t>(o, static_cast<int32_t>(static_cast<int64_t>(v))); break;
+    case ltype::kFloat: put<float>(o, static_cast<float>(v)); break;
+    case ltype::kFp16: put<uint16_t>(o, to_half(static_cast<float>(v))); break;
+    default: break;
+  }
+}
+
+std::optional<double> unpack_log_value(std::string_view b, uint8_t t) {
+  if (static_cast<int>(b.size()) < log_size(t) || log_size(t) == 0) return std::nullopt;
+  switch (t & 0x0F) {
+    case ltype::kUint8: return get<uint8_t>(b);
+    case ltype::kUint16: return get<uint16_t>(b);
+    case ltype::kUint32: return get<uint32_t>(b);
+    case ltype::kInt8: return get<int8_t>(b);
+    case ltype::kInt16: return get<int16_t>(b);
+    case ltype::kInt32: return get<int32_t>(b);
+    case ltype::kFloat: return get<float>(b);
+    case ltype::kFp16: return from_half(get<uint16_t>(b));
+    default: return std::nullopt;
+  }
+}
+
+void pack_param_value(std::string& o, uint8_t t, double v) {
+  const bool fl = t & 0x04, un = t & 0x08;
+  const int n = param_size(t);
+  if (fl) {
+    if (n == 4) put<float>(o, static_cast<float>(v));
+    else if (n == 8) put<double>(o, v);
+    else put<uint16_t>(o, to_half(static_cast<float>(v)));
+    return;
+  }
+  const auto i = static_cast<int64_t>(v);
+  if (n == 1) un ? put<uint8_t>(o, static_cast<uint8_t>(i)) : put<int8_t>(o, static_cast<int8_t>(i));
+  if (n == 2) un ? put<uint16_t>(o, static_cast<uint16_t>(i)) : put<int16_t>(o, static_cast<int16_t>(i));
+  if (n == 4) un ? put<uint32_t>(o, static_cast<uint32_t>(i)) : put<int32_t>(o, static_cast<int32_t>(i));
+  if (n == 8) put<int64_t>(o, i);
+}
+
+std::optional<double> unpack_param_value(std::string_view b, uint8_t t) {
+  const int n = param_size(t);
+  if (static_cast<int>(b.size()) != n) return std::nullopt;
+  if (t & 0x04) {
+    if (n == 4) return get<float>(b);
+    if (n == 8) return get<double>(b);
+    if (n == 2) return from_half(get<uint16_t>(b));
+    return std::nullopt;
+  }
+  const bool un = t & 0x08;
+  if (n == 1) return un ? static_cast<double>(get<uint8_t>(b)) : get<int8_t>(b);
+  if (n == 2) return un ? static_cast<double>(get<uint16_t>(b)) : get<int16_t>(b);
+  if (n == 4) return un ? static_cast<double>(get<uint32_t>(b)) : get<int32_t>(b);
+  return static_cast<double>(get<int64_t>(b));
+}
+
+std::string encode_toc_item(const TocItem& t) {
+  std::string o(1, '\x02');
+  put<uint16_t>(o, t.id);
+  o += static_cast<char>(t.type);
+  o += t.group;
+  o += '\0';
+  o += t.name;
+  o += '\0';
+  return o;
+}
+
+std::optional<TocItem> decode_toc_item(std::string_view d) {
+  if (d.size() < 6 || d[0] != 2) return std::nullopt;
+  TocItem t;
+  t.id = get<uint16_t>(d.substr(1));
+  t.type = static_cast<uint8_t>(d[3]);
+  const auto g_end = d.find('\0', 4);
+  if (g_end == std::string_view::npos) return std::nullopt;
+  const auto n_end = d.find('\0', g_end + 1);
+  if (n_end == std::string_view::npos) return std::nullopt;
+  t.group = std::string(d.substr(4, g_end - 4));
+  t.name = std::string(d.substr(g_end + 1, n_end - g_end - 1));
+  return t;
+}
+
+std::optional<LogData> decode_log_data(std::string_view d) {
+  if (d.size() < 4) return std::nullopt;
+  LogData l;
+  l.block = static_cast<uint8_t>(d[0]);
+  l.timestamp_ms = static_cast<uint8_t>(d[1]) | static_cast<uint32_t>(static_cast<uint8_t>(d[2])) << 8 |
+                   static_cast<uint32_t>(static_cast<uint8_t>(d[3])) << 16;
+  l.values = std::string(d.substr(4));
+  return l;
+}
+
+std::string encode_log_data(const LogData& l) {
+  std::string o(1, static_cast<char>(l.block));
+  o += static_cast<char>(l.timestamp_ms & 0xff);
+  o += static_cast<char>((l.timestamp_ms >> 8) & 0xff);
+  o += static_cast<char>((l.timestamp_ms >> 16) & 0xff);
+  return o + l.values;
+}
+
+namespace cpx {
+
+std::string cts() { return std::string("\xff\x00", 2); }
+
+std::string encode(const Message& m) {
+  std::string wire;
+  wire += static_cast<char>((m.last ? 0x40 : 0) | (m.source & 7) << 3 | (m.destination & 7));
+  wire += static_cast<char>(m.function & 0x3f);
+  wire += m.data;
+  std::string f;
+  f += '\xff';
+  f += static_cast<char>(wire.size());
+  f += wire;
+  uint8_t x = 0;
+  for (char c : f) x ^= static_cast<uint8_t>(c);
+  f += static_cast<char>(x);
+  return f;
+}
+
+void Decoder::feed(std::string_view b) {
+  buf_.append(b);
+  std::size_t p = 0;
+  while (p < buf_.size()) {
+    if (static_cast<uint8_t>(buf_[p]) != 0xff) {
+      ++resyncs_;
+      ++p;
+      continue;
+    }
+    if (p + 2 > buf_.size()) break;
+    const auto len = static_cast<uint8_t>(buf_[p + 1]);
+    if (len == 0) {
+      out_.push_back(Item{true, {}});
+      p += 2;
+      continue;
+    }
+    if (len < 2 || len > kMaxWire) {
+      ++resyncs_;
+      ++p;
+      continue;
+    }
+    if (p + 2 + len + 1 > buf_.size()) break;
+    uint8_t x = 0;
+    for (std::size_t i = p; i < p + 2 + len; ++i) x ^= static_cast<uint8_t>(buf_[i]);
+    if (x != static_cast<uint8_t>(buf_[p + 2 + len])) {
+      ++checksum_errors_;
+      ++p;
+      continue;
+    }
+    Item it;
+    const auto h0 = static_cast<uint8_t>(buf_[p + 2]), h1 = static_cast<uint8_t>(buf_[p + 3]);
+    it.message.last = (h0 & 0x40) != 0;
+    it.message.source = (h0 >> 3) & 7;
+    it.message.destination = h0 & 7;
+    it.message.function = h1 & 0x3f;
+    it.message.data = buf_.substr(p + 4, len - 2);
+    out_.push_back(std::move(it));
+    p += 2 + len + 1;
+  }
+  buf_.erase(0, p);
+}
+
+std::optional<Decoder::Item> Decoder::poll() {
+  if (next_ >= out_.size()) {
+    out_.clear();
+    next_ = 0;
+    return std::nullopt;
+  }
+  return std::move(out_[next_++]);
+}
+
+}  // namespace cpx
+}  // namespace rig::protocols::crtp

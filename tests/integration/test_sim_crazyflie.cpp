@@ -1,0 +1,279 @@
+// The simulated Crazyflie over real UDP (and CPX on its pseudo-terminal), driven the way cflib
+// drives it (protocols/docs/crtp-notes.md §1.2): golden request/reply packets, TOCs, params,
+// log blocks and their errors, motor thrust into the world, flow quality by surface, link loss,
+// the e-stop watchdog and the motorPowerSet bypass.
+#include <catch2/catch.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <map>
+
+#include "protocols/crtp.hpp"
+#include "sim_process.hpp"
+
+namespace crtp = rig::protocols::crtp;
+
+namespace {
+
+const std::string kConfig = std::string(RIG_SOURCE_DIR) + "/fixtures/sim.json";
+
+std::string hex(const std::string& s) {
+  static const char* d = "0123456789abcdef";
+  std::string o;
+  for (unsigned char c : s) o += std::string{d[c >> 4], d[c & 15], ' '};
+  return o.empty() ? o : o.substr(0, o.size() - 1);
+}
+std::string bytes(std::initializer_list<int> b) {
+  std::string s;
+  for (int x : b) s += static_cast<char>(x);
+  return s;
+}
+
+class Link {
+ public:
+  explicit Link(const std::string& hostport) {
+    fd_ = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = htons(static_cast<uint16_t>(std::stoi(hostport.substr(hostport.find(':') + 1))));
+    ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  }
+  ~Link() { ::close(fd_); }
+  void send(const std::string& d) { ::send(fd_, d.data(), d.size(), 0); }
+  /// Next datagram whose first byte (header, link bits ignored) is in `headers`; "" on timeout.
+  std::string recv(std::initializer_list<int> headers, int ms = 2000) {
+    char buf[64];
+    for (int waited = 0; waited < ms;) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) {
+        waited += 50;
+        continue;
+      }
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+      if (n <= 0) continue;
+      for (int h : headers)
+        if ((static_cast<uint8_t>(buf[0]) | 0x0C) == (h | 0x0C)) return std::string(buf, static_cast<std::size_t>(n));
+    }
+    return {};
+  }
+  std::string request(const std::string& d, int reply_header) {
+    send(d);
+    return recv({reply_header});
+  }
+
+ private:
+  int fd_;
+};
+
+struct Toc {
+  uint32_t crc = 0;
+  std::map<std::string, crtp::TocItem> items;  // "group.name"
+};
+
+Toc fetch_toc(Link& l, int port) {
+  const int req = port << 4 | 0x0C, rep = port << 4;
+  const std::string info = l.request(bytes({req, 3}), rep);
+  REQUIRE(info.size() >= 8);
+  uint16_t n = 0;
+  Toc t;
+  std::memcpy(&n, info.data() + 2, 2);
+  std::memcpy(&t.crc, info.data() + 4, 4);
+  for (uint16_t id = 0; id < n; ++id) {
+    const std::string r = l.request(bytes({req, 2, id & 0xff, id >> 8}), rep);
+    const auto item = crtp::decode_toc_item(std::string_view(r).substr(1));
+    REQUIRE(item);
+    CHECK(item->id == id);
+    CHECK(r.back() == '\0');  // cflib drops the last byte of the name field
+    t.items[item->group + "." + item->name] = *item;
+  }
+  return t;
+}
+
+// cflib's connect: link source, protocol version, log reset, log TOC, memories, param TOC.
+std::pair<Toc, Toc> connect(Link& l) {
+  const std::string src = l.request(bytes({0xFD, 0x00}), 0xF1);
+  REQUIRE(src.size() == 31);
+  CHECK(src.substr(1, 18) == "Bitcraze Crazyflie");
+  const std::string ver = l.request(bytes({0xDD, 0x00}), 0xD1);
+  CHECK(hex(ver) == "dd 00 0c 00 00 00");  // protocol version 12 (reused packet keeps cflib's bits)
+  CHECK(hex(l.request(bytes({0x5D, 0x05}), 0x51)) == "5d 05 00 00");
+  Toc log = fetch_toc(l, 5);
+  CHECK(hex(l.request(bytes({0x4C, 0x01}), 0x40)) == "40 01 00");
+  Toc param = fetch_toc(l, 2);
+  CHECK(log.crc != param.crc);  // cflib's TOC cache is keyed on the CRC alone
+  return {log, param};
+}
+
+double truth(const rig::test::SimProcess& sim, const char* key) {
+  return rig::test::control(sim.path("control"), {{"cmd", "truth"}})[key].get<double>();
+}
+
+}  // namespace
+
+TEST_CASE("cflib's connect sequence: scan, TOCs, every param read with exact value sizes") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  l.send(std::string(1, '\xff'));
+  CHECK(hex(l.recv({0xFF})) == "ff");
+  auto [log, param] = connect(l);
+  for (const char* v : {"motion.deltaX", "motion.deltaY", "motion.squal", "range.zrange", "stateEstimate.vx",
+                        "stateEstimate.vy", "stateEstimate.vz", "gyro.x", "gyro.y", "gyro.z", "acc.x", "acc.y",
+                        "acc.z", "pm.vbat"}) {
+    INFO(v);
+    CHECK(log.items.count(v));
+  }
+  CHECK(log.items["motion.deltaX"].type == crtp::ltype::kInt16);
+  CHECK(log.items["range.zrange"].type == crtp::ltype::kUint16);
+  CHECK(param.items["motorPowerSet.enable"].type == 0x28);
+  CHECK(param.items["motorPowerSet.m1"].type == 0x29);
+  for (const auto& [name, item] : param.items) {
+    const std::string r = l.request(bytes({0x2D, item.id & 0xff, item.id >> 8}), 0x21);
+    INFO(name);
+    REQUIRE(r.size() == 4u + static_cast<std::size_t>(crtp::param_size(item.type)));
+    CHECK(r[3] == 0);
+  }
+  // Unknown ids: the firmware's ENOENT forms.
+  CHECK(hex(l.request(bytes({0x2D, 0xFF, 0x7F}), 0x21)) == "2d ff 7f 02");
+  CHECK(hex(l.request(bytes({0x2C, 0x02, 0xFF, 0x7F}), 0x20)) == "20 02");
+}
+
+TEST_CASE("motorPowerSet drives the world's thrust; read-only params get no reply") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const auto m1 = param.items["motorPowerSet.m1"].id, en = param.items["motorPowerSet.enable"].id;
+  const std::string w1 = bytes({0x2E, m1 & 0xff, m1 >> 8, 0x30, 0x75});  // m1 = 30000
+  CHECK(l.request(w1, 0x22) == w1);  // the write is echoed unchanged
+  CHECK(truth(sim, "thrust") == Approx(0.0));
+  CHECK(l.request(bytes({0x2E, en & 0xff, en >> 8, 2}), 0x22).size() == 4);  // enable=2: m1 to all
+  CHECK(truth(sim, "thrust") == Approx(30000.0 / 65535).epsilon(1e-6));
+  const auto ro = param.items["deck.bcFlow2"].id;
+  l.send(bytes({0x2E, ro & 0xff, ro >> 8, 0}));
+  CHECK(l.recv({0x22}, 300).empty());
+  // Set-by-name on a read-only param answers EACCES.
+  std::string byname = std::string("\x2F\x00", 2) + "deck" + '\0' + "bcFlow2" + '\0' + '\x08' + '\x00';
+  const std::string r = l.request(byname, 0x23);
+  CHECK(static_cast<int>(r.back()) == 13);
+}
+
+TEST_CASE("log blocks: create and start, data at the period with the 24-bit timestamp, errno replies") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const auto squal = log.items["motion.squal"].id, zr = log.items["range.zrange"].id, vx = log.items["stateEstimate.vx"].id;
+  const std::string create = bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8, 0x22, zr & 0xff, zr >> 8,
+                                    0x77, vx & 0xff, vx >> 8});
+  CHECK(hex(l.request(create, 0x51)) == "5d 06 01 00");
+  CHECK(hex(l.request(create, 0x51)) == "5d 06 01 11");  // EEXIST
+  CHECK(hex(l.request(bytes({0x5D, 0x06, 0x02, 0x77, 0xFE, 0x7F}), 0x51)) == "5d 06 02 02");  // ENOENT
+  std::string big = bytes({0x5D, 0x06, 0x03});
+  for (int i = 0; i < 7; ++i) big += bytes({0x77, vx & 0xff, vx >> 8});  // 28 bytes > 26
+  CHECK(hex(l.request(big, 0x51)) == "5d 06 03 07");  // E2BIG
+  CHECK(hex(l.request(bytes({0x5D, 0x03, 0x09, 5}), 0x51)) == "5d 03 09 02");
+  CHECK(hex(l.request(bytes({0x5D, 0x03, 0x01, 5}), 0x51)) == "5d 03 01 00");  // every 50 ms
+  std::vector<crtp::LogData> data;
+  while (data.size() < 10) {
+    const std::string d = l.recv({0x52});
+    REQUIRE(!d.empty());
+    const auto ld = crtp::decode_log_data(std::string_view(d).substr(1));
+    REQUIRE(ld);
+    REQUIRE(ld->values.size() == 7u);  // u8 + u16 + float
+    data.push_back(*ld);
+  }
+  for (std::size_t i = 1; i < data.size(); ++i) {
+    CHECK(((data[i].timestamp_ms - data[i - 1].timestamp_ms) & 0xFFFFFF) == Approx(50).margin(3));
+  }
+  const double zrange = *crtp::unpack_log_value(std::string_view(data.back().values).substr(1, 2), crtp::ltype::kUint16);
+  CHECK(zrange == Approx(560).margin(10));  // mm, the flow deck's ToF at 0.56 m
+  CHECK(hex(l.request(bytes({0x5D, 0x04, 0x01}), 0x51)) == "5d 04 01 00");
+  CHECK(hex(l.request(bytes({0x5D, 0x00, 0x01}), 0x51)) == "5d 00 01 08");  // V1 create: ENOEXEC
+}
+
+TEST_CASE("optical flow quality follows the surface: poor on the table, good on carpet") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const auto squal = log.items["motion.squal"].id;
+  l.request(bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8}), 0x51);
+  l.request(bytes({0x5D, 0x03, 0x01, 1}), 0x51);  // every 10 ms
+  auto mean_squal = [&] {
+    double s = 0;
+    for (int i = 0; i < 20; ++i) {
+      const std::string d = l.recv({0x52});
+      REQUIRE(d.size() == 6);
+      s += static_cast<uint8_t>(d[5]);
+    }
+    return s / 20;
+  };
+  const double table = mean_squal();
+  REQUIRE(rig::test::control(sim.path("control"), {{"cmd", "surface"}, {"name", "carpet"}})["ok"]);
+  l.recv({0x52});  // one more period so the switch has reached the sensor
+  l.recv({0x52});
+  const double carpet = mean_squal();
+  INFO("squal table " << table << " carpet " << carpet);
+  CHECK(table < 40);
+  CHECK(carpet > 100);
+}
+
+TEST_CASE("link loss deletes log blocks; the e-stop watchdog locks but motorPowerSet bypasses it") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const auto squal = log.items["motion.squal"].id;
+  l.request(bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8}), 0x51);
+  l.request(bytes({0x5D, 0x03, 0x01, 5}), 0x51);
+  REQUIRE_FALSE(l.recv({0x52}).empty());
+  // Silence from the host: after the 1000 ms link timeout the firmware drops every block.
+  std::string last;
+  for (int i = 0; i < 100; ++i) {
+    last = l.recv({0x52}, 400);
+    if (last.empty()) break;
+  }
+  CHECK(last.empty());
+  CHECK(truth(sim, "cf_log_blocks") == 0);
+
+  // E-stop watchdog armed, then never refreshed: locked.
+  const auto m1 = param.items["motorPowerSet.m1"].id, en = param.items["motorPowerSet.enable"].id;
+  l.request(bytes({0x2E, m1 & 0xff, m1 >> 8, 0x10, 0x27}), 0x22);  // 10000
+  l.request(bytes({0x2E, en & 0xff, en >> 8, 2}), 0x22);
+  l.send(bytes({0x9D, 0x04}));
+  uint16_t bits = 0;
+  for (int i = 0; i < 500 && !(bits & 64); ++i) {
+    const std::string r = l.request(bytes({0x9C, 0x0C}), 0x90);
+    REQUIRE(r.size() == 4);
+    std::memcpy(&bits, r.data() + 2, 2);
+  }
+  CHECK((bits & 64) != 0);  // locked
+  CHECK((bits & 8) == 0);   // cannot fly
+  CHECK(truth(sim, "thrust") == Approx(10000.0 / 65535).epsilon(1e-6));  // motorPowerSet still applies
+}
+
+TEST_CASE("CRTP over CPX on the serial link: sync tokens, system packets, a request") {
+  rig::test::SimProcess sim(kConfig);
+  rig::test::SerialClient s(sim.path("cf_serial"));
+  const std::string hello = s.read_until([](const std::string& b) { return b.find(std::string("\xff\x00", 2)) != std::string::npos; });
+  REQUIRE_FALSE(hello.empty());
+  s.write(crtp::cpx::cts());
+  s.write(std::string("\xff\x04\x19\x01\x21\x01\xc3", 7));  // enable the CRTP bridge
+  s.write(std::string("\xff\x04\x19\x01\x20\x01\xc2", 7));  // client connected
+  s.write(crtp::cpx::encode({crtp::cpx::kHost, crtp::cpx::kStm32, crtp::cpx::kCrtp, true, std::string("\xfd\x00", 2)}));
+  crtp::cpx::Decoder dec;
+  std::optional<crtp::cpx::Message> reply;
+  s.read_until([&](const std::string& b) {
+    dec = crtp::cpx::Decoder{};
+    dec.feed(b);
+    while (auto it = dec.poll())
+      if (!it->cts) reply = it->message;
+    return reply.has_value();
+  });
+  REQUIRE(reply);
+  CHECK(reply->function == crtp::cpx::kCrtp);
+  CHECK(reply->source == crtp::cpx::kStm32);
+  CHECK(reply->data.substr(1, 18) == "Bitcraze Crazyflie");
+}
