@@ -41,6 +41,7 @@ rig_add_integration_test(test_sim_evalkit SOURCES integration/test_sim_evalkit.c
 rig_add_integration_test(test_sim_stand SOURCES integration/test_sim_stand.cpp LIBS rig::protocols)
 rig_add_integration_test(test_sim_natnet SOURCES integration/test_sim_natnet.cpp)
 rig_add_integration_test(test_sim_crazyflie SOURCES integration/test_sim_crazyflie.cpp LIBS rig::protocols)
+rig_add_integration_test(test_sim_lifecycle SOURCES integration/test_sim_lifecycle.cpp LIBS rig::protocols)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.

@@ -13,3 +13,10 @@ rig_add_bench(bench_signal_model)
 
 add_test(NAME calibration.paper_table COMMAND bench_paper_table --check)
 set_tests_properties(calibration.paper_table PROPERTIES TIMEOUT 300 LABELS "calibration")
+
+add_executable(bench_sim_load bench_sim_load.cpp)
+target_link_libraries(bench_sim_load PRIVATE rig::warnings rig_test_sim)
+target_include_directories(bench_sim_load PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_compile_definitions(bench_sim_load PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(bench_sim_load PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+add_dependencies(bench_sim_load rig-sim)

@@ -51,5 +51,16 @@ expect 2 "field 'pulses.samples'" -- "$bin/rig-synth" --scenario "$tmp/bad.json"
 echo '{"name": "x",' >"$tmp/broken.json"
 expect 2 "not valid JSON" -- "$bin/rig-synth" --scenario "$tmp/broken.json" --out "$tmp/x"
 
+# rig-sim refuses bad options and configuration with a one-line reason and exit status 2.
+expect 2 "--config FILE is required" -- "$bin/rig-sim"
+expect 2 "unknown option '--turbo'" -- "$bin/rig-sim" --config "$src/fixtures/sim.json" --turbo
+expect 2 "cannot open file" -- "$bin/rig-sim" --config "$tmp/none.json"
+expect 2 "--seed 'abc' is not a number" -- "$bin/rig-sim" --config "$src/fixtures/sim.json" --seed abc
+sed 's/"height_m": 0.56/"height_m": -3/' "$src/fixtures/sim.json" >"$tmp/sim_bad.json"
+cp -r "$src/fixtures/surfaces" "$tmp/surfaces"
+expect 2 "field 'world.height_m'" -- "$bin/rig-sim" --config "$tmp/sim_bad.json"
+sed 's/"surface": "table"/"surface": "velvet"/' "$src/fixtures/sim.json" >"$tmp/sim_bad2.json"
+expect 2 "unknown surface 'velvet'" -- "$bin/rig-sim" --config "$tmp/sim_bad2.json"
+
 [ "$failures" -eq 0 ] && echo "cli tools: all checks passed"
 exit "$failures"
