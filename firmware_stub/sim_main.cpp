@@ -220,6 +220,10 @@ int main(int argc, char** argv) {
             if (dev == "crazyflie") {
               if (kind == "link-loss") {
                 cf.link_loss(num_field(req, "ms") / 1e3);
+              } else if (kind == "drop") {
+                cf_serial.endpoint().drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
+              } else if (kind == "reconnect") {
+                cf_serial.endpoint().reopen();
               } else {
                 throw std::runtime_error("field 'kind': unknown crazyflie fault '" + kind + "'");
               }

@@ -27,6 +27,7 @@ rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics 
 rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_scoring SOURCES unit/test_scoring.cpp LIBS rig::analysis)
 rig_add_test(test_scenario SOURCES unit/test_scenario.cpp LIBS rig::sim_acoustics rig::analysis)
+rig_add_test(test_world SOURCES unit/test_world.cpp LIBS rig::sim_world)
 
 # Integration: rig-sim as a process, devices over their real transports.
 add_library(rig_test_sim STATIC support/sim_process.cpp)
@@ -42,6 +43,7 @@ rig_add_integration_test(test_sim_stand SOURCES integration/test_sim_stand.cpp L
 rig_add_integration_test(test_sim_natnet SOURCES integration/test_sim_natnet.cpp)
 rig_add_integration_test(test_sim_crazyflie SOURCES integration/test_sim_crazyflie.cpp LIBS rig::protocols)
 rig_add_integration_test(test_sim_lifecycle SOURCES integration/test_sim_lifecycle.cpp LIBS rig::protocols)
+rig_add_integration_test(test_sim_faults SOURCES integration/test_sim_faults.cpp LIBS rig::protocols)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.
