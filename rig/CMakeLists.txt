@@ -1,2 +1,5 @@
+add_subdirectory(core)
+add_subdirectory(transport)
+add_subdirectory(devices)
 add_subdirectory(analysis)
 add_subdirectory(tools)

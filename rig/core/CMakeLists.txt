@@ -1,0 +1,1 @@
+rig_add_library(core SOURCES src/core.cpp)

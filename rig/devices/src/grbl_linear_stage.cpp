@@ -1,0 +1,236 @@
+#include "rig/devices/grbl_linear_stage.hpp"
+
+#include <chrono>
+
+#include "rig/core/time.hpp"
+#include <cmath>
+#include <cstdio>
+
+namespace rig::devices {
+namespace g = protocols::grbl;
+using namespace std::chrono;
+
+namespace {
+double now_s() { return duration<double>(steady_clock::now().time_since_epoch()).count(); }
+std::string num(double v) { return g::format_number(v, 3); }
+}  // namespace
+
+GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg)
+    : io_(io), cfg_(std::move(cfg)), link_(io), timeout_(io), poll_timer_(io), sync_timer_(io) {}
+
+GrblLinearStage::~GrblLinearStage() {
+  *alive_ = false;
+  link_.close();
+}
+
+void GrblLinearStage::fault(std::string reason) {
+  health_ = {HealthLevel::kFaulted, "stand: " + std::move(reason)};
+}
+
+void GrblLinearStage::connect(Done done) {
+  if (auto s = link_.open(cfg_.path, cfg_.baud); !s) {
+    fault(s.error().message);
+    return done(s.error());
+  }
+  link_.start([this](std::string_view b) { on_data(b); },
+              [this](const Error& e) {
+                fault(e.message);
+                lifecycle_ = Lifecycle::kUnconfigured;
+                fail_all(e);
+              });
+  // Synchronise on the banner that answers our own soft reset.
+  on_banner_ = [this, done = std::move(done)](Status s) {
+    if (!s) return done(s);
+    lifecycle_ = Lifecycle::kInactive;
+    health_ = {};
+    poll();
+    done(ok_status());
+  };
+  rx_.clear();
+  link_.write(std::string(1, static_cast<char>(g::rt::kReset)));
+  sync_timer_.expires_after(rig::seconds(3.0));
+  sync_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+    if (ec || !*alive || !on_banner_) return;
+    fault("no Grbl banner within 3 s of a soft reset on " + cfg_.path);
+    std::exchange(on_banner_, nullptr)(Error{Errc::kTimeout, health_.reason});
+  });
+}
+
+void GrblLinearStage::on_data(std::string_view b) {
+  rx_.append(b);
+  std::size_t p;
+  while ((p = rx_.find('\n')) != std::string::npos) {
+    std::string line = rx_.substr(0, p);
+    rx_.erase(0, p + 1);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (!line.empty()) on_line(line);
+  }
+  if (rx_.size() > 4096) rx_.clear();  // garbage without line ends
+}
+
+void GrblLinearStage::on_line(std::string_view line) {
+  const auto r = g::classify(line);
+  if (std::holds_alternative<g::Ok>(r)) return complete_head(ok_status());
+  if (auto* e = std::get_if<g::Error>(&r)) {
+    const std::string head = queue_.empty() ? "" : queue_.front().line;
+    return complete_head(Error{Errc::kRejected, "stand: '" + head + "': error:" + std::to_string(e->code) + " (" +
+                                                    g::error_text(e->code) + ")"});
+  }
+  if (auto* a = std::get_if<g::Alarm>(&r)) {
+    fault("ALARM:" + std::to_string(a->code) + " (" + g::alarm_text(a->code) + ")");
+    state_.state = "Alarm";
+    lifecycle_ = Lifecycle::kInactive;
+    return fail_all(Error{Errc::kRejected, health_.reason});
+  }
+  if (auto* s = std::get_if<g::Status>(&r)) {
+    state_.state = s->state;
+    state_.substate = s->substate;
+    state_.x_mm = s->pos[0];
+    state_.z_mm = s->pos[2];
+    state_.feed_mm_min = s->feed;
+    state_.pins = s->pins;
+    state_.stamp_s = now_s();
+    return;
+  }
+  if (std::holds_alternative<g::Banner>(r)) {
+    if (on_banner_) {
+      sync_timer_.cancel();
+      in_flight_ = false;
+      queue_.clear();
+      std::exchange(on_banner_, nullptr)(ok_status());
+      return;
+    }
+    // Nobody asked for a reset: the controller rebooted (power, USB re-enumeration, watchdog).
+    lifecycle_ = Lifecycle::kInactive;
+    fault("controller reset unexpectedly (banner received)");
+    return fail_all(Error{Errc::kDisconnected, health_.reason});
+  }
+  // [MSG:…], [GC:…], settings and the like: informational here.
+}
+
+void GrblLinearStage::command(std::string line, Done done, double timeout_s) {
+  if (!link_.is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
+  if (line.size() >= g::kLineBuffer) return done(Error{Errc::kInvalidArgument, "stand: line longer than 79 characters"});
+  queue_.push_back({std::move(line), std::move(done), timeout_s > 0 ? timeout_s : cfg_.command_timeout_s});
+  send_next();
+}
+
+void GrblLinearStage::send_next() {
+  if (in_flight_ || queue_.empty() || on_banner_) return;
+  in_flight_ = true;
+  const Pending& p = queue_.front();
+  link_.write(p.line + "\n");
+  timeout_.expires_after(rig::seconds(p.timeout_s));
+  timeout_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+    if (ec || !*alive || !in_flight_) return;
+    health_ = {HealthLevel::kDegraded, "stand: no reply to '" + queue_.front().line + "' within " +
+                                           num(queue_.front().timeout_s) + " s"};
+    complete_head(Error{Errc::kTimeout, health_.reason});
+  });
+}
+
+void GrblLinearStage::complete_head(Status s) {
+  if (!in_flight_ || queue_.empty()) return;  // e.g. the ok after a reset for a line we dropped
+  timeout_.cancel();
+  in_flight_ = false;
+  Done d = std::move(queue_.front().done);
+  queue_.pop_front();
+  d(std::move(s));
+  send_next();
+}
+
+void GrblLinearStage::fail_all(const Error& e) {
+  timeout_.cancel();
+  in_flight_ = false;
+  auto q = std::move(queue_);
+  queue_.clear();
+  for (auto& p : q) p.done(e);
+}
+
+void GrblLinearStage::poll() {
+  if (!link_.is_open()) return;
+  link_.write("?");
+  poll_timer_.expires_after(rig::seconds(cfg_.poll_period_s));
+  poll_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+    if (!ec && *alive) poll();
+  });
+}
+
+void GrblLinearStage::home(Done done) {
+  command("$H", [this, done = std::move(done)](Status s) {
+    if (s) {
+      lifecycle_ = Lifecycle::kActive;
+      health_ = {};
+    }
+    done(std::move(s));
+  }, cfg_.homing_timeout_s);
+}
+
+void GrblLinearStage::unlock(Done done) {
+  command("$X", [this, done = std::move(done)](Status s) {
+    if (s) {
+      lifecycle_ = Lifecycle::kActive;
+      health_ = {};
+    }
+    done(std::move(s));
+  });
+}
+
+void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Done done) {
+  const auto& L = cfg_.limits;
+  if (lifecycle_ != Lifecycle::kActive) {
+    return done(Error{Errc::kInvalidArgument, "stand: not active (home or unlock first)"});
+  }
+  if (!(x >= L.x_min_mm && x <= L.x_max_mm)) {
+    return done(Error{Errc::kInvalidArgument, "stand: X " + num(x) + " mm is outside the soft limits [" +
+                                                  num(L.x_min_mm) + ", " + num(L.x_max_mm) + "]"});
+  }
+  if (z && (!cfg_.has_z || !(*z >= L.z_min_mm && *z <= L.z_max_mm))) {
+    return done(Error{Errc::kInvalidArgument, cfg_.has_z ? "stand: Z " + num(*z) + " mm is outside the soft limits"
+                                                         : "stand: this stand has no Z axis"});
+  }
+  if (!(feed > 0 && feed <= L.max_feed_mm_min)) {
+    return done(Error{Errc::kInvalidArgument, "stand: feed " + num(feed) + " mm/min is outside (0, " +
+                                                  num(L.max_feed_mm_min) + "]"});
+  }
+  const double dist = std::hypot(x - state_.x_mm, z ? *z - state_.z_mm : 0.0);
+  const double motion_timeout = dist / feed * 60 * 1.5 + 5.0;
+  std::string line = "G90 G1 X" + num(x) + (z ? " Z" + num(*z) : "") + " F" + g::format_number(feed, 0);
+  auto shared = std::make_shared<Done>(std::move(done));
+  command(line, [this, shared, motion_timeout](Status s) {
+    if (!s) return (*shared)(std::move(s));
+    command("G4 P0.01", [shared](Status b) { (*shared)(std::move(b)); }, motion_timeout);  // motion-done barrier
+  });
+}
+
+void GrblLinearStage::feed_hold() {
+  link_.write(std::string(1, static_cast<char>(g::rt::kFeedHold)));
+  fail_all(Error{Errc::kCancelled, "stand: feed hold"});
+}
+
+void GrblLinearStage::reset(Done done) {
+  if (!link_.is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
+  fail_all(Error{Errc::kCancelled, "stand: soft reset"});
+  on_banner_ = [this, done = std::move(done)](Status s) {
+    lifecycle_ = Lifecycle::kInactive;
+    done(std::move(s));
+  };
+  link_.write(std::string(1, static_cast<char>(g::rt::kReset)));
+  sync_timer_.expires_after(rig::seconds(3.0));
+  sync_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+    if (ec || !*alive || !on_banner_) return;
+    fault("no banner within 3 s of a soft reset");
+    std::exchange(on_banner_, nullptr)(Error{Errc::kTimeout, health_.reason});
+  });
+}
+
+void GrblLinearStage::close() {
+  poll_timer_.cancel();
+  timeout_.cancel();
+  sync_timer_.cancel();
+  fail_all(Error{Errc::kCancelled, "stand: closed"});
+  link_.close();
+  lifecycle_ = Lifecycle::kUnconfigured;
+}
+
+}  // namespace rig::devices

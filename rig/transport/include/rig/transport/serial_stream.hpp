@@ -1,0 +1,51 @@
+#pragma once
+// A serial link on the io_context: boost::asio::serial_port for real USB/UART ports and
+// pseudo-terminals alike (libserialport cannot open ptys; architecture.md §2). Raw 8N1 at the
+// given baud, input flushed on open (stale bytes from before we came are not ours).
+// Threading: I/O thread only. Errors: open() returns them; read/write failures go to on_error
+// once, and the stream closes itself (Disconnected).
+
+#include <deque>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/serial_port.hpp>
+
+#include "rig/core/result.hpp"
+
+namespace rig::transport {
+
+class SerialStream {
+ public:
+  using OnData = std::function<void(std::string_view)>;
+  using OnError = std::function<void(const Error&)>;
+
+  explicit SerialStream(boost::asio::io_context& io) : io_(io) {}
+  ~SerialStream();
+
+  Status open(const std::string& path, unsigned baud);
+  void start(OnData on_data, OnError on_error);
+  void write(std::string bytes);
+  void close();
+  bool is_open() const { return port_ && port_->is_open(); }
+  const std::string& path() const { return path_; }
+
+ private:
+  void read_loop();
+  void pump();
+  void fail(const std::string& what, const boost::system::error_code& ec);
+
+  boost::asio::io_context& io_;
+  std::unique_ptr<boost::asio::serial_port> port_;
+  std::string path_;
+  OnData on_data_;
+  OnError on_error_;
+  std::deque<std::string> out_;
+  bool writing_ = false;
+  std::array<char, 4096> buf_{};
+  std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+};
+
+}  // namespace rig::transport

@@ -1,0 +1,110 @@
+// GrblLinearStage against rig-sim's stand over the real pseudo-terminal: connect synchronised on
+// the banner, homing, moves that complete when the motion ends, soft-limit refusal before anything
+// is sent, error:N as Rejected, alarms fault the device, stalls time out, a vanished port is
+// Disconnected. Every wait runs the io_context until the operation's completion fires.
+#include <catch2/catch.hpp>
+
+#include <boost/asio/io_context.hpp>
+
+#include "rig/devices/grbl_linear_stage.hpp"
+#include "sim_process.hpp"
+
+using namespace rig;
+
+namespace {
+const std::string kConfig = std::string(RIG_SOURCE_DIR) + "/fixtures/sim.json";
+
+struct Harness {
+  boost::asio::io_context io;
+  // Runs the io_context until `done` was called (bounded, so a hang fails instead of blocking).
+  Status wait(const std::function<void(devices::LinearStage::Done)>& op, double limit_s = 30) {
+    std::optional<Status> result;
+    op([&](Status s) { result = std::move(s); });
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
+    while (!result && std::chrono::steady_clock::now() < end) {
+      io.restart();
+      io.run_for(std::chrono::milliseconds(20));
+    }
+    REQUIRE(result);
+    return *result;
+  }
+  void run_for(int ms) {
+    io.restart();
+    io.run_for(std::chrono::milliseconds(ms));
+  }
+};
+
+devices::GrblConfig config(const test::SimProcess& sim) {
+  devices::GrblConfig c;
+  c.path = sim.path("stand");
+  c.limits = {-800, 0, -400, 0, 90000};
+  return c;
+}
+}  // namespace
+
+TEST_CASE("Grbl driver: connect, home, move, and the state follows") {
+  test::SimProcess sim(kConfig);
+  Harness h;
+  devices::GrblLinearStage stand(h.io, config(sim));
+  REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+  CHECK(stand.lifecycle() == Lifecycle::kInactive);
+  // Boots into Alarm (homing enabled): a move is refused before anything is sent.
+  const Status refused = h.wait([&](auto d) { stand.move_to(-100, std::nullopt, 6000, d); });
+  REQUIRE_FALSE(refused);
+  CHECK(refused.error().code == Errc::kInvalidArgument);
+  REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
+  CHECK(stand.lifecycle() == Lifecycle::kActive);
+  REQUIRE(h.wait([&](auto d) { stand.move_to(-250, std::nullopt, 30000, d); }));
+  h.run_for(400);  // two status polls
+  CHECK(stand.state().state == "Idle");
+  CHECK(stand.state().x_mm == Approx(-250.0));
+  const auto t = test::control(sim.path("control"), {{"cmd", "truth"}});
+  CHECK(t["x_m"].get<double>() == Approx(0.150).margin(1e-6));
+  // Soft limits checked before sending; error:N comes back as Rejected with Grbl's reason.
+  const Status out = h.wait([&](auto d) { stand.move_to(10, std::nullopt, 6000, d); });
+  CHECK(out.error().code == Errc::kInvalidArgument);
+  CHECK_THAT(out.error().message, Catch::Contains("outside the soft limits"));
+  const Status bad = h.wait([&](auto d) { stand.command("G1 X-1 F-5", d); });
+  CHECK(bad.error().code == Errc::kRejected);
+  CHECK_THAT(bad.error().message, Catch::Contains("error:4"));
+}
+
+TEST_CASE("Grbl driver: an alarm mid-move fails it and faults the device") {
+  test::SimProcess sim(kConfig);
+  Harness h;
+  devices::GrblLinearStage stand(h.io, config(sim));
+  REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+  REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
+  std::optional<Status> move;
+  stand.move_to(-700, std::nullopt, 6000, [&](Status s) { move = std::move(s); });
+  h.run_for(300);
+  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}})["ok"]);
+  for (int i = 0; i < 250 && !move; ++i) h.run_for(20);
+  REQUIRE(move);
+  CHECK(move->error().code == Errc::kRejected);
+  CHECK_THAT(move->error().message, Catch::Contains("ALARM:1"));
+  CHECK(stand.health().level == HealthLevel::kFaulted);
+  // Recovery path: reset, then unlock.
+  REQUIRE(h.wait([&](auto d) { stand.reset(d); }));
+  CHECK(stand.lifecycle() == Lifecycle::kInactive);
+}
+
+TEST_CASE("Grbl driver: a stalled controller times out; a vanished port is Disconnected") {
+  test::SimProcess sim(kConfig);
+  Harness h;
+  auto cfg = config(sim);
+  cfg.command_timeout_s = 0.5;
+  devices::GrblLinearStage stand(h.io, cfg);
+  REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "stall"}})["ok"]);
+  const Status t = h.wait([&](auto d) { stand.command("$I", d); });
+  CHECK(t.error().code == Errc::kTimeout);
+  CHECK(stand.health().level == HealthLevel::kDegraded);
+  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "unstall"}})["ok"]);
+  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "drop"}})["ok"]);
+  const Status d = h.wait([&](auto done) { stand.command("$I", done); });
+  REQUIRE_FALSE(d);
+  CHECK((d.error().code == Errc::kDisconnected || d.error().code == Errc::kTimeout));
+  h.run_for(100);
+  CHECK(stand.health().level == HealthLevel::kFaulted);
+}
