@@ -46,6 +46,7 @@ rig_add_integration_test(test_sim_lifecycle SOURCES integration/test_sim_lifecyc
 rig_add_integration_test(test_sim_faults SOURCES integration/test_sim_faults.cpp LIBS rig::protocols)
 rig_add_integration_test(test_driver_grbl SOURCES integration/test_driver_grbl.cpp LIBS rig::devices)
 rig_add_integration_test(test_driver_kit SOURCES integration/test_driver_kit.cpp LIBS rig::devices)
+rig_add_integration_test(test_driver_udp SOURCES integration/test_driver_udp.cpp LIBS rig::devices)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.

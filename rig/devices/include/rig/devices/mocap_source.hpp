@@ -1,0 +1,80 @@
+#pragma once
+// Role interface of motion capture, and its NatNet driver (protocols/natnet.hpp). The driver
+// connects over UDP (unicast), learns the stream version from the server info, maps rigid-body
+// ids to names from the model definitions, keeps the subscription alive, and delivers one sample
+// per frame for the configured body, converted from Motive's Y-up frame to the rig frame (x along
+// the rail, y across, z up). Samples carry the server's mid-exposure time (its clock) and the
+// host arrival time, for the time-sync fit. Health degrades when frames stop or tracking drops.
+// Threading: I/O thread only.
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/udp.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include "protocols/natnet.hpp"
+#include "rig/core/health.hpp"
+#include "rig/core/result.hpp"
+
+namespace rig::devices {
+
+struct MocapSample {
+  int32_t frame = 0;
+  double t_exposure_s = 0;   ///< server clock: mid-exposure ticks / clock rate
+  double host_time_s = 0;    ///< steady-clock arrival on the host
+  bool tracked = false;
+  std::array<double, 3> pos{};   ///< rig frame [m]
+  std::array<double, 4> quat{};  ///< Motive qx, qy, qz, qw
+};
+
+struct MocapStats {
+  uint64_t frames = 0, untracked = 0, malformed = 0;
+};
+
+class NatNetMocapSource {
+ public:
+  using Done = std::function<void(Status)>;
+  using Sink = std::function<void(const MocapSample&)>;
+
+  NatNetMocapSource(boost::asio::io_context& io, std::string host, uint16_t command_port, int32_t rigid_body_id);
+  ~NatNetMocapSource();
+
+  void connect(Done done);  ///< server info and model definitions; frames flow into the sink
+  void set_sink(Sink s) { sink_ = std::move(s); }
+  void close();
+
+  const protocols::natnet::ServerInfo& server() const { return info_; }
+  const std::string& body_name() const { return body_name_; }
+  const MocapStats& stats() const { return stats_; }
+  Lifecycle lifecycle() const { return lifecycle_; }
+  Health health() const;
+
+ private:
+  void receive();
+  void on_datagram(std::string_view d);
+  void send(uint16_t id, std::string_view payload = {});
+  void keepalive();
+
+  boost::asio::io_context& io_;
+  boost::asio::ip::udp::socket sock_;
+  boost::asio::ip::udp::endpoint server_, from_;
+  boost::asio::steady_timer timer_, keepalive_;
+  std::array<char, 65536> buf_{};
+  int32_t body_id_;
+  std::string body_name_;
+  protocols::natnet::ServerInfo info_;
+  bool have_info_ = false;
+  Done pending_;
+  Sink sink_;
+  MocapStats stats_;
+  double last_frame_s_ = 0;
+  Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
+  std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+};
+
+}  // namespace rig::devices
