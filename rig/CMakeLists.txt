@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(transport)
 add_subdirectory(devices)
+add_subdirectory(storage)
 add_subdirectory(analysis)
 add_subdirectory(tools)

@@ -1,0 +1,112 @@
+#include <sqlite3.h>
+
+#include "rig/storage/store.hpp"
+
+namespace rig::storage {
+namespace {
+
+// Version 1. Times: host steady/wall seconds as REAL; device clocks as given; IQ as little-endian
+// int16 (Q, I) pairs.
+const char* kV1 = R"SQL(
+CREATE TABLE runs (
+  id INTEGER PRIMARY KEY,
+  created_at TEXT NOT NULL,
+  sweep_name TEXT NOT NULL,
+  sweep_json TEXT NOT NULL,
+  bench_id TEXT NOT NULL,
+  config_json TEXT NOT NULL,
+  provenance_json TEXT NOT NULL,
+  status TEXT NOT NULL,            -- running, paused, finished, aborted
+  outcome TEXT,                    -- pass, marginal, fail
+  resumed INTEGER NOT NULL DEFAULT 0,
+  finished_at TEXT
+);
+CREATE TABLE points (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(id),
+  idx INTEGER NOT NULL,
+  params_json TEXT NOT NULL,
+  status TEXT NOT NULL,            -- done, failed, skipped
+  outcome TEXT,
+  reason TEXT,
+  started_at TEXT,
+  finished_at TEXT,
+  UNIQUE (run_id, idx)
+);
+CREATE TABLE pulses (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  seq INTEGER NOT NULL,
+  tx INTEGER NOT NULL, rx INTEGER NOT NULL,
+  kit_time_us INTEGER NOT NULL,
+  host_time REAL NOT NULL,
+  first_sample INTEGER NOT NULL,
+  iq BLOB NOT NULL
+);
+CREATE INDEX pulses_point ON pulses(point_id, seq);
+CREATE TABLE estimates (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  seq INTEGER NOT NULL,
+  t REAL NOT NULL,
+  v_paper REAL, v_raw REAL, v REAL,
+  coherence REAL, snr_db REAL, height_m REAL,
+  reject TEXT, paper_reject TEXT,
+  v_truth REAL
+);
+CREATE INDEX estimates_point ON estimates(point_id, t);
+CREATE TABLE mocap (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  t REAL NOT NULL, host_time REAL NOT NULL,
+  x REAL, y REAL, z REAL, tracked INTEGER NOT NULL
+);
+CREATE INDEX mocap_point ON mocap(point_id, t);
+CREATE TABLE telemetry (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  t REAL NOT NULL, host_time REAL NOT NULL,
+  name TEXT NOT NULL, value REAL
+);
+CREATE INDEX telemetry_point ON telemetry(point_id, name, t);
+CREATE TABLE metrics (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  method TEXT NOT NULL,            -- paper, batrig_raw, batrig, flow, onboard
+  n INTEGER, rejected INTEGER,
+  mse REAL, rmse REAL, bias REAL, std REAL, mse_all REAL, shift_s REAL,
+  verdict TEXT,
+  PRIMARY KEY (point_id, method)
+);
+CREATE TABLE alignment (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  device TEXT NOT NULL,
+  offset_s REAL, drift_ppm REAL, residual_rms_s REAL, n INTEGER, poor INTEGER NOT NULL,
+  PRIMARY KEY (point_id, device)
+);
+CREATE TABLE events (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER,
+  at TEXT NOT NULL,
+  kind TEXT NOT NULL,              -- command, operator, fault, state
+  who TEXT,
+  detail_json TEXT NOT NULL
+);
+CREATE INDEX events_run ON events(run_id, id);
+)SQL";
+
+}  // namespace
+
+Status migrate(Db& db) {
+  int version = 0;
+  db.query("PRAGMA user_version", [&](const auto& r) { version = r[0] ? std::stoi(*r[0]) : 0; });
+  if (version > kSchemaVersion) {
+    return Error{Errc::kPermanent, "database schema version " + std::to_string(version) +
+                                       " is newer than this rigd (" + std::to_string(kSchemaVersion) + ")"};
+  }
+  if (version < 1) {
+    if (auto s = db.exec(std::string("BEGIN;") + kV1 + "PRAGMA user_version = 1; COMMIT;"); !s) {
+      db.exec("ROLLBACK");
+      return s;
+    }
+  }
+  // Later versions: if (version < 2) { ALTER … ; PRAGMA user_version = 2; } in one transaction.
+  return ok_status();
+}
+
+}  // namespace rig::storage
