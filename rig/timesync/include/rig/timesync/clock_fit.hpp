@@ -1,0 +1,32 @@
+#pragma once
+// Device clock → host clock (protocols.md §5): each sample pairs a device timestamp d (when the
+// device says the event happened) with the host's arrival time h. Transport delay is never
+// negative, so h ≥ offset + (1 + drift)·d + min_delay, and the fastest samples lie on the lower
+// envelope. The fit is the supporting line of the lower convex hull that minimises the summed
+// residuals (the linear-programming minimum-delay estimator): robust to queueing spikes, exact
+// for a constant minimum delay. Residuals (≥ 0) measure the delay jitter; a fit with too few
+// samples or large residual RMS is flagged poor. Pure computation, any thread.
+
+#include <cstddef>
+#include <vector>
+
+namespace rig::timesync {
+
+struct ClockFit {
+  double offset_s = 0;     ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
+  double drift = 0;        ///< fractional rate error (ppm × 1e-6)
+  double residual_rms_s = 0, residual_max_s = 0;
+  std::size_t n = 0;
+  bool poor = true;
+  double to_host(double d) const { return offset_s + (1 + drift) * d; }
+};
+
+struct FitOptions {
+  std::size_t min_samples = 20;
+  double max_residual_rms_s = 0.005;
+};
+
+ClockFit fit_min_delay(const std::vector<double>& device_s, const std::vector<double>& host_s,
+                       const FitOptions& opt = {});
+
+}  // namespace rig::timesync
