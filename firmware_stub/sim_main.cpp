@@ -23,7 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "control/control_server.hpp"
-#include "sim/acoustics/json_read.hpp"
+#include "protocols/json_fields.hpp"
 #include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
@@ -34,6 +34,8 @@
 namespace {
 
 using namespace rig::sim;
+using rig::protocols::JsonReader;
+using rig::protocols::read_json_file;
 namespace fs = std::filesystem;
 
 int usage_error(const std::string& msg) {

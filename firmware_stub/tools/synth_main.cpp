@@ -9,7 +9,7 @@
 #include <map>
 #include <string>
 
-#include "sim/acoustics/json_read.hpp"
+#include "protocols/json_fields.hpp"
 #include "sim/acoustics/scenario.hpp"
 
 namespace {
@@ -74,7 +74,7 @@ int main(int argc, char** argv) {
     std::string origin = "built-in default scenario", base = fixtures + "/scenarios";
     if (opt.count("--scenario")) {
       origin = opt["--scenario"];
-      j = rig::sim::read_json_file(origin);
+      j = rig::protocols::read_json_file(origin);
       base = fs::path(origin).parent_path().string();
       if (base.empty()) base = ".";
     } else {

@@ -4,9 +4,11 @@
 #include <filesystem>
 #include <ostream>
 
-#include "sim/acoustics/json_read.hpp"
+#include "protocols/json_fields.hpp"
 
 namespace rig::sim {
+using protocols::JsonReader;
+using protocols::read_json_file;
 
 PulseConditions AirflowParams::conditions(double thrust, const AirState& air) const {
   PulseConditions c;

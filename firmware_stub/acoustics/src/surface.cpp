@@ -3,21 +3,11 @@
 #include <fstream>
 #include <sstream>
 
-#include "sim/acoustics/json_read.hpp"
+#include "protocols/json_fields.hpp"
 
 namespace rig::sim {
-
-nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  try {
-    return nlohmann::json::parse(ss.str());
-  } catch (const nlohmann::json::parse_error& e) {
-    throw std::runtime_error(path + ": not valid JSON: " + e.what());
-  }
-}
+using protocols::JsonReader;
+using protocols::read_json_file;
 
 Surface surface_from_json(const nlohmann::json& j, const std::string& origin) {
   JsonReader r(j, origin);

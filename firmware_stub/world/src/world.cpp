@@ -5,9 +5,11 @@
 #include <numbers>
 #include <stdexcept>
 
-#include "sim/acoustics/json_read.hpp"
+#include "protocols/json_fields.hpp"
 
 namespace rig::sim {
+using protocols::JsonReader;
+using protocols::read_json_file;
 namespace {
 
 constexpr double kJitterDt = 1e-3;

@@ -13,7 +13,12 @@
 #include "sim/acoustics/iq_model.hpp"
 #include "sim/acoustics/motion_profiles.hpp"
 
+namespace rig::protocols {
+class JsonReader;
+}
+
 namespace rig::sim {
+using protocols::JsonReader;
 
 /// Thrust-dependent airflow and acoustic noise (physics.md §1.6 "Airflow"). thrust is the motor
 /// command as a fraction of full scale; everything scales from the values at hover thrust.
@@ -82,7 +87,6 @@ struct Scenario {
   double record_interval_s() const;
 };
 
-class JsonReader;
 /// Readers for the parameter blocks (shared by scenario files and the simulator's config).
 void read_acoustics(const JsonReader& r, AcousticParams& a);
 void read_airflow(const JsonReader& r, AirflowParams& a);

@@ -1,14 +1,20 @@
 #pragma once
-// Reading typed, range-checked fields from JSON config objects, with errors that name the file
-// (origin) and the field path. Throws std::runtime_error; for start-up/config code only.
+// Reading typed, range-checked fields from JSON files (bench configs, sweeps, scenarios, the
+// simulator's config), with errors that name the file (origin) and the field path. Shared by
+// rigd and the simulator as the grammar of their files, like the wire codecs beside it; the one
+// header in protocols/ that needs nlohmann_json. Throws std::runtime_error: for start-up and
+// validation code, not for device I/O.
 
+#include <fstream>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
-namespace rig::sim {
+namespace rig::protocols {
 
 class JsonReader {
  public:
@@ -37,6 +43,27 @@ class JsonReader {
                   std::to_string(hi) + "]");
     }
     return d;
+  }
+  /// An array of strings (or numbers with `number_array`); the field must be present.
+  std::vector<std::string> strings(const std::string& k) const {
+    if (!has(k) || !j_.at(k).is_array()) fail(k, "must be an array of strings");
+    std::vector<std::string> out;
+    for (const auto& v : j_.at(k)) {
+      if (!v.is_string()) fail(k, "must contain strings only");
+      out.push_back(v.get<std::string>());
+    }
+    return out;
+  }
+  std::vector<double> numbers(const std::string& k, double lo, double hi) const {
+    if (!has(k) || !j_.at(k).is_array()) fail(k, "must be an array of numbers");
+    std::vector<double> out;
+    for (const auto& v : j_.at(k)) {
+      if (!v.is_number()) fail(k, "must contain numbers only");
+      const double d = v.get<double>();
+      if (!(d >= lo && d <= hi)) fail(k, "has " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      out.push_back(d);
+    }
+    return out;
   }
   std::string string(const std::string& k, const std::string& def) const {
     if (!has(k)) return def;
@@ -77,6 +104,16 @@ class JsonReader {
 };
 
 /// Parses a file as JSON; throws naming the file (and line/column from the parser) on failure.
-nlohmann::json read_json_file(const std::string& path);
+inline nlohmann::json read_json_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  try {
+    return nlohmann::json::parse(ss.str());
+  } catch (const nlohmann::json::parse_error& e) {
+    throw std::runtime_error(path + ": not valid JSON: " + e.what());
+  }
+}
 
-}  // namespace rig::sim
+}  // namespace rig::protocols

@@ -1,0 +1,88 @@
+// Bench and sweep files: validation errors name file and field; expansion; planning orders
+// points to minimise manual changeovers, lists them, refuses what the bench cannot do, and
+// estimates the duration from the trapezoidal legs.
+#include <catch2/catch.hpp>
+
+#include "protocols/json_fields.hpp"
+#include "rig/sweep/sweep.hpp"
+
+using namespace rig::sweep;
+
+namespace {
+const std::string kFix = std::string(RIG_SOURCE_DIR) + "/fixtures";
+}
+
+TEST_CASE("shipped bench and sweep files load") {
+  const Bench sim = load_bench(kFix + "/bench-sim.json");
+  CHECK(sim.simulated);
+  CHECK(sim.stand.port.path == "sim:stand");
+  const Bench real = load_bench(kFix + "/bench-example.json");
+  CHECK(real.stand.port.vid == 0x2341);
+  CHECK(real.stand.has_z);
+  const Sweep paper = load_sweep(kFix + "/sweeps/paper.json");
+  REQUIRE(paper.points.size() == 2);
+  CHECK(paper.points[1].height_m == 0.55);
+  CHECK(paper.limits.at("batrig").mse->pass == 0.005);
+  CHECK(load_sweep(kFix + "/sweeps/demo.json").points.size() == 4);
+}
+
+TEST_CASE("bad bench and sweep files are refused with the file and field named") {
+  auto bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["stand"]["x_max_mm"] = -900;
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("b.json: field 'stand.x_max_mm'"));
+  bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["evalkit"]["port"] = nlohmann::json{{"vid", "zz"}};
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("'evalkit.port.vid' must be a 4-digit hex"));
+  auto sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  sw["axes"]["height_m"] = {0.4, "high"};
+  CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("'axes.height_m' must contain numbers only"));
+  sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  sw["points"] = nlohmann::json::array();
+  CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("either 'axes' or 'points'"));
+  sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  sw["limits"]["laser"] = nlohmann::json::object();
+  CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("'limits.laser' is not a method"));
+  sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  sw["pulses"]["count"] = 300;
+  CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("first + count exceeds samples"));
+}
+
+TEST_CASE("planning snakes heights across surfaces and lists every manual changeover") {
+  const Bench b = load_bench(kFix + "/bench-sim.json");  // no Z axis: heights are manual
+  const Sweep s = load_sweep(kFix + "/sweeps/demo.json");
+  const Plan p = plan(s, b, "table", 0.56);
+  REQUIRE(p.ok());
+  REQUIRE(p.order.size() == 4);
+  CHECK(p.order[0].surface == "table");
+  CHECK(p.order[0].height_m == 0.40);
+  CHECK(p.order[1].height_m == 0.56);
+  CHECK(p.order[2].surface == "carpet");
+  CHECK(p.order[2].height_m == 0.56);  // no height change at the swap
+  CHECK(p.order[3].height_m == 0.40);
+  std::size_t actions = 0;
+  for (const auto& c : p.changeovers) actions += c.actions.size();
+  CHECK(actions == 4);  // height, height, surface, height
+  CHECK(p.changeovers.front().before == 0);
+  // Duration: legs from the trapezoid plus fixed phases and the changeovers.
+  const double leg = leg_duration(0.4, 0.6, b.stand.accel_mps2);
+  CHECK(leg == Approx(0.4 / 0.6 + 0.6 / 2.0));
+  CHECK(p.duration_s == Approx(4 * (1.0 + 0.5 + 2 * leg + 2.0) + 4 * 5.0));
+}
+
+TEST_CASE("planning refuses what the bench cannot do") {
+  Bench b = load_bench(kFix + "/bench-sim.json");
+  auto j = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  j["profile"]["x_from_mm"] = -795;
+  j["axes"]["speed_mps"] = {2.5};
+  j["axes"]["thrust"] = {0.95};
+  const Plan p = plan(sweep_from_json(j, "s.json"), b, "table", 0.56);
+  CHECK_FALSE(p.ok());
+  std::string all;
+  for (const auto& x : p.problems) all += x + "\n";
+  CHECK_THAT(all, Catch::Contains("outside the bench's soft limits"));
+  CHECK_THAT(all, Catch::Contains("speed above the stand's"));
+  CHECK_THAT(all, Catch::Contains("thrust above the bench limit"));
+  CHECK(grade(0.004, {0.005, 0.03}) == Verdict::kPass);
+  CHECK(grade(0.02, {0.005, 0.03}) == Verdict::kMarginal);
+  CHECK(grade(NAN, {0.005, 0.03}) == Verdict::kFail);
+}
