@@ -130,6 +130,10 @@ void CrtpDrone::connect(Done done) {
                                     if (t) {
                                       lifecycle_ = Lifecycle::kInactive;
                                       health_ = {};
+                                      // From now on: zero-thrust setpoints and the e-stop watchdog
+                                      // at 20 Hz. They keep the link (and its log blocks) alive,
+                                      // and if this process dies the drone locks within 1 s.
+                                      spin(0.0);
                                     }
                                     (*shared)(std::move(t));
                                   });

@@ -20,7 +20,7 @@ Result<std::unique_ptr<Db>> Db::open(const std::string& path, bool read_only) {
   return db;
 }
 
-Db::~Db() { sqlite3_close(db_); }
+Db::~Db() { sqlite3_close_v2(db_); }  // v2: cached statements may still be open
 
 Status Db::exec(const std::string& sql) {
   char* err = nullptr;

@@ -5,9 +5,9 @@
 // connect() runs cflib's sequence (link source, protocol version ≥ 4 for the V2 TOCs, log reset,
 // both TOCs). Parameters are set by name (read-only ones refused before sending), log blocks are
 // created within the firmware's 26-byte limit and stream into a sink with the drone's 24-bit ms
-// timestamp unwrapped. Motor safety: spin() drives thrust with RPYT setpoints at 20 Hz and keeps
-// the firmware's e-stop watchdog armed (refreshed every 200 ms), so if this process dies the drone
-// locks within 1 s; estop() locks it at once. Requests are matched by port/channel/command, have
+// timestamp unwrapped. Motor safety: from connect on, RPYT setpoints (thrust 0 until spin())
+// and the firmware's e-stop watchdog go out at 20 Hz, so the link and its log blocks stay alive
+// and if this process dies the drone locks within 1 s; estop() locks it at once. Requests are matched by port/channel/command, have
 // a timeout, and idempotent ones are retried (UDP drops). Threading: I/O thread only.
 
 #include <deque>

@@ -1,0 +1,163 @@
+#include "point_analysis.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "rig/analysis/filter.hpp"
+#include "rig/analysis/series.hpp"
+
+namespace rig::app {
+namespace {
+
+constexpr double kNpix = 35, kThetaPix = 0.71674, kDeg2Rad = 3.14159265358979323846 / 180;
+
+analysis::Series telemetry_series(const PointRecording& r, const timesync::ClockFit& fit, const std::string& name,
+                                  double scale = 1) {
+  std::vector<double> t, v;
+  for (const auto& s : r.telemetry) {
+    for (const auto& [n, x] : s.values) {
+      if (n != name) continue;
+      const double th = fit.to_host(s.t_drone_s);
+      if (!t.empty() && th <= t.back()) continue;
+      t.push_back(th);
+      v.push_back(x * scale);
+    }
+  }
+  return analysis::Series(t, v);
+}
+
+MethodResult grade(const analysis::Score& sc, const sweep::Sweep& sw, const std::string& method, bool all) {
+  MethodResult m;
+  m.score = sc;
+  auto it = sw.limits.find(method);
+  if (it == sw.limits.end()) return m;
+  m.graded = true;
+  const auto& met = all ? sc.all_best : sc.accepted_best;
+  auto worst = [](sweep::Verdict a, sweep::Verdict b) { return static_cast<int>(a) > static_cast<int>(b) ? a : b; };
+  const auto& L = it->second;
+  if (L.mse) m.verdict = worst(m.verdict, sweep::grade(met.mse, *L.mse));
+  if (L.abs_bias) m.verdict = worst(m.verdict, sweep::grade(std::abs(met.bias), *L.abs_bias));
+  if (L.std) m.verdict = worst(m.verdict, sweep::grade(met.std, *L.std));
+  if (L.rejection_rate && sc.total > 0) {
+    m.verdict = worst(m.verdict, sweep::grade(static_cast<double>(sc.rejected) / static_cast<double>(sc.total), *L.rejection_rate));
+  }
+  return m;
+}
+
+}  // namespace
+
+PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
+  PointAnalysis a;
+  // Device clocks → host clock.
+  std::vector<double> d, h;
+  for (const auto& p : r.pulses) {
+    d.push_back(static_cast<double>(p.time_us) * 1e-6);
+    h.push_back(p.host_time_s);
+  }
+  a.kit = timesync::fit_min_delay(d, h);
+  d.clear();
+  h.clear();
+  for (const auto& m : r.mocap) {
+    d.push_back(m.t_exposure_s);
+    h.push_back(m.host_time_s);
+  }
+  a.mocap = timesync::fit_min_delay(d, h);
+  d.clear();
+  h.clear();
+  for (const auto& s : r.telemetry) {
+    if (s.block != 1) continue;
+    d.push_back(s.t_drone_s);
+    h.push_back(s.host_time_s);
+  }
+  a.drone = timesync::fit_min_delay(d, h);
+  for (auto [name, f] : {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
+    if (f->poor) a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
+  }
+
+  // Ground truth: mocap x on the host clock, centred difference over ±2 frames.
+  std::vector<double> tx, x;
+  for (const auto& m : r.mocap) {
+    if (!m.tracked) continue;
+    const double th = a.mocap.to_host(m.t_exposure_s);
+    if (!tx.empty() && th <= tx.back()) continue;
+    tx.push_back(th);
+    x.push_back(m.pos[0]);
+  }
+  std::vector<double> tv, v;
+  for (std::size_t i = 2; i + 2 < tx.size(); ++i) {
+    const double dt = tx[i + 2] - tx[i - 2];
+    if (dt <= 0 || dt > 0.2) continue;  // across a dropout: no truth there
+    tv.push_back(tx[i]);
+    v.push_back((x[i + 2] - x[i - 2]) / dt);
+  }
+  const analysis::Series truth(tv, v);
+
+  // Ultrasonic: both methods from the same records.
+  analysis::EstimatorConfig ec;
+  ec.sensor_a = bench.kit.sensor_a;
+  ec.sensor_b = bench.kit.sensor_b;
+  ec.baseline_m = bench.kit.baseline_m;
+  ec.phase_sign = bench.kit.phase_sign;
+  ec.temperature_c = r.temperature_c;
+  ec.humidity_pct = r.humidity_pct;
+  ec.interleave = sw.pulses.interleave;
+  ec.min_coherence = sw.min_coherence;
+  ec.max_speed_mps = sw.max_speed_mps;
+  ec.echo.min_height_m = std::max(0.05, r.height_m - 0.25);
+  ec.echo.max_height_m = r.height_m + 0.25;
+  const double kit_t0 = r.pulses.empty() ? 0 : static_cast<double>(r.pulses.front().time_us) * 1e-6;
+  // The at-rest segment, on the kit's clock: zero-velocity calibration.
+  ec.calib_static_s = std::max(0.2, (r.host_static_end - a.kit.offset_s) / (1 + a.kit.drift) - kit_t0 - 0.1);
+  const analysis::Series gyro = telemetry_series(r, a.drone, "gyro.y", kDeg2Rad);
+  const analysis::Series acc = telemetry_series(r, a.drone, "acc.x", 9.81);
+  if (!r.pulses.empty()) {
+    analysis::VelocityEstimator est(ec, r.header);
+    const auto kit = a.kit;
+    est.set_gyro([&gyro, kit](double t) { return gyro.at(kit.to_host(t), 0.1); });
+    for (const auto& p : r.pulses) {
+      protocols::RsRecord rec = p.record;
+      rec.time_s = static_cast<double>(p.time_us) * 1e-6;  // exact kit time
+      est.push(rec, a.estimates);
+    }
+    est.finish(a.estimates);
+    for (auto& e : a.estimates) e.t_s = a.kit.to_host(e.t_s);
+    analysis::FilterConfig fc;
+    fc.dv_dphi = est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
+    analysis::apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
+  }
+  std::vector<analysis::Sample> paper, batrig, raw;
+  for (const auto& e : a.estimates) {
+    const auto t = truth.at(e.t_s, 0.1);
+    a.truth_at_estimate.push_back(t ? *t : NAN);
+    if (e.reject == analysis::Reject::kCalibrating) continue;
+    paper.push_back({e.t_s, e.v_paper, e.paper_accepted()});
+    raw.push_back({e.t_s, e.v_raw, e.accepted()});
+    batrig.push_back({e.t_s, e.v, std::isfinite(e.v)});
+  }
+  a.methods["paper"] = grade(analysis::score(paper, truth), sw, "paper", false);
+  a.methods["batrig_raw"] = grade(analysis::score(raw, truth), sw, "batrig_raw", false);
+  a.methods["batrig"] = grade(analysis::score(batrig, truth), sw, "batrig", true);
+
+  // Optical flow (PMW3901 counts per 10 ms log period, scaled by the ToF height) and onboard.
+  std::vector<analysis::Sample> flow, onboard;
+  for (const auto& s : r.telemetry) {
+    double dx = NAN, zr = NAN, w = 0, vx = NAN;
+    for (const auto& [n, val] : s.values) {
+      if (n == "motion.deltaX") dx = val;
+      if (n == "range.zrange") zr = val / 1000;
+      if (n == "gyro.y") w = val * kDeg2Rad;
+      if (n == "stateEstimate.vx") vx = val;
+    }
+    const double th = a.drone.to_host(s.t_drone_s);
+    if (std::isfinite(dx) && std::isfinite(zr) && zr > 0.02) flow.push_back({th, (dx / (0.01 * kNpix / kThetaPix) + w) * zr, true});
+    if (std::isfinite(vx)) onboard.push_back({th, vx, true});
+  }
+  a.methods["flow"] = grade(analysis::score(flow, truth), sw, "flow", false);
+  a.methods["onboard"] = grade(analysis::score(onboard, truth), sw, "onboard", false);
+  for (const auto& [name, m] : a.methods) {
+    if (m.graded && static_cast<int>(m.verdict) > static_cast<int>(a.verdict)) a.verdict = m.verdict;
+  }
+  return a;
+}
+
+}  // namespace rig::app

@@ -1,0 +1,47 @@
+#pragma once
+// What one sweep point recorded, and its analysis: device clocks fitted onto the host clock,
+// ground-truth velocity from mocap (centred difference over a 5-sample window, along the rail),
+// both ultrasonic methods, optical flow and the onboard estimate scored against it. Pure
+// computation on the recorded data; runs on a worker or the I/O thread after the point.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "rig/analysis/estimator.hpp"
+#include "rig/analysis/scoring.hpp"
+#include "rig/devices/drone.hpp"
+#include "rig/devices/mocap_source.hpp"
+#include "rig/devices/ultrasonic_kit.hpp"
+#include "rig/sweep/sweep.hpp"
+#include "rig/timesync/clock_fit.hpp"
+
+namespace rig::app {
+
+struct PointRecording {
+  std::vector<devices::KitRecord> pulses;
+  std::vector<devices::MocapSample> mocap;
+  std::vector<devices::TelemetrySample> telemetry;
+  double host_static_end = 0;  ///< end of the at-rest segment (host clock)
+  double height_m = 0.56, temperature_c = 20, humidity_pct = 50;
+  protocols::RsHeader header;  ///< sensors as the kit reported them, with the readout window
+};
+
+struct MethodResult {
+  analysis::Score score;
+  sweep::Verdict verdict = sweep::Verdict::kPass;
+  bool graded = false;
+};
+
+struct PointAnalysis {
+  timesync::ClockFit kit, mocap, drone;
+  std::vector<analysis::Estimate> estimates;  ///< t_s converted to the host clock
+  std::vector<double> truth_at_estimate;
+  std::map<std::string, MethodResult> methods;  ///< paper, batrig, batrig_raw, flow, onboard
+  sweep::Verdict verdict = sweep::Verdict::kPass;
+  std::vector<std::string> notes;  ///< e.g. poor alignment
+};
+
+PointAnalysis analyse(const PointRecording& rec, const sweep::Sweep& sw, const sweep::Bench& bench);
+
+}  // namespace rig::app

@@ -1,0 +1,89 @@
+#include "sim_launcher.hpp"
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <vector>
+
+namespace rig::app {
+
+SimLauncher::~SimLauncher() {
+  if (pid_ > 0) {
+    ::kill(pid_, SIGTERM);
+    ::waitpid(pid_, nullptr, 0);
+  }
+  if (out_ >= 0) ::close(out_);
+}
+
+Status SimLauncher::start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& dir) {
+  int p[2];
+  if (::pipe(p) != 0) return Error{Errc::kPermanent, "pipe failed"};
+  std::vector<std::string> args = {binary, "--config", config, "--seed", std::to_string(seed), "--run-dir", dir};
+  pid_ = ::fork();
+  if (pid_ == 0) {
+    ::dup2(p[1], 1);
+    ::close(p[0]);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  ::close(p[1]);
+  out_ = p[0];
+  std::string line;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < end) {
+    pollfd f{out_, POLLIN, 0};
+    if (::poll(&f, 1, 200) <= 0) continue;
+    char c;
+    if (::read(out_, &c, 1) != 1) break;
+    if (c != '\n') {
+      line += c;
+      continue;
+    }
+    if (line.rfind("READY ", 0) == 0) {
+      ready_ = nlohmann::json::parse(line.substr(6));
+      return ok_status();
+    }
+    line.clear();
+  }
+  return Error{Errc::kPermanent, "rig-sim (" + binary + ") printed no READY line; see its stderr"};
+}
+
+Result<std::string> SimLauncher::resolve(const std::string& spec) const {
+  if (spec.rfind("sim:", 0) != 0) return spec;
+  const std::string key = spec.substr(4);
+  if (!ready_.contains(key)) return Error{Errc::kPermanent, "rig-sim's READY has no endpoint '" + key + "'"};
+  return ready_[key].is_string() ? ready_[key].get<std::string>() : ready_[key].dump();
+}
+
+Status sim_control(const std::string& path, const nlohmann::json& request) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return Error{Errc::kDisconnected, "simulated operator: cannot reach " + path};
+  }
+  const std::string line = request.dump() + "\n";
+  (void)!::write(fd, line.data(), line.size());
+  std::string reply;
+  char c;
+  while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
+  ::close(fd);
+  const auto j = nlohmann::json::parse(reply, nullptr, false);
+  if (j.is_discarded() || !j.value("ok", false)) {
+    return Error{Errc::kRejected, "simulated operator: " + (j.is_discarded() ? reply : j.value("error", reply))};
+  }
+  return ok_status();
+}
+
+}  // namespace rig::app
