@@ -133,7 +133,7 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
   co_await app::sleep_for(pr.settle_s);
   r.recording = &rec;
   r.seq = 0;
-  app::begin_point(*r.writer);
+  app::begin_point(*r.writer, r.run.id, p);
   std::optional<uint32_t> none;
   if (auto s = co_await app::await_status([&](auto d) {
         r.kit->start(none, none, [&r](const devices::KitRecord& k) {

@@ -11,8 +11,9 @@
 namespace rig::app {
 namespace {
 
-// Rows streamed during a point carry point_id −1 until the point row exists (same transaction).
-constexpr int64_t kOpenPoint = -1;
+// The point being recorded: its row is inserted (status 'recording') when the transaction opens,
+// and the streamed rows reference it. Writer-thread state: jobs run in order on that thread.
+thread_local int64_t g_point = 0;
 
 std::string now_iso() {
   const std::time_t t = std::time(nullptr);
@@ -84,15 +85,20 @@ void log_event(storage::Writer& w, int64_t run, const std::string& kind, const s
   });
 }
 
-void begin_point(storage::Writer& w) {
-  w.post([](storage::Db& db) { db.exec("BEGIN"); });
+void begin_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p) {
+  w.post([run, p](storage::Db& db) {
+    db.exec("BEGIN");
+    Stmt(db.handle(), "INSERT OR REPLACE INTO points(run_id, idx, params_json, status, started_at) VALUES (?,?,?,'recording',?)")
+        .bind(1, run).bind(2, static_cast<int64_t>(p.index)).bind(3, p.to_json().dump()).bind(4, now_iso()).run();
+    g_point = db.last_insert_id();
+  });
 }
 
 void store_pulse(storage::Writer& w, int seq, const devices::KitRecord& r) {
   w.post([seq, r](storage::Db& db) {
     static thread_local std::unique_ptr<Stmt> st;
     if (!st) st = std::make_unique<Stmt>(db.handle(), "INSERT INTO pulses VALUES (?,?,?,?,?,?,?,?)");
-    st->bind(1, kOpenPoint).bind(2, static_cast<int64_t>(seq)).bind(3, static_cast<int64_t>(r.record.tx_id))
+    st->bind(1, g_point).bind(2, static_cast<int64_t>(seq)).bind(3, static_cast<int64_t>(r.record.tx_id))
         .bind(4, static_cast<int64_t>(r.record.rx_id)).bind(5, static_cast<int64_t>(r.time_us)).bind(6, r.host_time_s)
         .bind(7, static_cast<int64_t>(r.first_sample))
         .blob(8, r.record.iq.data(), static_cast<int>(r.record.iq.size() * sizeof(protocols::IqSample)));
@@ -104,7 +110,7 @@ void store_mocap(storage::Writer& w, const devices::MocapSample& m) {
   w.post([m](storage::Db& db) {
     static thread_local std::unique_ptr<Stmt> st;
     if (!st) st = std::make_unique<Stmt>(db.handle(), "INSERT INTO mocap VALUES (?,?,?,?,?,?,?)");
-    st->bind(1, kOpenPoint).bind(2, m.t_exposure_s).bind(3, m.host_time_s).bind(4, m.pos[0]).bind(5, m.pos[1])
+    st->bind(1, g_point).bind(2, m.t_exposure_s).bind(3, m.host_time_s).bind(4, m.pos[0]).bind(5, m.pos[1])
         .bind(6, m.pos[2]).bind(7, static_cast<int64_t>(m.tracked ? 1 : 0));
     st->run();
   });
@@ -115,7 +121,7 @@ void store_telemetry(storage::Writer& w, const devices::TelemetrySample& s) {
     static thread_local std::unique_ptr<Stmt> st;
     if (!st) st = std::make_unique<Stmt>(db.handle(), "INSERT INTO telemetry VALUES (?,?,?,?,?)");
     for (const auto& [n, v] : s.values) {
-      st->bind(1, kOpenPoint).bind(2, s.t_drone_s).bind(3, s.host_time_s).bind(4, n).bind(5, v);
+      st->bind(1, g_point).bind(2, s.t_drone_s).bind(3, s.host_time_s).bind(4, n).bind(5, v);
       st->run();
     }
   });
@@ -125,14 +131,17 @@ void commit_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p, co
                   const std::string& reason, const PointAnalysis* a) {
   std::shared_ptr<PointAnalysis> copy = a ? std::make_shared<PointAnalysis>(*a) : nullptr;
   w.post([=](storage::Db& db) {
-    Stmt(db.handle(), "INSERT OR REPLACE INTO points(run_id, idx, params_json, status, outcome, reason, finished_at) VALUES (?,?,?,?,?,?,?)")
-        .bind(1, run).bind(2, static_cast<int64_t>(p.index)).bind(3, p.to_json().dump()).bind(4, status)
-        .bind(5, copy ? std::string(sweep::to_string(copy->verdict)) : std::string("")).bind(6, reason).bind(7, now_iso()).run();
-    const int64_t pid = db.last_insert_id();
-    const std::string id = std::to_string(pid);
-    for (const char* t : {"pulses", "mocap", "telemetry"}) {
-      db.exec(std::string("UPDATE ") + t + " SET point_id = " + id + " WHERE point_id = -1");
+    if (g_point == 0) {  // no recording (the point failed before it started): open it now
+      db.exec("BEGIN");
+      Stmt(db.handle(), "INSERT OR REPLACE INTO points(run_id, idx, params_json, status) VALUES (?,?,?,'recording')")
+          .bind(1, run).bind(2, static_cast<int64_t>(p.index)).bind(3, p.to_json().dump()).run();
+      g_point = db.last_insert_id();
     }
+    const int64_t pid = g_point;
+    g_point = 0;
+    Stmt(db.handle(), "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ? WHERE id = ?")
+        .bind(1, status).bind(2, copy ? std::string(sweep::to_string(copy->verdict)) : std::string("")).bind(3, reason)
+        .bind(4, now_iso()).bind(5, pid).run();
     if (copy) {
       Stmt e(db.handle(), "INSERT INTO estimates VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
       for (std::size_t i = 0; i < copy->estimates.size(); ++i) {
@@ -163,7 +172,10 @@ void commit_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p, co
 }
 
 void abort_point(storage::Writer& w) {
-  w.post([](storage::Db& db) { db.exec("ROLLBACK"); });
+  w.post([](storage::Db& db) {
+    if (g_point != 0) db.exec("ROLLBACK");
+    g_point = 0;
+  });
 }
 
 void finish_run(storage::Writer& w, int64_t run, const std::string& status, const std::string& outcome) {

@@ -23,7 +23,7 @@ struct RunInfo {
 Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::Bench& bench,
                          const nlohmann::json& provenance, bool resume);
 void log_event(storage::Writer& w, int64_t run, const std::string& kind, const std::string& who, const nlohmann::json& detail);
-void begin_point(storage::Writer& w);
+void begin_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p);
 void store_pulse(storage::Writer& w, int seq, const devices::KitRecord& r);
 void store_mocap(storage::Writer& w, const devices::MocapSample& m);
 void store_telemetry(storage::Writer& w, const devices::TelemetrySample& s);
