@@ -1,6 +1,7 @@
 #include "sim_launcher.hpp"
 
 #include <poll.h>
+#include <sys/prctl.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -24,9 +25,13 @@ SimLauncher::~SimLauncher() {
 Status SimLauncher::start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& dir) {
   int p[2];
   if (::pipe(p) != 0) return Error{Errc::kPermanent, "pipe failed"};
-  std::vector<std::string> args = {binary, "--config", config, "--seed", std::to_string(seed), "--run-dir", dir};
+  // Free UDP ports: several simulated benches (parallel tests, two technicians) can run at once;
+  // rigd takes the endpoints from READY anyway.
+  std::vector<std::string> args = {binary, "--config", config, "--seed", std::to_string(seed), "--run-dir", dir,
+                                   "--ephemeral-ports"};
   pid_ = ::fork();
   if (pid_ == 0) {
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the simulated rig does not outlive rigd, even after kill -9
     ::dup2(p[1], 1);
     ::close(p[0]);
     std::vector<char*> argv;

@@ -43,6 +43,7 @@ TEST_CASE("bad bench and sweep files are refused with the file and field named")
   sw["limits"]["laser"] = nlohmann::json::object();
   CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("'limits.laser' is not a method"));
   sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
+  sw["pulses"]["first"] = 100;
   sw["pulses"]["count"] = 300;
   CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("first + count exceeds samples"));
 }

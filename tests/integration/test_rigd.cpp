@@ -1,0 +1,147 @@
+// rigd end to end on the simulated rig: the demo sweep (two surfaces x two heights) runs, every
+// kind of row lands in SQLite, the summary shows the paper's pattern; kill -9 mid-sweep and a
+// restart with --resume continue at the first unfinished point with committed points intact.
+#include <catch2/catch.hpp>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <thread>
+
+#include "rig/storage/store.hpp"
+
+namespace {
+
+const std::string kSrc = RIG_SOURCE_DIR;
+
+struct Proc {
+  int pid = -1, out = -1;
+  std::string text;
+  Proc(std::vector<std::string> args) {
+    int p[2];
+    REQUIRE(::pipe(p) == 0);
+    pid = ::fork();
+    if (pid == 0) {
+      ::dup2(p[1], 1);
+      ::dup2(p[1], 2);
+      ::close(p[0]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    ::close(p[1]);
+    out = p[0];
+  }
+  ~Proc() {
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+    ::close(out);
+  }
+  /// Reads output until `needle` appears (or the process ends); returns whether it appeared.
+  bool read_until(const std::string& needle, int deadline_s = 120) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(deadline_s);
+    char buf[4096];
+    while (text.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
+      pollfd f{out, POLLIN, 0};
+      if (::poll(&f, 1, 200) <= 0) continue;
+      const ssize_t n = ::read(out, buf, sizeof buf);
+      if (n <= 0) break;
+      text.append(buf, static_cast<std::size_t>(n));
+    }
+    return text.find(needle) != std::string::npos;
+  }
+  int wait() {
+    read_until("\x01never\x01");
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    pid = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
+};
+
+std::string temp_db() {
+  char t[] = "/tmp/rigd-test-XXXXXX";
+  REQUIRE(::mkdtemp(t));
+  return std::string(t) + "/batrig.sqlite";
+}
+
+int count(const std::string& db, const std::string& sql) {
+  auto d = rig::storage::Db::open(db, true);
+  REQUIRE(d);
+  int n = -1;
+  (*d)->query(sql, [&](const auto& r) { n = r[0] ? std::stoi(*r[0]) : 0; });
+  return n;
+}
+
+std::vector<std::string> rigd(const std::string& mode, const std::string& db) {
+  return {RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", mode, kSrc + "/fixtures/sweeps/demo.json",
+          "--db", db};
+}
+
+}  // namespace
+
+TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind of row") {
+  const std::string db = temp_db();
+  Proc p(rigd("--run", db));
+  const int code = p.wait();
+  INFO(p.text);
+  CHECK(code == 0);
+  CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 4);
+  for (const char* t : {"pulses", "estimates", "mocap", "telemetry", "metrics", "alignment", "events"}) {
+    INFO(t);
+    CHECK(count(db, std::string("SELECT COUNT(*) FROM ") + t) > 0);
+  }
+  // Every point has all five methods; the changeovers were recorded as operator events.
+  CHECK(count(db, "SELECT COUNT(*) FROM metrics") == 20);
+  CHECK(count(db, "SELECT COUNT(*) FROM events WHERE kind = 'operator' AND who = 'sim-operator'") == 4);
+  // The paper's pattern: ultrasound (batrig) beats optical flow on the featureless table,
+  // optical flow does better on the carpet than on the table.
+  auto mse = [&](const char* m, const char* surface) {
+    auto d = rig::storage::Db::open(db, true);
+    double v = -1;
+    (*d)->query(std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") + m +
+                    "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
+                [&](const auto& r) { v = std::stod(*r[0]); });
+    return v;
+  };
+  CHECK(mse("batrig", "table") < mse("flow", "table"));
+  CHECK(mse("flow", "carpet") < mse("flow", "table"));
+  CHECK(mse("paper", "carpet") > mse("paper", "table"));
+  CHECK_THAT(p.text, Catch::Contains("MSE (m/s)^2 per method and surface"));
+}
+
+TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished point") {
+  const std::string db = temp_db();
+  int committed_pulses = 0;
+  {
+    Proc p(rigd("--run", db));
+    REQUIRE(p.read_until("point 2/4"));  // point 1 analysed and handed to the writer
+    for (int i = 0; i < 500 && count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));  // bounded wait for the commit (a row)
+    }
+    REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
+    committed_pulses = count(db, "SELECT COUNT(*) FROM pulses");
+    ::kill(p.pid, SIGKILL);
+  }
+  Proc r(rigd("--resume", db));
+  const int code = r.wait();
+  INFO(r.text);
+  CHECK(code == 0);
+  CHECK_THAT(r.text, Catch::Contains("resumed: 1 points already committed"));
+  CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 4);
+  CHECK(count(db, "SELECT resumed FROM runs") == 1);
+  CHECK(count(db, "SELECT COUNT(*) FROM pulses WHERE point_id = (SELECT MIN(id) FROM points)") <= committed_pulses);
+  CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'recording'") == 0);
+  auto d = rig::storage::Db::open(db, true);
+  std::string check;
+  (*d)->query("PRAGMA integrity_check", [&](const auto& row) { check = *row[0]; });
+  CHECK(check == "ok");
+}
