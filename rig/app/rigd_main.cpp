@@ -24,6 +24,7 @@
 #include <boost/asio/signal_set.hpp>
 
 #include "await.hpp"
+#include "control_socket.hpp"
 #include "point_analysis.hpp"
 #include "rig/devices/drone.hpp"
 #include "rig/devices/grbl_linear_stage.hpp"
@@ -62,7 +63,20 @@ struct Rig {
   std::map<std::string, std::map<std::string, std::vector<double>>> table;  // method → surface → MSEs
   app::PointRecording* recording = nullptr;                                 // the point being recorded
   int seq = 0;
+  // Control (rigctl): pause between points, operator confirmations; a cancelled timer wakes.
+  bool paused = false, use_control = false;
+  std::optional<std::string> confirmed_by;
+  std::vector<std::string> prompt;
+  std::unique_ptr<asio::steady_timer> wake;
+  std::size_t current = 0;
+  std::string state = "starting";
 };
+
+asio::awaitable<void> wait_for_wake(Rig& r) {
+  r.wake->expires_at(asio::steady_timer::time_point::max());
+  boost::system::error_code ec;
+  co_await r.wake->async_wait(asio::redirect_error(asio::use_awaitable, ec));
+}
 
 std::pair<std::string, uint16_t> host_port(const std::string& s) {
   auto p = s.rfind(':');
@@ -82,6 +96,17 @@ asio::awaitable<Status> changeover(Rig& r, const sweep::Changeover& c, const swe
       if (auto s = app::sim_control(ctl, {{"cmd", "height"}, {"value", p.height_m}}); !s) co_return s;
     }
     app::log_event(*r.writer, r.run.id, "operator", "sim-operator", {{"actions", c.actions}, {"point", p.index}});
+  } else if (r.use_control) {
+    std::printf("  waiting for the operator: rigctl confirm <name>\n");
+    std::fflush(stdout);
+    r.prompt = c.actions;
+    r.confirmed_by.reset();
+    r.state = "waiting_for_operator";
+    while (!r.confirmed_by && !r.abort) co_await wait_for_wake(r);
+    r.prompt.clear();
+    r.state = "running";
+    if (r.abort) co_return Error{Errc::kCancelled, "aborted while waiting for the operator"};
+    app::log_event(*r.writer, r.run.id, "operator", *r.confirmed_by, {{"actions", c.actions}, {"point", p.index}});
   } else {
     std::printf("  operator: do the above, then type your name and press Enter: ");
     std::fflush(stdout);
@@ -192,8 +217,18 @@ asio::awaitable<void> run_sweep(Rig& r) {
   {
     std::set<int> done(r.run.done.begin(), r.run.done.end());
     std::size_t next_changeover = 0;
+    r.state = "running";
     for (std::size_t i = 0; i < r.plan.order.size() && !r.abort; ++i) {
       const auto& p = r.plan.order[i];
+      r.current = i;
+      if (r.paused) {
+        r.state = "paused";
+        app::log_event(*r.writer, r.run.id, "state", "rigd", {{"event", "paused"}, {"before_point", p.index}});
+        while (r.paused && !r.abort) co_await wait_for_wake(r);
+        r.state = "running";
+        if (r.abort) break;
+        app::log_event(*r.writer, r.run.id, "state", "rigd", {{"event", "resumed"}});
+      }
       while (next_changeover < r.plan.changeovers.size() && r.plan.changeovers[next_changeover].before < i) ++next_changeover;
       if (done.count(p.index)) {
         r.surface = p.surface;
@@ -244,6 +279,7 @@ asio::awaitable<void> run_sweep(Rig& r) {
     }
   }
   r.drone->stop_motors();
+  if (r.abort) r.exit_code = 2;  // aborted: the run stays resumable
   app::finish_run(*r.writer, r.run.id, r.abort ? "aborted" : "finished", r.exit_code == 0 ? "pass" : "fail");
   co_return;
 fail:
@@ -259,10 +295,20 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
-      std::cout << "usage: rigd --bench FILE (--run SWEEP | --resume SWEEP | --dry-run SWEEP) [--db FILE] [--seed N]\n";
+      std::cout << "usage: rigd --bench FILE (--run SWEEP | --resume SWEEP | --dry-run SWEEP) [--db FILE] [--seed N]\n"
+                   "            [--control SOCKET]     rigctl status|pause|resume|abort|estop|confirm NAME\n"
+                   "       rigd --list-ports          USB serial ports with VID:PID and serial numbers\n";
       return 0;
     }
-    if (a != "--bench" && a != "--run" && a != "--resume" && a != "--dry-run" && a != "--db" && a != "--seed") {
+    if (a == "--list-ports") {
+      for (const auto& p : transport::list_ports()) {
+        std::printf("%-20s %-8s %04x:%04x %-22s %s %s\n", p.path.c_str(), p.transport.c_str(), p.vid < 0 ? 0 : p.vid,
+                    p.pid < 0 ? 0 : p.pid, p.serial.c_str(), p.manufacturer.c_str(), p.description.c_str());
+      }
+      return 0;
+    }
+    if (a != "--bench" && a != "--run" && a != "--resume" && a != "--dry-run" && a != "--db" && a != "--seed" &&
+        a != "--control") {
       return fail("unknown option '" + a + "'");
     }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
@@ -305,7 +351,8 @@ int main(int argc, char** argv) {
     const std::string sim_bin = (fs::canonical("/proc/self/exe").parent_path() / "rig-sim").string();
     const std::string sim_cfg = (bench_dir / r.bench.sim_config).string();
     if (auto s = r.sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir); !s) return fail(s.error().message);
-    std::printf("simulated rig up (rig-sim pid %d)\n", r.sim->pid());
+    std::printf("simulated rig up (rig-sim pid %d, control %s)\n", r.sim->pid(),
+                r.sim->ready().value("control", "").c_str());
     auto res = [&](const std::string& spec) -> std::string {
       auto v = r.sim->resolve(spec);
       return v ? v.value() : spec;
@@ -351,19 +398,75 @@ int main(int argc, char** argv) {
   const auto [dh, dp] = host_port(drone_link);
   r.drone = std::make_unique<devices::CrtpDrone>(io, dh, dp);
 
-  asio::signal_set signals(io, SIGINT, SIGTERM);
-  signals.async_wait([&](boost::system::error_code ec, int) {
-    if (ec) return;
-    std::fprintf(stderr, "rigd: stopping: feed hold, motors off\n");
+  r.wake = std::make_unique<asio::steady_timer>(io);
+  auto stop_now = [&](const char* why) {
+    std::fprintf(stderr, "rigd: %s: feed hold, motors off\n", why);
     r.abort = true;
     r.stand->feed_hold();
     r.drone->stop_motors();
+    r.wake->cancel();
+  };
+  asio::signal_set signals(io, SIGINT, SIGTERM);
+  signals.async_wait([&](boost::system::error_code ec, int) {
+    if (!ec) stop_now("signal");
   });
+  std::unique_ptr<app::ControlSocket> control;
+  if (opt.count("--control")) {
+    r.use_control = true;
+    control = std::make_unique<app::ControlSocket>(io, opt["--control"], [&](const nlohmann::json& q) -> nlohmann::json {
+      const std::string cmd = q["cmd"];
+      app::log_event(*r.writer, r.run.id, "command", q.value("who", "rigctl"), q);
+      if (cmd == "status") {
+        auto dev = [](Lifecycle l, Health h) {
+          return nlohmann::json{{"lifecycle", to_string(l)}, {"health", to_string(h.level)}, {"reason", h.reason}};
+        };
+        nlohmann::json st = {{"run", r.run.id}, {"state", r.state}, {"points", r.plan.order.size()}, {"current", r.current},
+                             {"prompt", r.prompt}};
+        if (r.current < r.plan.order.size()) st["point"] = r.plan.order[r.current].to_json();
+        st["devices"] = {{"stand", dev(r.stand->lifecycle(), r.stand->health())},
+                         {"evalkit", dev(r.kit->lifecycle(), r.kit->health())},
+                         {"mocap", dev(r.mocap->lifecycle(), r.mocap->health())},
+                         {"crazyflie", dev(r.drone->lifecycle(), r.drone->health())}};
+        st["devices"]["stand"]["x_mm"] = r.stand->state().x_mm;
+        st["devices"]["stand"]["state"] = r.stand->state().state;
+        return st;
+      }
+      if (cmd == "pause") {
+        r.paused = true;
+        return {{"note", "pauses before the next point"}};
+      }
+      if (cmd == "resume") {
+        r.paused = false;
+        r.wake->cancel();
+        return {};
+      }
+      if (cmd == "abort") {
+        stop_now("abort");
+        return {};
+      }
+      if (cmd == "estop") {
+        r.drone->estop();
+        stop_now("e-stop");
+        return {};
+      }
+      if (cmd == "confirm") {
+        if (r.prompt.empty()) throw std::runtime_error("no changeover is waiting for confirmation");
+        if (!q.contains("who") || !q["who"].is_string() || q["who"].get<std::string>().empty()) {
+          throw std::runtime_error("field 'who' (the operator's name) is required");
+        }
+        r.confirmed_by = q["who"].get<std::string>();
+        r.wake->cancel();
+        return {};
+      }
+      throw std::runtime_error("unknown command '" + cmd + "' (status, pause, resume, abort, estop, confirm)");
+    });
+  }
   bool finished = false;
   asio::co_spawn(io, [&]() -> asio::awaitable<void> {
     co_await run_sweep(r);
     finished = true;
     signals.cancel();
+    control.reset();
     r.drone->close();
     r.mocap->close();
     r.kit->close();

@@ -54,7 +54,7 @@ Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::B
                          bool resume) {
   RunInfo info;
   if (resume) {
-    db.query("SELECT id FROM runs WHERE status IN ('running','paused') AND sweep_name = '" + sw.name + "' AND bench_id = '" +
+    db.query("SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = '" + sw.name + "' AND bench_id = '" +
                  bench.id + "' ORDER BY id DESC LIMIT 1",
              [&](const auto& r) { info.id = std::stoll(*r[0]); });
     if (info.id == 0) return Error{Errc::kInvalidArgument, "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};

@@ -1,0 +1,138 @@
+// rigd's control socket through rigctl while a sweep runs: status with device health, pause
+// between points and resume, e-stop that locks the drone and stops the stand, exit codes.
+#include <catch2/catch.hpp>
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <memory>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "sim_process.hpp"
+
+namespace {
+
+const std::string kSrc = RIG_SOURCE_DIR;
+
+std::pair<int, std::string> run(const std::string& cmd) {
+  std::string out;
+  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) out += buf;
+  const int st = ::pclose(f);
+  return {WEXITSTATUS(st), out};
+}
+
+struct Rigd {
+  int pid = -1, out = -1;
+  std::string text, sock;
+  explicit Rigd(const std::string& db) {
+    char t[] = "/tmp/rigd-ctl-XXXXXX";
+    REQUIRE(::mkdtemp(t));
+    sock = std::string(t) + "/rigd.sock";
+    int p[2];
+    REQUIRE(::pipe(p) == 0);
+    pid = ::fork();
+    if (pid == 0) {
+      ::dup2(p[1], 1);
+      ::dup2(p[1], 2);
+      std::vector<std::string> a = {RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
+                                    kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--control", sock};
+      std::vector<char*> argv;
+      for (auto& x : a) argv.push_back(x.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    ::close(p[1]);
+    out = p[0];
+  }
+  ~Rigd() {
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+    ::close(out);
+  }
+  bool read_until(const std::string& needle, int deadline_s = 60) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(deadline_s);
+    char buf[4096];
+    while (text.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
+      pollfd f{out, POLLIN, 0};
+      if (::poll(&f, 1, 200) <= 0) continue;
+      const ssize_t n = ::read(out, buf, sizeof buf);
+      if (n <= 0) break;
+      text.append(buf, static_cast<std::size_t>(n));
+    }
+    return text.find(needle) != std::string::npos;
+  }
+  nlohmann::json ctl(const std::string& cmd) {
+    const auto [code, o] = run(std::string(RIG_BIN_DIR) + "/rigctl --socket " + sock + " " + cmd);
+    auto j = nlohmann::json::parse(o, nullptr, false);
+    if (j.is_discarded()) j = {{"ok", false}, {"raw", o}, {"code", code}};
+    return j;
+  }
+  int wait() {
+    read_until("\x01never\x01", 120);
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    pid = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
+};
+
+std::string tmpdb() {
+  char t[] = "/tmp/rigd-ctldb-XXXXXX";
+  REQUIRE(::mkdtemp(t));
+  return std::string(t) + "/b.sqlite";
+}
+
+}  // namespace
+
+TEST_CASE("rigctl status, pause between points, resume; bad commands refused") {
+  Rigd d(tmpdb());
+  REQUIRE(d.read_until("point 1/4"));
+  auto st = d.ctl("status");
+  REQUIRE(st.value("ok", false));
+  CHECK(st["devices"]["stand"]["lifecycle"] == "active");
+  CHECK(st["devices"]["crazyflie"]["health"] == "ok");
+  CHECK(d.ctl("pause")["ok"]);
+  REQUIRE(d.read_until("-> "));  // the running point finishes first (its result line)
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < until && d.ctl("status")["state"] != "paused") {
+  }
+  CHECK(d.ctl("status")["state"] == "paused");
+  CHECK(d.ctl("status")["current"] == 1);
+  CHECK(d.ctl("resume")["ok"]);
+  CHECK_FALSE(d.ctl("fly")["ok"]);
+  CHECK_FALSE(d.ctl("confirm bob")["ok"]);  // nothing is waiting for a confirmation
+  CHECK(d.wait() == 0);
+  CHECK_THAT(d.text, Catch::Contains("point 4/4"));
+}
+
+TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it resumable") {
+  Rigd d(tmpdb());
+  REQUIRE(d.read_until("point 1/4"));
+  const auto p = d.text.find("control ");
+  REQUIRE(p != std::string::npos);
+  const std::string sim_ctl = d.text.substr(p + 8, d.text.find(')', p) - p - 8);
+  // Wait until the motors run (thrust reaches the point's 0.6), then e-stop.
+  auto thrust = [&] { return rig::test::control(sim_ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until && thrust() < 0.5) {  // each call is a control round trip
+  }
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "truth"}})["thrust"].get<double>() > 0.5);
+  CHECK(d.ctl("estop")["ok"]);
+  until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (std::chrono::steady_clock::now() < until && thrust() > 0) {
+  }
+  const auto t = rig::test::control(sim_ctl, {{"cmd", "truth"}});
+  CHECK(t["thrust"].get<double>() == 0.0);
+  CHECK((t["cf_supervisor"].get<int>() & 64) != 0);  // locked
+  CHECK(d.wait() != 0);
+}
