@@ -63,6 +63,7 @@ struct Rig {
   std::map<std::string, std::map<std::string, std::vector<double>>> table;  // method → surface → MSEs
   app::PointRecording* recording = nullptr;                                 // the point being recorded
   int seq = 0;
+  double waited_s = 0;  // time the point spent in motion, settling and the static segment
   // Control (rigctl): pause between points, operator confirmations; a cancelled timer wakes.
   bool paused = false, use_control = false;
   std::optional<std::string> confirmed_by;
@@ -124,14 +125,23 @@ asio::awaitable<Status> changeover(Rig& r, const sweep::Changeover& c, const swe
 devices::KitSettings kit_settings(const Rig& r, double height_m) {
   devices::KitSettings ks;
   const auto& ps = r.sweep.pulses;
-  ks.odr_div = ps.odr_div;
   ks.binary = ps.binary;
-  const double fs = 175000.0 / ps.odr_div;
+  // ODR: the sweep's, or (0) the fastest one whose 340-sample record still holds this echo.
+  ks.odr_div = ps.odr_div;
+  if (ks.odr_div == 0) {
+    ks.odr_div = 8;
+    for (int n : {2, 4, 8}) {
+      if (static_cast<int>(2 * height_m / 343.0 * 175000.0 / n) + 40 <= 340) {
+        ks.odr_div = n;
+        break;
+      }
+    }
+  }
+  const double fs = 175000.0 / ks.odr_div;
   const int echo = static_cast<int>(2 * height_m / 343.0 * fs);
   if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height
-    ks.first = std::max(0, echo - 12);
-    ks.count = ps.count;
-    ks.samples = std::min(340, ks.first + ks.count);
+    ks.count = std::min(ps.count, 340);
+    ks.samples = std::clamp(echo - 12 + ks.count, ks.count, 340);
     ks.first = ks.samples - ks.count;
   } else {
     ks.samples = ps.samples;
@@ -153,9 +163,13 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
     si.range_cm = protocols::rs_range_labels(si.nb_samples * 343.0 / (si.fop_hz / static_cast<double>(ks.odr_div)) / 2 * 1000,
                                              si.nb_samples, si.first_skipped, 1);
   }
+  r.waited_s = 0;
+  double t0 = steady_now_s();
   if (auto s = co_await app::await_status([&](auto d) { r.stand->move_to(pr.x_from_mm, std::nullopt, std::min(feed * 2, r.bench.stand.max_speed_mps * 60000), d); }); !s) co_return s;
+  r.waited_s += steady_now_s() - t0;
   r.drone->spin(p.thrust);
   co_await app::sleep_for(pr.settle_s);
+  r.waited_s += pr.settle_s;
   r.recording = &rec;
   r.seq = 0;
   app::begin_point(*r.writer, r.run.id, p);
@@ -171,12 +185,15 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
     co_return s;
   }
   co_await app::sleep_for(pr.static_s);
+  r.waited_s += pr.static_s;
   rec.host_static_end = steady_now_s();
   Status motion = ok_status();
+  t0 = steady_now_s();
   for (int leg = 0; leg < pr.legs && motion && !r.abort; ++leg) {
     const double to = leg % 2 == 0 ? pr.x_to_mm : pr.x_from_mm;
     motion = co_await app::await_status([&](auto d) { r.stand->move_to(to, std::nullopt, feed, d); });
   }
+  r.waited_s += steady_now_s() - t0;
   co_await app::await_status([&](auto d) { r.kit->stop(d); });
   r.recording = nullptr;
   r.drone->stop_motors();
@@ -253,6 +270,7 @@ asio::awaitable<void> run_sweep(Rig& r) {
         si.fop_hz = f;
         rec.header.sensors.push_back(si);  // window filled in by run_point
       }
+      const double t_point = steady_now_s();
       const Status s = co_await run_point(r, p, rec);
       if (!s) {
         std::fprintf(stderr, "  point failed: %s\n", s.error().what().c_str());
@@ -268,6 +286,14 @@ asio::awaitable<void> run_sweep(Rig& r) {
       }
       const app::PointAnalysis a = app::analyse(rec, r.sweep, r.bench);
       app::commit_point(*r.writer, r.run.id, p, "done", "", &a);
+      const double overhead_ms = (steady_now_s() - t_point - r.waited_s) * 1e3;
+      double kit_rate = 0;
+      if (rec.pulses.size() > 2) {
+        kit_rate = 0.5 * static_cast<double>(rec.pulses.size() - 1) /
+                   (static_cast<double>(rec.pulses.back().time_us - rec.pulses.front().time_us) * 1e-6);
+      }
+      std::printf("  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu\n", kit_rate,
+                  r.kit->timing().min_gap_us, overhead_ms, r.writer->max_queue_depth());
       for (const auto& [m, res] : a.methods) r.table[m][p.surface].push_back(res.score.accepted_best.mse);
       std::printf("  %zu pulses, %zu mocap, %zu telemetry | MSE batrig %.4f, paper %.4f, flow %.4f, onboard %.4f -> %s\n",
                   rec.pulses.size(), rec.mocap.size(), rec.telemetry.size(), a.methods.at("batrig").score.all_best.mse,

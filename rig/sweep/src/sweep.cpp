@@ -89,8 +89,10 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
   }
   if (auto p = r.object("pulses")) {
     p->only({"odr_div", "samples", "first", "count", "mode", "schedule"});
-    s.pulses.odr_div = static_cast<int>(p->number("odr_div", 2, 2, 8));
-    if (s.pulses.odr_div != 2 && s.pulses.odr_div != 4 && s.pulses.odr_div != 8) p->fail("odr_div", "must be 2, 4 or 8");
+    s.pulses.odr_div = static_cast<int>(p->number("odr_div", 2, 0, 8));
+    if (s.pulses.odr_div != 0 && s.pulses.odr_div != 2 && s.pulses.odr_div != 4 && s.pulses.odr_div != 8) {
+      p->fail("odr_div", "must be 2, 4 or 8, or 0 for the fastest that fits the echo");
+    }
     s.pulses.samples = static_cast<int>(p->number("samples", s.pulses.samples, 16, 340));
     s.pulses.first = static_cast<int>(p->number("first", 0, 0, 339));
     s.pulses.count = static_cast<int>(p->number("count", 0, 0, 340));

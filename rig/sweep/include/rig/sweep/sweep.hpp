@@ -35,7 +35,7 @@ struct Profile {
 };
 
 struct PulseSpec {
-  int odr_div = 2, samples = 330, first = 0, count = 0;
+  int odr_div = 2, samples = 330, first = 0, count = 0;  ///< odr_div 0: fastest that fits the echo
   bool binary = true;
   bool interleave = true;  ///< alternating A→B, B→A … (A→B→A triples) vs sequential pairs
 };
