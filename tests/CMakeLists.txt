@@ -52,7 +52,7 @@ rig_add_integration_test(test_driver_kit SOURCES integration/test_driver_kit.cpp
 rig_add_integration_test(test_driver_udp SOURCES integration/test_driver_udp.cpp LIBS rig::devices)
 rig_add_integration_test(test_rigd SOURCES integration/test_rigd.cpp LIBS rig::storage)
 add_dependencies(test_rigd rigd)
-rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control.cpp)
+rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control.cpp LIBS rig::storage)
 add_dependencies(test_rigd_control rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 

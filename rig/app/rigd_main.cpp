@@ -198,6 +198,15 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
   r.recording = nullptr;
   r.drone->stop_motors();
   if (r.abort) co_return Error{Errc::kCancelled, "aborted"};
+  if (!motion) {
+    r.stand->feed_hold();
+    co_return motion;
+  }
+  // A device that failed during the recording fails the point, with its reason.
+  for (const Health& h : {r.kit->health(), r.stand->health(), r.drone->health()}) {
+    if (h.level == HealthLevel::kFaulted) co_return Error{Errc::kDisconnected, h.reason};
+  }
+  if (r.mocap->health().level != HealthLevel::kOk) co_return Error{Errc::kTransient, r.mocap->health().reason};
   co_return motion;
 }
 
@@ -269,6 +278,17 @@ asio::awaitable<void> run_sweep(Rig& r) {
         si.id = id;
         si.fop_hz = f;
         rec.header.sensors.push_back(si);  // window filled in by run_point
+      }
+      // Reconnect what dropped out since the last point (reconnect policy: once per point).
+      if (r.kit->lifecycle() == Lifecycle::kUnconfigured) {
+        const Status k = co_await app::await_status([&](auto d) { r.kit->connect(d); });
+        app::log_event(*r.writer, r.run.id, "fault", "rigd", {{"device", "evalkit"}, {"reconnect", k ? "ok" : k.error().what()}});
+      }
+      if (r.stand->lifecycle() != Lifecycle::kActive) {
+        Status k = ok_status();
+        if (r.stand->lifecycle() == Lifecycle::kUnconfigured) k = co_await app::await_status([&](auto d) { r.stand->connect(d); });
+        if (k) k = co_await app::await_status([&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); });
+        app::log_event(*r.writer, r.run.id, "fault", "rigd", {{"device", "stand"}, {"recover", k ? "ok" : k.error().what()}});
       }
       const double t_point = steady_now_s();
       const Status s = co_await run_point(r, p, rec);

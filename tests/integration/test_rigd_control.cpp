@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rig/storage/store.hpp"
 #include "sim_process.hpp"
 
 namespace {
@@ -135,4 +136,34 @@ TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it re
   CHECK(t["thrust"].get<double>() == 0.0);
   CHECK((t["cf_supervisor"].get<int>() & 64) != 0);  // locked
   CHECK(d.wait() != 0);
+}
+
+TEST_CASE("a device that vanishes mid-point fails that point with the reason; the sweep goes on") {
+  const std::string db = tmpdb();
+  Rigd d(db);
+  REQUIRE(d.read_until("point 2/4"));
+  const auto p = d.text.find("control ");
+  const std::string sim_ctl = d.text.substr(p + 8, d.text.find(')', p) - p - 8);
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "drop"}})["ok"]);
+  REQUIRE(d.read_until("point failed"));
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "reconnect"}})["ok"]);
+  const int code = d.wait();
+  INFO(d.text);
+  CHECK(code == 1);  // some point failed (demo policy: skip)
+  CHECK_THAT(d.text, Catch::Contains("evalkit"));
+  CHECK_THAT(d.text, Catch::Contains("point 4/4"));
+  auto conn = rig::storage::Db::open(db, true);
+  REQUIRE(conn);
+  int failed = 0, done = 0;
+  std::string reason;
+  (*conn)->query("SELECT status, reason FROM points", [&](const auto& r) {
+    if (*r[0] == "failed") {
+      ++failed;
+      reason = r[1].value_or("");
+    }
+    if (*r[0] == "done") ++done;
+  });
+  CHECK(failed >= 1);
+  CHECK(done >= 2);  // points before and after the failure were recorded
+  CHECK_THAT(reason, Catch::Contains("evalkit"));
 }
