@@ -222,6 +222,11 @@ asio::awaitable<void> run_sweep(Rig& r) {
       })))
     goto fail;
   if (!step("evalkit", co_await app::await_status([&](auto d) { r.kit->connect(d); }))) goto fail;
+  {
+    nlohmann::json fop;
+    for (const auto& [id, f] : r.kit->identity().sensors) fop[std::to_string(id)] = f;
+    app::log_event(*r.writer, r.run.id, "state", "rigd", {{"evalkit_firmware", r.kit->identity().firmware}, {"measured_fop_hz", fop}});
+  }
   if (!step("evalkit configuration", co_await app::await_status([&](auto d) { r.kit->configure(kit_settings(r, r.height), d); })))
     goto fail;
   if (!step("mocap", co_await app::await_status([&](auto d) { r.mocap->connect(d); }))) goto fail;
@@ -343,6 +348,7 @@ int main(int argc, char** argv) {
     if (a == "-h" || a == "--help") {
       std::cout << "usage: rigd --bench FILE (--run SWEEP | --resume SWEEP | --dry-run SWEEP) [--db FILE] [--seed N]\n"
                    "            [--control SOCKET]     rigctl status|pause|resume|abort|estop|confirm NAME\n"
+                   "            [--attach READY_JSON]  simulated bench: use a running rig-sim instead of starting one\n"
                    "       rigd --list-ports          USB serial ports with VID:PID and serial numbers\n";
       return 0;
     }
@@ -354,7 +360,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (a != "--bench" && a != "--run" && a != "--resume" && a != "--dry-run" && a != "--db" && a != "--seed" &&
-        a != "--control") {
+        a != "--control" && a != "--attach") {
       return fail("unknown option '" + a + "'");
     }
     if (i + 1 >= argc) return fail("option " + a + " needs a value");
@@ -396,7 +402,11 @@ int main(int argc, char** argv) {
     const std::string run_dir = ::mkdtemp(tmpl);
     const std::string sim_bin = (fs::canonical("/proc/self/exe").parent_path() / "rig-sim").string();
     const std::string sim_cfg = (bench_dir / r.bench.sim_config).string();
-    if (auto s = r.sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir); !s) return fail(s.error().message);
+    if (opt.count("--attach")) {
+      if (auto s = r.sim->attach(opt["--attach"]); !s) return fail(s.error().message);
+    } else if (auto s = r.sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir); !s) {
+      return fail(s.error().message);
+    }
     std::printf("simulated rig up (rig-sim pid %d, control %s)\n", r.sim->pid(),
                 r.sim->ready().value("control", "").c_str());
     auto res = [&](const std::string& spec) -> std::string {

@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <fstream>
 #include <vector>
 
 namespace rig::app {
@@ -60,6 +61,15 @@ Status SimLauncher::start(const std::string& binary, const std::string& config, 
     line.clear();
   }
   return Error{Errc::kPermanent, "rig-sim (" + binary + ") printed no READY line; see its stderr"};
+}
+
+Status SimLauncher::attach(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return Error{Errc::kPermanent, "cannot open " + path};
+  ready_ = nlohmann::json::parse(in, nullptr, false);
+  if (ready_.is_discarded() || !ready_.is_object()) return Error{Errc::kPermanent, path + " is not a rig-sim ready.json"};
+  pid_ = -1;  // not ours to stop
+  return ok_status();
 }
 
 Result<std::string> SimLauncher::resolve(const std::string& spec) const {

@@ -15,6 +15,8 @@ class SimLauncher {
   ~SimLauncher();
   /// `binary`: path of rig-sim; `config`: its config file.
   Status start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& run_dir);
+  /// Uses a rig-sim that is already running (its ready.json); it is not stopped by us.
+  Status attach(const std::string& ready_json);
   const nlohmann::json& ready() const { return ready_; }
   /// Resolves "sim:<key>" against READY; other strings are returned unchanged.
   Result<std::string> resolve(const std::string& spec) const;

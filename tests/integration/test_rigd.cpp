@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "rig/storage/store.hpp"
+#include "sim_process.hpp"
 
 namespace {
 
@@ -116,6 +117,17 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   CHECK(mse("flow", "carpet") < mse("flow", "table"));
   CHECK(mse("paper", "carpet") > mse("paper", "table"));
   CHECK_THAT(p.text, Catch::Contains("MSE (m/s)^2 per method and surface"));
+  // Time alignment against known truth: the simulated kit clock runs 40 ppm fast, so host time
+  // per kit second is 40 ppm short; every point's fit sees it (spans of a few seconds: ±25 ppm).
+  auto d = rig::storage::Db::open(db, true);
+  int n = 0;
+  (*d)->query("SELECT drift_ppm, poor FROM alignment WHERE device = 'evalkit'", [&](const auto& r) {
+    ++n;
+    CHECK(std::stod(*r[0]) == Approx(-40).margin(25));
+    CHECK(*r[1] == "0");
+  });
+  CHECK(n == 4);
+  CHECK(count(db, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%measured_fop_hz%'") == 1);
 }
 
 TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished point") {
@@ -144,4 +156,28 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
   std::string check;
   (*d)->query("PRAGMA integrity_check", [&](const auto& row) { check = *row[0]; });
   CHECK(check == "ok");
+}
+
+TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops them") {
+  // The drone outlives rigd here: rig-sim runs on its own and rigd attaches to it.
+  rig::test::SimProcess sim(kSrc + "/fixtures/sim.json");
+  const std::string db = temp_db();
+  Proc p({RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run", kSrc + "/fixtures/sweeps/demo.json",
+          "--db", db, "--attach", sim.path("run_dir") + "/ready.json"});
+  const std::string ctl = sim.path("control");
+  auto thrust = [&] { return rig::test::control(ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
+  REQUIRE(p.read_until("point 1/4"));
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until && thrust() < 0.5) {  // control round trips
+  }
+  REQUIRE(thrust() > 0.5);
+  ::kill(p.pid, SIGKILL);
+  const auto t_kill = std::chrono::steady_clock::now();
+  until = t_kill + std::chrono::seconds(5);
+  while (std::chrono::steady_clock::now() < until && thrust() > 0) {
+  }
+  const double stopped_after = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
+  WARN("motors stopped " << stopped_after * 1e3 << " ms after kill -9 of rigd");
+  CHECK(thrust() == 0.0);
+  CHECK((rig::test::control(ctl, {{"cmd", "truth"}})["cf_supervisor"].get<int>() & 64) != 0);  // locked
 }
