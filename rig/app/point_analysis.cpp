@@ -54,14 +54,14 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     d.push_back(static_cast<double>(p.time_us) * 1e-6);
     h.push_back(p.host_time_s);
   }
-  a.kit = timesync::fit_min_delay(d, h);
+  a.kit = r.kit_clock ? r.kit_clock->fit() : timesync::fit_min_delay(d, h);
   d.clear();
   h.clear();
   for (const auto& m : r.mocap) {
     d.push_back(m.t_exposure_s);
     h.push_back(m.host_time_s);
   }
-  a.mocap = timesync::fit_min_delay(d, h);
+  a.mocap = r.mocap_clock ? r.mocap_clock->fit() : timesync::fit_min_delay(d, h);
   d.clear();
   h.clear();
   for (const auto& s : r.telemetry) {
@@ -69,7 +69,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     d.push_back(s.t_drone_s);
     h.push_back(s.host_time_s);
   }
-  a.drone = timesync::fit_min_delay(d, h);
+  a.drone = r.drone_clock ? r.drone_clock->fit() : timesync::fit_min_delay(d, h);
   for (auto [name, f] : {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
     if (f->poor) a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
   }
@@ -106,21 +106,23 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   ec.echo.min_height_m = std::max(0.05, r.height_m - 0.25);
   ec.echo.max_height_m = r.height_m + 0.25;
   const double kit_t0 = r.pulses.empty() ? 0 : static_cast<double>(r.pulses.front().time_us) * 1e-6;
+  const double g = r.kit_clock ? r.kit_ready_s : 0.0;
+  const auto fit = a.kit;
+  auto kit_to_host = [fit, g](double t) { return fit.to_host(t + g) - g; };
   // The at-rest segment, on the kit's clock: zero-velocity calibration.
-  ec.calib_static_s = std::max(0.2, (r.host_static_end - a.kit.offset_s) / (1 + a.kit.drift) - kit_t0 - 0.1);
+  ec.calib_static_s = std::max(0.2, (r.host_static_end + g - a.kit.offset_s) / (1 + a.kit.drift) - g - kit_t0 - 0.1);
   const analysis::Series gyro = telemetry_series(r, a.drone, "gyro.y", kDeg2Rad);
   const analysis::Series acc = telemetry_series(r, a.drone, "acc.x", 9.81);
   if (!r.pulses.empty()) {
     analysis::VelocityEstimator est(ec, r.header);
-    const auto kit = a.kit;
-    est.set_gyro([&gyro, kit](double t) { return gyro.at(kit.to_host(t), 0.1); });
+    est.set_gyro([&gyro, kit_to_host](double t) { return gyro.at(kit_to_host(t), 0.1); });
     for (const auto& p : r.pulses) {
       protocols::RsRecord rec = p.record;
       rec.time_s = static_cast<double>(p.time_us) * 1e-6;  // exact kit time
       est.push(rec, a.estimates);
     }
     est.finish(a.estimates);
-    for (auto& e : a.estimates) e.t_s = a.kit.to_host(e.t_s);
+    for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
     analysis::FilterConfig fc;
     fc.dv_dphi = est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
     analysis::apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);

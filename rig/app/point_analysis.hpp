@@ -25,6 +25,11 @@ struct PointRecording {
   double host_static_end = 0;  ///< end of the at-rest segment (host clock)
   double height_m = 0.56, temperature_c = 20, humidity_pct = 50;
   protocols::RsHeader header;  ///< sensors as the kit reported them, with the readout window
+  double kit_ready_s = 0;  ///< trigger → record complete (the kit's minimum gap): the tracker fits data-ready times
+  /// Clock trackers fed with every sample since the run started (this point included).
+  const timesync::ClockTracker* kit_clock = nullptr;
+  const timesync::ClockTracker* mocap_clock = nullptr;
+  const timesync::ClockTracker* drone_clock = nullptr;
 };
 
 struct MethodResult {

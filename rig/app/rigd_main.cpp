@@ -64,6 +64,7 @@ struct Rig {
   app::PointRecording* recording = nullptr;                                 // the point being recorded
   int seq = 0;
   double waited_s = 0;  // time the point spent in motion, settling and the static segment
+  timesync::ClockTracker kit_clock, mocap_clock, drone_clock;  // continuous, over the whole run
   // Control (rigctl): pause between points, operator confirmations; a cancelled timer wakes.
   bool paused = false, use_control = false;
   std::optional<std::string> confirmed_by;
@@ -157,6 +158,7 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
   rec.height_m = p.height_m;
   const devices::KitSettings ks = kit_settings(r, p.height_m);
   if (auto s = co_await app::await_status([&](auto d) { r.kit->configure(ks, d); }); !s) co_return s;
+  rec.kit_ready_s = r.kit->timing().min_gap_us * 1e-6;
   for (auto& si : rec.header.sensors) {
     si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
     si.first_skipped = ks.first;
@@ -178,6 +180,10 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
         r.kit->start(none, none, [&r](const devices::KitRecord& k) {
           if (!r.recording) return;
           r.recording->pulses.push_back(k);
+          // The kit stamps the trigger; the record can only leave once it is complete (the
+          // minimum gap: window + kit overhead), which changes with the window from point to
+          // point. Align the data-ready instant so that only transport delay remains.
+          r.kit_clock.add(static_cast<double>(k.time_us) * 1e-6 + r.kit->timing().min_gap_us * 1e-6, k.host_time_s);
           app::store_pulse(*r.writer, r.seq++, k);
         }, d);
       });
@@ -236,11 +242,13 @@ asio::awaitable<void> run_sweep(Rig& r) {
                            [&r](const devices::TelemetrySample& s) {
                              if (!r.recording) return;
                              r.recording->telemetry.push_back(s);
+                             r.drone_clock.add(s.t_drone_s, s.host_time_s);
                              app::store_telemetry(*r.writer, s);
                            }, d);
       })))
     goto fail;
   r.mocap->set_sink([&r](const devices::MocapSample& m) {
+    r.mocap_clock.add(m.t_exposure_s, m.host_time_s);  // all frames, between points too
     if (!r.recording) return;
     r.recording->mocap.push_back(m);
     app::store_mocap(*r.writer, m);
@@ -276,6 +284,9 @@ asio::awaitable<void> run_sweep(Rig& r) {
                   p.surface.c_str(), p.height_m, p.speed_mps, p.thrust);
       std::fflush(stdout);
       app::PointRecording rec;
+      rec.kit_clock = &r.kit_clock;
+      rec.mocap_clock = &r.mocap_clock;
+      rec.drone_clock = &r.drone_clock;
       rec.header = r.kit->header();
       rec.header.sensors.clear();
       for (const auto& [id, f] : r.kit->identity().sensors) {

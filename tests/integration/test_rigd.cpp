@@ -118,15 +118,15 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   CHECK(mse("paper", "carpet") > mse("paper", "table"));
   CHECK_THAT(p.text, Catch::Contains("MSE (m/s)^2 per method and surface"));
   // Time alignment against known truth: the simulated kit clock runs 40 ppm fast, so host time
-  // per kit second is 40 ppm short; every point's fit sees it (spans of a few seconds: ±25 ppm).
+  // per kit second is 40 ppm short. The tracker accumulates over the run: by the last point the
+  // fit spans ~15 s of kit time.
   auto d = rig::storage::Db::open(db, true);
-  int n = 0;
-  (*d)->query("SELECT drift_ppm, poor FROM alignment WHERE device = 'evalkit'", [&](const auto& r) {
-    ++n;
-    CHECK(std::stod(*r[0]) == Approx(-40).margin(25));
-    CHECK(*r[1] == "0");
+  std::vector<double> drift;
+  (*d)->query("SELECT drift_ppm FROM alignment WHERE device = 'evalkit' ORDER BY point_id", [&](const auto& r) {
+    drift.push_back(std::stod(*r[0]));
   });
-  CHECK(n == 4);
+  REQUIRE(drift.size() == 4);
+  CHECK(drift.back() == Approx(-40).margin(10));
   CHECK(count(db, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%measured_fop_hz%'") == 1);
 }
 

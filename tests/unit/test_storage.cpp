@@ -13,13 +13,20 @@
 using namespace rig::storage;
 
 namespace {
-std::string temp_db() {
-  char t[] = "/tmp/batrig-db-XXXXXX";
-  const int fd = ::mkstemp(t);
-  ::close(fd);
-  std::filesystem::remove(t);
-  return std::string(t) + ".sqlite";
-}
+// A fresh database path; the database and its -wal/-shm files go when the test ends.
+struct TempDb {
+  std::string path;
+  TempDb() {
+    char t[] = "/tmp/batrig-db-XXXXXX";
+    const int fd = ::mkstemp(t);
+    ::close(fd);
+    std::filesystem::remove(t);
+    path = std::string(t) + ".sqlite";
+  }
+  ~TempDb() {
+    for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
+  }
+};
 int count(Db& db, const std::string& table) {
   int n = -1;
   db.query("SELECT COUNT(*) FROM " + table, [&](const auto& r) { n = std::stoi(*r[0]); });
@@ -37,7 +44,8 @@ void insert_point(Db& db, int idx, bool commit) {
 }  // namespace
 
 TEST_CASE("the schema is created at the current version and a newer one is refused") {
-  const std::string path = temp_db();
+  const TempDb tmp;
+  const std::string& path = tmp.path;
   {
     auto w = Writer::open(path);
     REQUIRE(w);
@@ -58,7 +66,8 @@ TEST_CASE("the schema is created at the current version and a newer one is refus
 }
 
 TEST_CASE("readers see committed points while the writer works; a killed writer loses only its open point") {
-  const std::string path = temp_db();
+  const TempDb tmp;
+  const std::string& path = tmp.path;
   {
     auto w = Writer::open(path);
     REQUIRE(w);

@@ -39,3 +39,17 @@ TEST_CASE("too few samples or a noisy link make the fit poor") {
   }
   CHECK(fit_min_delay(d, h).poor);
 }
+
+TEST_CASE("the tracker keeps bounded minima and converges on the drift") {
+  rig::timesync::ClockTracker t(0.25, 60);
+  std::mt19937 rng(5);
+  std::exponential_distribution<double> jitter(1 / 0.002);
+  for (int i = 0; i < 40000; ++i) {  // 200 s at 200 Hz, far longer than the window
+    const double d = i * 0.005;
+    t.add(d, 3.0 + (1 - 25e-6) * d + 0.001 + jitter(rng));
+  }
+  CHECK(t.buckets() <= 241u);  // the window, not the run, sets the memory
+  const auto f = t.fit();
+  CHECK(f.drift == Approx(-25e-6).margin(2e-6));
+  CHECK_FALSE(f.poor);
+}

@@ -11,6 +11,10 @@ namespace {
 constexpr double kKitOverheadS = 1.0e-3;   // trigger set-up, interrupt, bookkeeping
 constexpr double kSpiBytesPerS = 12e6 / 8;  // readout at 12 MHz
 constexpr double kStartLeadS = 2e-3;
+// Readout complete → first byte on the UART: the firmware's record queue. Constant on a real kit;
+// here it also hides the simulator's synthesis time, so the host sees a fixed delay floor whatever
+// the surface costs to synthesise (a record that takes longer leaves late and is counted).
+constexpr double kDataPathS = 4e-3;
 }  // namespace
 
 EvalKitDevice::EvalKitDevice(boost::asio::io_context& io, World& world, const SimTime& time, IqWorker& worker,
@@ -241,11 +245,21 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
   job.t_trig = t_trig;
   ++pending_;
   const bool last = cycles_left_ && cycle_ >= *cycles_left_ && next_slot_ == 0;
-  worker_.submit(std::move(job), [this, gen, slot, s, t_trig, last](SynthRecord rec) {
-    --pending_;
-    if (gen != generation_ && running_) return;  // a newer !start superseded this stream
-    emit(slot, s, t_trig, std::move(rec));
-    if (last) reply(ek::DoneReply{records_});
+  const auto due = time_.at(t_trig + window + overhead_s() + kDataPathS);
+  worker_.submit(std::move(job), [this, gen, slot, s, t_trig, last, due](SynthRecord rec) {
+    auto send = [this, gen, slot, s, t_trig, last](SynthRecord r) {
+      --pending_;
+      if (gen != generation_ && running_) return;  // a newer !start superseded this stream
+      emit(slot, s, t_trig, std::move(r));
+      if (last) reply(ek::DoneReply{records_});
+    };
+    if (std::chrono::steady_clock::now() >= due) {
+      ++late_;
+      send(std::move(rec));
+      return;
+    }
+    auto t = std::make_shared<boost::asio::steady_timer>(io_, due);
+    t->async_wait([t, send, r = std::move(rec)](boost::system::error_code) mutable { send(std::move(r)); });
   });
 }
 

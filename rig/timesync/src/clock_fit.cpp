@@ -58,4 +58,23 @@ ClockFit fit_min_delay(const std::vector<double>& d, const std::vector<double>& 
   return f;
 }
 
+void ClockTracker::add(double d, double h) {
+  const long k = static_cast<long>(std::floor(d / bucket_));
+  auto it = min_.find(k);
+  if (it == min_.end() || h - d < it->second.second - it->second.first) min_[k] = {d, h};
+  const long oldest = k - static_cast<long>(window_ / bucket_);
+  while (!min_.empty() && min_.begin()->first < oldest) min_.erase(min_.begin());
+}
+
+ClockFit ClockTracker::fit(const FitOptions& opt) const {
+  std::vector<double> d, h;
+  for (const auto& [k, v] : min_) {
+    d.push_back(v.first);
+    h.push_back(v.second);
+  }
+  FitOptions o = opt;
+  o.min_samples = std::min<std::size_t>(opt.min_samples, 8);
+  return fit_min_delay(d, h, o);
+}
+
 }  // namespace rig::timesync

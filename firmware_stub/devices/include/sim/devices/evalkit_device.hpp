@@ -98,7 +98,7 @@ class EvalKitDevice {
   std::size_t next_slot_ = 0;
   uint64_t cycle_ = 0;
   uint32_t log_id_ = 0;
-  uint64_t records_ = 0, overruns_ = 0, pending_ = 0;
+  uint64_t records_ = 0, overruns_ = 0, pending_ = 0, late_ = 0;  // late: synthesis outran kDataPathS
 };
 
 }  // namespace rig::sim

@@ -8,6 +8,7 @@
 // samples or large residual RMS is flagged poor. Pure computation, any thread.
 
 #include <cstddef>
+#include <map>
 #include <vector>
 
 namespace rig::timesync {
@@ -28,5 +29,21 @@ struct FitOptions {
 
 ClockFit fit_min_delay(const std::vector<double>& device_s, const std::vector<double>& host_s,
                        const FitOptions& opt = {});
+
+/// Continuous tracking with bounded memory: keeps, per `bucket_s` of device time, the sample with
+/// the smallest delay, over the last `window_s`; fit() runs the minimum-delay fit on those. Feeding
+/// every sample of a whole run costs O(window/bucket) memory, and the drift gets more precise as
+/// the run goes on. Not thread-safe.
+class ClockTracker {
+ public:
+  explicit ClockTracker(double bucket_s = 0.25, double window_s = 600) : bucket_(bucket_s), window_(window_s) {}
+  void add(double device_s, double host_s);
+  ClockFit fit(const FitOptions& opt = {}) const;
+  std::size_t buckets() const { return min_.size(); }
+
+ private:
+  double bucket_, window_;
+  std::map<long, std::pair<double, double>> min_;  // bucket → (device, host) with the least delay
+};
 
 }  // namespace rig::timesync
