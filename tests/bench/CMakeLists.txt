@@ -26,3 +26,10 @@ target_link_libraries(bench_rigd PRIVATE rig::warnings nlohmann_json::nlohmann_j
 target_compile_definitions(bench_rigd PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 set_target_properties(bench_rigd PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 add_dependencies(bench_rigd rigd rig-sim)
+
+add_executable(bench_estop bench_estop.cpp)
+target_link_libraries(bench_estop PRIVATE rig::warnings rig_test_sim)
+target_include_directories(bench_estop PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_compile_definitions(bench_estop PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+set_target_properties(bench_estop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+add_dependencies(bench_estop rigd rig-sim)

@@ -145,10 +145,26 @@ TEST_CASE("feed hold decelerates to Hold:0, keeps position, and resumes on cycle
   test::SerialClient stand(sim.path("stand"));
   reset_and_sync(stand);
   send(stand, "$H");
+  const std::string settings = send(stand, "$$");
+  const auto a120 = settings.find("$120=");
+  REQUIRE(a120 != std::string::npos);
+  const double accel = std::stod(settings.substr(a120 + 5));  // mm/s²
   send(stand, "G1 X-600 F12000");
-  poll_until(stand, [](const g::Status& s) { return s.state == "Run" && s.pos[0] < -50; });
+  poll_until(stand, [](const g::Status& s) { return s.state == "Run" && s.pos[0] < -100; });
+  const auto before = test::control(sim.path("control"), {{"cmd", "truth"}});
+  const double v = std::abs(before["vx_mps"].get<double>()) * 1e3;  // cruising, mm/s
+  REQUIRE(v == Approx(200.0));
   stand.write("!");
-  const auto held = poll_until(stand, [](const g::Status& s) { return s.state == "Hold" && s.substate == 0; });
+  bool decelerating = false;
+  const auto held = poll_until(stand, [&](const g::Status& s) {
+    decelerating |= s.state == "Hold" && s.substate == 1;
+    return s.state == "Hold" && s.substate == 0;
+  });
+  CHECK(decelerating);
+  // It ramps down at $120 like the firmware's planner: at least v²/2a past where it was before
+  // '!' (the world's x is MPos + 400 mm: the rail centre is MPos -400, see above).
+  const double travel_mm = before["x_m"].get<double>() * 1e3 - (held.pos[0] + 400.0);
+  CHECK(travel_mm >= 0.98 * v * v / (2 * accel));
   CHECK(held.feed == 0);
   CHECK(status(stand).pos[0] == Approx(held.pos[0]));  // standing still
   CHECK(held.pos[0] > -600);

@@ -206,7 +206,7 @@ void GrblDevice::soft_reset() {
 void GrblDevice::critical_alarm(int code) {
   const double t = now();
   if (code == g::alarm::kSoftLimit && (state_ == State::Run || state_ == State::Jog)) {
-    world_.stand().decelerate_from(t, setting(120));
+    world_.stand().decelerate_from(t, setting(120) * 1e-3);  // mm/s² → m/s²
   } else {
     world_.stand().stop_at(t);
   }
@@ -335,7 +335,8 @@ void GrblDevice::feed_hold() {
   }
   if (state_ != State::Run && state_ != State::Jog) return;
   const bool jog = state_ == State::Jog;
-  const double t_stop = world_.stand().decelerate_from(t, std::min(setting(120), cfg_.has_z ? setting(122) : 1e30));
+  const double t_stop =
+      world_.stand().decelerate_from(t, 1e-3 * std::min(setting(120), cfg_.has_z ? setting(122) : 1e30));  // m/s²
   ++gen_;
   timer_.cancel();
   if (jog) {
