@@ -27,8 +27,8 @@
 #include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
-#include "sim/devices/natnet_device.hpp"
 #include "sim/devices/iq_worker.hpp"
+#include "sim/devices/natnet_device.hpp"
 #include "sim/world/world.hpp"
 
 namespace {
@@ -45,12 +45,14 @@ int usage_error(const std::string& msg) {
 }
 
 double num_field(const nlohmann::json& req, const char* key) {
-  if (!req.contains(key) || !req[key].is_number()) throw std::runtime_error(std::string("field '") + key + "' must be a number");
+  if (!req.contains(key) || !req[key].is_number())
+    throw std::runtime_error(std::string("field '") + key + "' must be a number");
   return req[key].get<double>();
 }
 
 std::string str_field(const nlohmann::json& req, const char* key) {
-  if (!req.contains(key) || !req[key].is_string()) throw std::runtime_error(std::string("field '") + key + "' must be a string");
+  if (!req.contains(key) || !req[key].is_string())
+    throw std::runtime_error(std::string("field '") + key + "' must be a string");
   return req[key].get<std::string>();
 }
 

@@ -15,7 +15,8 @@ struct ControlServer::Session : std::enable_shared_from_this<Session> {
   void read() {
     asio::async_read_until(socket, buf, '\n', [self = shared_from_this()](boost::system::error_code ec, std::size_t n) {
       if (ec) return;
-      std::string line(asio::buffers_begin(self->buf.data()), asio::buffers_begin(self->buf.data()) + static_cast<std::ptrdiff_t>(n));
+      std::string line(asio::buffers_begin(self->buf.data()),
+                       asio::buffers_begin(self->buf.data()) + static_cast<std::ptrdiff_t>(n));
       self->buf.consume(n);
       self->handle(line);
     });
@@ -41,9 +42,10 @@ struct ControlServer::Session : std::enable_shared_from_this<Session> {
       reply = {{"ok", false}, {"error", e.what()}};
     }
     auto out = std::make_shared<std::string>(reply.dump() + "\n");
-    asio::async_write(socket, asio::buffer(*out), [self = shared_from_this(), out](boost::system::error_code ec, std::size_t) {
-      if (!ec) self->read();
-    });
+    asio::async_write(socket, asio::buffer(*out),
+                      [self = shared_from_this(), out](boost::system::error_code ec, std::size_t) {
+                        if (!ec) self->read();
+                      });
   }
   ControlServer& server;
   local::socket socket;
@@ -52,7 +54,11 @@ struct ControlServer::Session : std::enable_shared_from_this<Session> {
 
 ControlServer::ControlServer(asio::io_context& io, std::string path, std::string truth_log, Handler h,
                              std::function<double()> now)
-    : io_(io), path_(std::move(path)), acceptor_(io), log_(truth_log, std::ios::app), handler_(std::move(h)),
+    : io_(io),
+      path_(std::move(path)),
+      acceptor_(io),
+      log_(truth_log, std::ios::app),
+      handler_(std::move(h)),
       now_(std::move(now)) {
   std::remove(path_.c_str());
   acceptor_.open();

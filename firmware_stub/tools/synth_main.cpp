@@ -50,10 +50,9 @@ double to_number(const std::string& flag, const std::string& v) {
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> opt;
-  static const char* kFlags[] = {"--scenario", "--out",   "--surface", "--height",   "--profile",
-                                 "--speed",    "--x-min", "--x-max",   "--thrust",   "--temp",
-                                 "--humidity", "--duration", "--seed",  "--schedule", "--odr",
-                                 "--samples",  "--clock", "--fixtures"};
+  static const char* kFlags[] = {"--scenario", "--out",      "--surface", "--height",  "--profile",  "--speed",
+                                 "--x-min",    "--x-max",    "--thrust",  "--temp",    "--humidity", "--duration",
+                                 "--seed",     "--schedule", "--odr",     "--samples", "--clock",    "--fixtures"};
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "-h" || a == "--help") {

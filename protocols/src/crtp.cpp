@@ -45,46 +45,84 @@ float from_half(uint16_t h) {
 std::optional<Packet> parse(std::string_view b) {
   if (b.empty() || b.size() > 1 + kMaxPayload) return std::nullopt;
   const auto h = static_cast<uint8_t>(b[0]);
-  return Packet{static_cast<uint8_t>(h >> 4), static_cast<uint8_t>(h & 3), std::string(b.substr(1)), (h & 0x0C) == 0x0C};
+  return Packet{static_cast<uint8_t>(h >> 4), static_cast<uint8_t>(h & 3), std::string(b.substr(1)),
+                (h & 0x0C) == 0x0C};
 }
 
-int param_size(uint8_t type) { return 1 << (type & 0x03); }
+int param_size(uint8_t type) {
+  return 1 << (type & 0x03);
+}
 
 int log_size(uint8_t t) {
   switch (t & 0x0F) {
-    case ltype::kUint8: case ltype::kInt8: return 1;
-    case ltype::kUint16: case ltype::kInt16: case ltype::kFp16: return 2;
-    case ltype::kUint32: case ltype::kInt32: case ltype::kFloat: return 4;
-    default: return 0;
+    case ltype::kUint8:
+    case ltype::kInt8:
+      return 1;
+    case ltype::kUint16:
+    case ltype::kInt16:
+    case ltype::kFp16:
+      return 2;
+    case ltype::kUint32:
+    case ltype::kInt32:
+    case ltype::kFloat:
+      return 4;
+    default:
+      return 0;
   }
 }
 
 void pack_log_value(std::string& o, uint8_t t, double v) {
   switch (t & 0x0F) {
-    case ltype::kUint8: put<uint8_t>(o, static_cast<uint8_t>(static_cast<int64_t>(v))); break;
-    case ltype::kUint16: put<uint16_t>(o, static_cast<uint16_t>(static_cast<int64_t>(v))); break;
-    case ltype::kUint32: put<uint32_t>(o, static_cast<uint32_t>(static_cast<int64_t>(v))); break;
-    case ltype::kInt8: put<int8_t>(o, static_cast<int8_t>(static_cast<int64_t>(v))); break;
-    case ltype::kInt16: put<int16_t>(o, static_cast<int16_t>(static_cast<int64_t>(v))); break;
-    case ltype::kInt32: put<int32_t>(o, static_cast<int32_t>(static_cast<int64_t>(v))); break;
-    case ltype::kFloat: put<float>(o, static_cast<float>(v)); break;
-    case ltype::kFp16: put<uint16_t>(o, to_half(static_cast<float>(v))); break;
-    default: break;
+    case ltype::kUint8:
+      put<uint8_t>(o, static_cast<uint8_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kUint16:
+      put<uint16_t>(o, static_cast<uint16_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kUint32:
+      put<uint32_t>(o, static_cast<uint32_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kInt8:
+      put<int8_t>(o, static_cast<int8_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kInt16:
+      put<int16_t>(o, static_cast<int16_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kInt32:
+      put<int32_t>(o, static_cast<int32_t>(static_cast<int64_t>(v)));
+      break;
+    case ltype::kFloat:
+      put<float>(o, static_cast<float>(v));
+      break;
+    case ltype::kFp16:
+      put<uint16_t>(o, to_half(static_cast<float>(v)));
+      break;
+    default:
+      break;
   }
 }
 
 std::optional<double> unpack_log_value(std::string_view b, uint8_t t) {
   if (static_cast<int>(b.size()) < log_size(t) || log_size(t) == 0) return std::nullopt;
   switch (t & 0x0F) {
-    case ltype::kUint8: return get<uint8_t>(b);
-    case ltype::kUint16: return get<uint16_t>(b);
-    case ltype::kUint32: return get<uint32_t>(b);
-    case ltype::kInt8: return get<int8_t>(b);
-    case ltype::kInt16: return get<int16_t>(b);
-    case ltype::kInt32: return get<int32_t>(b);
-    case ltype::kFloat: return get<float>(b);
-    case ltype::kFp16: return from_half(get<uint16_t>(b));
-    default: return std::nullopt;
+    case ltype::kUint8:
+      return get<uint8_t>(b);
+    case ltype::kUint16:
+      return get<uint16_t>(b);
+    case ltype::kUint32:
+      return get<uint32_t>(b);
+    case ltype::kInt8:
+      return get<int8_t>(b);
+    case ltype::kInt16:
+      return get<int16_t>(b);
+    case ltype::kInt32:
+      return get<int32_t>(b);
+    case ltype::kFloat:
+      return get<float>(b);
+    case ltype::kFp16:
+      return from_half(get<uint16_t>(b));
+    default:
+      return std::nullopt;
   }
 }
 
@@ -92,9 +130,12 @@ void pack_param_value(std::string& o, uint8_t t, double v) {
   const bool fl = t & 0x04, un = t & 0x08;
   const int n = param_size(t);
   if (fl) {
-    if (n == 4) put<float>(o, static_cast<float>(v));
-    else if (n == 8) put<double>(o, v);
-    else put<uint16_t>(o, to_half(static_cast<float>(v)));
+    if (n == 4)
+      put<float>(o, static_cast<float>(v));
+    else if (n == 8)
+      put<double>(o, v);
+    else
+      put<uint16_t>(o, to_half(static_cast<float>(v)));
     return;
   }
   const auto i = static_cast<int64_t>(v);
@@ -165,7 +206,9 @@ std::string encode_log_data(const LogData& l) {
 
 namespace cpx {
 
-std::string cts() { return std::string("\xff\x00", 2); }
+std::string cts() {
+  return std::string("\xff\x00", 2);
+}
 
 std::string encode(const Message& m) {
   std::string wire;

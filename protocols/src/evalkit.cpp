@@ -24,10 +24,16 @@ bool num(std::string_view s, T& v) {
   return ec == std::errc() && p == s.data() + s.size();
 }
 
-EvalKitError bad(std::string why) { return {ErrorCode::kBadArgument, std::move(why)}; }
+EvalKitError bad(std::string why) {
+  return {ErrorCode::kBadArgument, std::move(why)};
+}
 
-char sensor_letter(int id) { return static_cast<char>('A' + id); }
-int sensor_id(char c) { return (c >= 'A' && c <= 'H') ? c - 'A' : -1; }
+char sensor_letter(int id) {
+  return static_cast<char>('A' + id);
+}
+int sensor_id(char c) {
+  return (c >= 'A' && c <= 'H') ? c - 'A' : -1;
+}
 
 // key=value arguments; returns an error naming the token.
 template <class F>
@@ -207,8 +213,8 @@ std::string format_reply(const Reply& r) {
              " mode=" + (s.binary ? "binary" : "text") + " fault=" + (s.fault.empty() ? "none" : s.fault);
     }
     std::string operator()(const TimingReply& t) {
-      return "#rig timing min_gap_us=" + std::to_string(t.min_gap_us) + " overhead_us=" +
-             std::to_string(t.overhead_us) + " link_Bps=" + std::to_string(t.link_bytes_per_s) +
+      return "#rig timing min_gap_us=" + std::to_string(t.min_gap_us) +
+             " overhead_us=" + std::to_string(t.overhead_us) + " link_Bps=" + std::to_string(t.link_bytes_per_s) +
              " record_bytes=" + std::to_string(t.record_bytes);
     }
     std::string operator()(const DoneReply& d) { return "#rig done records=" + std::to_string(d.records); }
@@ -224,7 +230,8 @@ std::optional<Reply> parse_reply(std::string_view line) {
   if (tok.empty()) return std::nullopt;
   auto kv = [&](std::string_view key) -> std::string_view {
     for (auto t : tok)
-      if (t.size() > key.size() && t.substr(0, key.size()) == key && t[key.size()] == '=') return t.substr(key.size() + 1);
+      if (t.size() > key.size() && t.substr(0, key.size()) == key && t[key.size()] == '=')
+        return t.substr(key.size() + 1);
     return {};
   };
   auto u64 = [&](std::string_view key) {
@@ -334,8 +341,8 @@ void KitStreamDecoder::parse() {
       const std::size_t len = get(b + 4, 2);
       if (b[2] != kFrameVersion || b[3] != kFrameRecord || len > kMaxPayload || len < 24) {
         ++resyncs_;
-        out_.push_back(Garbage{"frame header with version " + std::to_string(b[2]) + ", type " +
-                               std::to_string(b[3]) + ", length " + std::to_string(len) + ": resynchronising"});
+        out_.push_back(Garbage{"frame header with version " + std::to_string(b[2]) + ", type " + std::to_string(b[3]) +
+                               ", length " + std::to_string(len) + ": resynchronising"});
         pos_ += 2;
         continue;
       }

@@ -8,40 +8,69 @@ namespace rig::protocols::grbl {
 
 const char* error_text(int c) {
   switch (c) {
-    case 1: return "G-code words consist of a letter and a value. Letter was not found.";
-    case 2: return "Numeric value format is not valid or missing an expected value.";
-    case 3: return "Grbl '$' system command was not recognized or supported.";
-    case 4: return "Negative value received for an expected positive value.";
-    case 5: return "Homing cycle is not enabled via settings.";
-    case 8: return "Grbl '$' command cannot be used unless Grbl is IDLE.";
-    case 9: return "G-code locked out during alarm or jog state.";
-    case 10: return "Soft limits cannot be enabled without homing also enabled.";
-    case 11: return "Max characters per line exceeded. Line was not processed and executed.";
-    case 15: return "Jog target exceeds machine travel. Command ignored.";
-    case 16: return "Jog command with no '=' or contains prohibited g-code.";
-    case 20: return "Unsupported or invalid g-code command found in block.";
-    case 21: return "More than one g-code command from same modal group found in block.";
-    case 22: return "Feed rate has not yet been set or is undefined.";
-    case 23: return "G-code command in block requires an integer value.";
-    case 24: return "Two G-code commands that both require the use of the XYZ axis words were detected in the block.";
-    case 25: return "A G-code word was repeated in the block.";
-    case 26: return "A G-code command implicitly or explicitly requires XYZ axis words in the block, but none were detected.";
-    case 28: return "A G-code command was sent, but is missing some required P or L value words in the line.";
-    case 36: return "Unused value words were found in block.";
-    default: return "";
+    case 1:
+      return "G-code words consist of a letter and a value. Letter was not found.";
+    case 2:
+      return "Numeric value format is not valid or missing an expected value.";
+    case 3:
+      return "Grbl '$' system command was not recognized or supported.";
+    case 4:
+      return "Negative value received for an expected positive value.";
+    case 5:
+      return "Homing cycle is not enabled via settings.";
+    case 8:
+      return "Grbl '$' command cannot be used unless Grbl is IDLE.";
+    case 9:
+      return "G-code locked out during alarm or jog state.";
+    case 10:
+      return "Soft limits cannot be enabled without homing also enabled.";
+    case 11:
+      return "Max characters per line exceeded. Line was not processed and executed.";
+    case 15:
+      return "Jog target exceeds machine travel. Command ignored.";
+    case 16:
+      return "Jog command with no '=' or contains prohibited g-code.";
+    case 20:
+      return "Unsupported or invalid g-code command found in block.";
+    case 21:
+      return "More than one g-code command from same modal group found in block.";
+    case 22:
+      return "Feed rate has not yet been set or is undefined.";
+    case 23:
+      return "G-code command in block requires an integer value.";
+    case 24:
+      return "Two G-code commands that both require the use of the XYZ axis words were detected in the block.";
+    case 25:
+      return "A G-code word was repeated in the block.";
+    case 26:
+      return "A G-code command implicitly or explicitly requires XYZ axis words in the block, but none were detected.";
+    case 28:
+      return "A G-code command was sent, but is missing some required P or L value words in the line.";
+    case 36:
+      return "Unused value words were found in block.";
+    default:
+      return "";
   }
 }
 
 const char* alarm_text(int c) {
   switch (c) {
-    case 1: return "Hard limit triggered. Machine position is likely lost due to sudden and immediate halt.";
-    case 2: return "G-code motion target exceeds machine travel. Machine position safely retained.";
-    case 3: return "Reset while in motion. Grbl cannot guarantee position. Lost steps are likely.";
-    case 6: return "Homing fail. Reset during active homing cycle.";
-    case 7: return "Homing fail. Safety door was opened during active homing cycle.";
-    case 8: return "Homing fail. Cycle failed to clear limit switch when pulling off.";
-    case 9: return "Homing fail. Could not find limit switch within search distance.";
-    default: return "";
+    case 1:
+      return "Hard limit triggered. Machine position is likely lost due to sudden and immediate halt.";
+    case 2:
+      return "G-code motion target exceeds machine travel. Machine position safely retained.";
+    case 3:
+      return "Reset while in motion. Grbl cannot guarantee position. Lost steps are likely.";
+    case 6:
+      return "Homing fail. Reset during active homing cycle.";
+    case 7:
+      return "Homing fail. Safety door was opened during active homing cycle.";
+    case 8:
+      return "Homing fail. Cycle failed to clear limit switch when pulling off.";
+    case 9:
+      return "Homing fail. Could not find limit switch within search distance.";
+    default:
+      return "";
   }
 }
 
@@ -255,7 +284,8 @@ Response classify(std::string_view l) {
   if (l.substr(0, 5) == "[MSG:" && l.back() == ']') return Message{std::string(l.substr(5, l.size() - 6))};
   if (l.size() > 2 && l.front() == '[' && l.back() == ']') {
     const auto c = l.find(':');
-    if (c != std::string_view::npos) return Feedback{std::string(l.substr(1, c - 1)), std::string(l.substr(c + 1, l.size() - c - 2))};
+    if (c != std::string_view::npos)
+      return Feedback{std::string(l.substr(1, c - 1)), std::string(l.substr(c + 1, l.size() - c - 2))};
   }
   if (l.size() > 1 && l.front() == '<') {
     if (auto s = parse_status(l)) return *s;

@@ -79,8 +79,10 @@ std::optional<ServerInfo> decode_server_info(std::string_view payload) {
   if (payload.size() < 264) return std::nullopt;
   ServerInfo s;
   s.app_name.assign(payload.data(), strnlen(payload.data(), 256));
-  for (int i = 0; i < 4; ++i) s.app_version[static_cast<std::size_t>(i)] = static_cast<uint8_t>(payload[256 + static_cast<std::size_t>(i)]);
-  for (int i = 0; i < 4; ++i) s.natnet_version[static_cast<std::size_t>(i)] = static_cast<uint8_t>(payload[260 + static_cast<std::size_t>(i)]);
+  for (int i = 0; i < 4; ++i)
+    s.app_version[static_cast<std::size_t>(i)] = static_cast<uint8_t>(payload[256 + static_cast<std::size_t>(i)]);
+  for (int i = 0; i < 4; ++i)
+    s.natnet_version[static_cast<std::size_t>(i)] = static_cast<uint8_t>(payload[260 + static_cast<std::size_t>(i)]);
   if (payload.size() >= 279) {
     Reader r(payload.substr(264));
     uint8_t m = 0;

@@ -13,7 +13,9 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
-bool starts_with(std::string_view s, std::string_view p) { return s.substr(0, p.size()) == p; }
+bool starts_with(std::string_view s, std::string_view p) {
+  return s.substr(0, p.size()) == p;
+}
 
 template <class T>
 bool parse_num(std::string_view s, T& out) {
@@ -52,7 +54,9 @@ void append_int(std::string& out, T v) {
   out.append(buf, p);
 }
 
-const char* eol(RsDialect d) { return d == RsDialect::kTdk ? "\r\n" : "\n"; }
+const char* eol(RsDialect d) {
+  return d == RsDialect::kTdk ? "\r\n" : "\n";
+}
 
 }  // namespace
 
@@ -146,8 +150,7 @@ void RedSwallowParser::parse_hash_line(std::string_view body) {
     return &header_.sensors.back();
   };
   auto bad = [&](std::string_view field) {
-    error("bad value in header field '" + std::string(field) + "': '" +
-          std::string(after_colon(body)) + "'");
+    error("bad value in header field '" + std::string(field) + "': '" + std::string(after_colon(body)) + "'");
   };
 
   if (body.find("Embedded Redswallow Log") != std::string_view::npos) {
@@ -206,8 +209,8 @@ void RedSwallowParser::parse_hash_line(std::string_view body) {
       }
     }
     if (labels.size() != q_count) {
-      return error("column line has " + std::to_string(labels.size()) + " idata but " +
-                   std::to_string(q_count) + " qdata columns");
+      return error("column line has " + std::to_string(labels.size()) + " idata but " + std::to_string(q_count) +
+                   " qdata columns");
     }
     // The column line follows its sensor's block; an older log may print it once for all.
     for (auto& s : header_.sensors)
@@ -224,9 +227,8 @@ void RedSwallowParser::parse_hash_line(std::string_view body) {
 }
 
 void RedSwallowParser::parse_chlog(std::string_view line) {
-  static constexpr const char* kNames[] = {"header",   "log ID",   "time",
-                                           "tx_id",    "rx_id",    "range",
-                                           "intensity", "target_detected", "insertionAnnotation"};
+  static constexpr const char* kNames[] = {
+      "header", "log ID", "time", "tx_id", "rx_id", "range", "intensity", "target_detected", "insertionAnnotation"};
   RsRecord r;
   std::vector<std::string_view> fields;
   fields.reserve(700);
@@ -257,8 +259,7 @@ void RedSwallowParser::parse_chlog(std::string_view line) {
 
   std::size_t nvals = fields.size() - 9;
   if (nvals % 2 != 0) {
-    return error("chlog line has an odd number (" + std::to_string(nvals) +
-                 ") of I/Q values: truncated or garbled");
+    return error("chlog line has an odd number (" + std::to_string(nvals) + ") of I/Q values: truncated or garbled");
   }
   std::size_t n = nvals / 2;
   if (const auto* s = header_.sensor(r.rx_id); s && !s->range_cm.empty() && s->range_cm.size() != n) {
@@ -270,12 +271,12 @@ void RedSwallowParser::parse_chlog(std::string_view line) {
   for (std::size_t k = 0; k < nvals; ++k) {
     int v = 0;
     if (!parse_num(fields[9 + k], v)) {
-      return error("bad " + std::string(k < n ? "I" : "Q") + " value #" + std::to_string(k % n) +
-                   ": '" + std::string(trim(fields[9 + k])) + "'");
+      return error("bad " + std::string(k < n ? "I" : "Q") + " value #" + std::to_string(k % n) + ": '" +
+                   std::string(trim(fields[9 + k])) + "'");
     }
     if (amp ? (v < 0 || v > 65535) : (v < -32768 || v > 32767)) {
-      return error(std::string(k < n ? "I" : "Q") + " value #" + std::to_string(k % n) + " = " +
-                   std::to_string(v) + " is outside the sample range");
+      return error(std::string(k < n ? "I" : "Q") + " value #" + std::to_string(k % n) + " = " + std::to_string(v) +
+                   " is outside the sample range");
     }
     if (k < n) {
       r.iq[k].i = static_cast<int16_t>(static_cast<uint16_t>(v));  // amp: stored bit-for-bit
@@ -287,13 +288,11 @@ void RedSwallowParser::parse_chlog(std::string_view line) {
   events_.push_back(std::move(r));
 }
 
-std::vector<double> rs_range_labels(double max_range_mm, int nb_samples, int first_skipped,
-                                    int decimation) {
+std::vector<double> rs_range_labels(double max_range_mm, int nb_samples, int first_skipped, int decimation) {
   std::vector<double> out;
   for (int k = first_skipped; k < nb_samples; k += decimation) {
     // Same arithmetic as ch_log_init (float numerator, double denominator), then "%0.1f".
-    float cm = static_cast<float>(static_cast<float>(max_range_mm) * static_cast<float>(k + 1) /
-                                  (nb_samples * 10.0));
+    float cm = static_cast<float>(static_cast<float>(max_range_mm) * static_cast<float>(k + 1) / (nb_samples * 10.0));
     out.push_back(std::round(static_cast<double>(cm) * 10.0) / 10.0);
   }
   return out;

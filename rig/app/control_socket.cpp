@@ -17,7 +17,8 @@ struct Conn : std::enable_shared_from_this<Conn> {
   void next() {
     asio::async_read_until(sock, buf, '\n', [self = shared_from_this()](boost::system::error_code ec, std::size_t n) {
       if (ec) return;
-      const std::string line(asio::buffers_begin(self->buf.data()), asio::buffers_begin(self->buf.data()) + static_cast<std::ptrdiff_t>(n));
+      const std::string line(asio::buffers_begin(self->buf.data()),
+                             asio::buffers_begin(self->buf.data()) + static_cast<std::ptrdiff_t>(n));
       self->buf.consume(n);
       nlohmann::json reply;
       const auto req = nlohmann::json::parse(line, nullptr, false);

@@ -39,7 +39,8 @@ MethodResult grade(const analysis::Score& sc, const sweep::Sweep& sw, const std:
   if (L.abs_bias) m.verdict = worst(m.verdict, sweep::grade(std::abs(met.bias), *L.abs_bias));
   if (L.std) m.verdict = worst(m.verdict, sweep::grade(met.std, *L.std));
   if (L.rejection_rate && sc.total > 0) {
-    m.verdict = worst(m.verdict, sweep::grade(static_cast<double>(sc.rejected) / static_cast<double>(sc.total), *L.rejection_rate));
+    m.verdict = worst(
+        m.verdict, sweep::grade(static_cast<double>(sc.rejected) / static_cast<double>(sc.total), *L.rejection_rate));
   }
   return m;
 }
@@ -70,8 +71,10 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     h.push_back(s.host_time_s);
   }
   a.drone = r.drone_clock ? r.drone_clock->fit() : timesync::fit_min_delay(d, h);
-  for (auto [name, f] : {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
-    if (f->poor) a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
+  for (auto [name, f] :
+       {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
+    if (f->poor)
+      a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
   }
 
   // Ground truth: mocap x on the host clock, centred difference over ±2 frames.
@@ -124,7 +127,8 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     est.finish(a.estimates);
     for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
     analysis::FilterConfig fc;
-    fc.dv_dphi = est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
+    fc.dv_dphi =
+        est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
     analysis::apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
   }
   std::vector<analysis::Sample> paper, batrig, raw;
@@ -151,7 +155,8 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
       if (n == "stateEstimate.vx") vx = val;
     }
     const double th = a.drone.to_host(s.t_drone_s);
-    if (std::isfinite(dx) && std::isfinite(zr) && zr > 0.02) flow.push_back({th, (dx / (0.01 * kNpix / kThetaPix) + w) * zr, true});
+    if (std::isfinite(dx) && std::isfinite(zr) && zr > 0.02)
+      flow.push_back({th, (dx / (0.01 * kNpix / kThetaPix) + w) * zr, true});
     if (std::isfinite(vx)) onboard.push_back({th, vx, true});
   }
   a.methods["flow"] = grade(analysis::score(flow, truth), sw, "flow", false);

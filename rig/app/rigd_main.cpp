@@ -114,7 +114,8 @@ asio::awaitable<Status> changeover(Rig& r, const sweep::Changeover& c, const swe
     std::fflush(stdout);
     std::string who;
     std::getline(std::cin, who);
-    app::log_event(*r.writer, r.run.id, "operator", who.empty() ? "unknown" : who, {{"actions", c.actions}, {"point", p.index}});
+    app::log_event(*r.writer, r.run.id, "operator", who.empty() ? "unknown" : who,
+                   {{"actions", c.actions}, {"point", p.index}});
   }
   r.surface = p.surface;
   r.height = p.height_m;
@@ -162,12 +163,17 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
   for (auto& si : rec.header.sensors) {
     si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
     si.first_skipped = ks.first;
-    si.range_cm = protocols::rs_range_labels(si.nb_samples * 343.0 / (si.fop_hz / static_cast<double>(ks.odr_div)) / 2 * 1000,
-                                             si.nb_samples, si.first_skipped, 1);
+    si.range_cm =
+        protocols::rs_range_labels(si.nb_samples * 343.0 / (si.fop_hz / static_cast<double>(ks.odr_div)) / 2 * 1000,
+                                   si.nb_samples, si.first_skipped, 1);
   }
   r.waited_s = 0;
   double t0 = steady_now_s();
-  if (auto s = co_await app::await_status([&](auto d) { r.stand->move_to(pr.x_from_mm, std::nullopt, std::min(feed * 2, r.bench.stand.max_speed_mps * 60000), d); }); !s) co_return s;
+  if (auto s = co_await app::await_status([&](auto d) {
+        r.stand->move_to(pr.x_from_mm, std::nullopt, std::min(feed * 2, r.bench.stand.max_speed_mps * 60000), d);
+      });
+      !s)
+    co_return s;
   r.waited_s += steady_now_s() - t0;
   r.drone->spin(p.thrust);
   co_await app::sleep_for(pr.settle_s);
@@ -177,15 +183,18 @@ asio::awaitable<Status> run_point(Rig& r, const sweep::PointSpec& p, app::PointR
   app::begin_point(*r.writer, r.run.id, p);
   std::optional<uint32_t> none;
   if (auto s = co_await app::await_status([&](auto d) {
-        r.kit->start(none, none, [&r](const devices::KitRecord& k) {
-          if (!r.recording) return;
-          r.recording->pulses.push_back(k);
-          // The kit stamps the trigger; the record can only leave once it is complete (the
-          // minimum gap: window + kit overhead), which changes with the window from point to
-          // point. Align the data-ready instant so that only transport delay remains.
-          r.kit_clock.add(static_cast<double>(k.time_us) * 1e-6 + r.kit->timing().min_gap_us * 1e-6, k.host_time_s);
-          app::store_pulse(*r.writer, r.seq++, k);
-        }, d);
+        r.kit->start(
+            none, none,
+            [&r](const devices::KitRecord& k) {
+              if (!r.recording) return;
+              r.recording->pulses.push_back(k);
+              // The kit stamps the trigger; the record can only leave once it is complete (the
+              // minimum gap: window + kit overhead), which changes with the window from point to
+              // point. Align the data-ready instant so that only transport delay remains.
+              r.kit_clock.add(static_cast<double>(k.time_us) * 1e-6 + r.kit->timing().min_gap_us * 1e-6, k.host_time_s);
+              app::store_pulse(*r.writer, r.seq++, k);
+            },
+            d);
       });
       !s) {
     co_return s;
@@ -223,29 +232,32 @@ asio::awaitable<void> run_sweep(Rig& r) {
   };
   // Devices up.
   if (!step("stand", co_await app::await_status([&](auto d) { r.stand->connect(d); }))) goto fail;
-  if (!step("stand homing", co_await app::await_status([&](auto d) {
-        r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d);
-      })))
+  if (!step("stand homing", co_await app::await_status(
+                                [&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); })))
     goto fail;
   if (!step("evalkit", co_await app::await_status([&](auto d) { r.kit->connect(d); }))) goto fail;
   {
     nlohmann::json fop;
     for (const auto& [id, f] : r.kit->identity().sensors) fop[std::to_string(id)] = f;
-    app::log_event(*r.writer, r.run.id, "state", "rigd", {{"evalkit_firmware", r.kit->identity().firmware}, {"measured_fop_hz", fop}});
+    app::log_event(*r.writer, r.run.id, "state", "rigd",
+                   {{"evalkit_firmware", r.kit->identity().firmware}, {"measured_fop_hz", fop}});
   }
-  if (!step("evalkit configuration", co_await app::await_status([&](auto d) { r.kit->configure(kit_settings(r, r.height), d); })))
+  if (!step("evalkit configuration",
+            co_await app::await_status([&](auto d) { r.kit->configure(kit_settings(r, r.height), d); })))
     goto fail;
   if (!step("mocap", co_await app::await_status([&](auto d) { r.mocap->connect(d); }))) goto fail;
   if (!step("crazyflie", co_await app::await_status([&](auto d) { r.drone->connect(d); }))) goto fail;
   if (!step("crazyflie telemetry", co_await app::await_status([&](auto d) {
-        r.drone->start_log(1, {"motion.deltaX", "range.zrange", "gyro.y", "stateEstimate.vx", "acc.x", "motion.squal"}, 10,
-                           [&r](const devices::TelemetrySample& s) {
-                             if (!r.recording) return;
-                             r.recording->telemetry.push_back(s);
-                             r.drone_clock.add(s.t_drone_s, s.host_time_s);
-                             app::store_telemetry(*r.writer, s);
-                           }, d);
-      })))
+              r.drone->start_log(
+                  1, {"motion.deltaX", "range.zrange", "gyro.y", "stateEstimate.vx", "acc.x", "motion.squal"}, 10,
+                  [&r](const devices::TelemetrySample& s) {
+                    if (!r.recording) return;
+                    r.recording->telemetry.push_back(s);
+                    r.drone_clock.add(s.t_drone_s, s.host_time_s);
+                    app::store_telemetry(*r.writer, s);
+                  },
+                  d);
+            })))
     goto fail;
   r.mocap->set_sink([&r](const devices::MocapSample& m) {
     r.mocap_clock.add(m.t_exposure_s, m.host_time_s);  // all frames, between points too
@@ -268,7 +280,8 @@ asio::awaitable<void> run_sweep(Rig& r) {
         if (r.abort) break;
         app::log_event(*r.writer, r.run.id, "state", "rigd", {{"event", "resumed"}});
       }
-      while (next_changeover < r.plan.changeovers.size() && r.plan.changeovers[next_changeover].before < i) ++next_changeover;
+      while (next_changeover < r.plan.changeovers.size() && r.plan.changeovers[next_changeover].before < i)
+        ++next_changeover;
       if (done.count(p.index)) {
         r.surface = p.surface;
         r.height = p.height_m;
@@ -298,13 +311,18 @@ asio::awaitable<void> run_sweep(Rig& r) {
       // Reconnect what dropped out since the last point (reconnect policy: once per point).
       if (r.kit->lifecycle() == Lifecycle::kUnconfigured) {
         const Status k = co_await app::await_status([&](auto d) { r.kit->connect(d); });
-        app::log_event(*r.writer, r.run.id, "fault", "rigd", {{"device", "evalkit"}, {"reconnect", k ? "ok" : k.error().what()}});
+        app::log_event(*r.writer, r.run.id, "fault", "rigd",
+                       {{"device", "evalkit"}, {"reconnect", k ? "ok" : k.error().what()}});
       }
       if (r.stand->lifecycle() != Lifecycle::kActive) {
         Status k = ok_status();
-        if (r.stand->lifecycle() == Lifecycle::kUnconfigured) k = co_await app::await_status([&](auto d) { r.stand->connect(d); });
-        if (k) k = co_await app::await_status([&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); });
-        app::log_event(*r.writer, r.run.id, "fault", "rigd", {{"device", "stand"}, {"recover", k ? "ok" : k.error().what()}});
+        if (r.stand->lifecycle() == Lifecycle::kUnconfigured)
+          k = co_await app::await_status([&](auto d) { r.stand->connect(d); });
+        if (k)
+          k = co_await app::await_status(
+              [&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); });
+        app::log_event(*r.writer, r.run.id, "fault", "rigd",
+                       {{"device", "stand"}, {"recover", k ? "ok" : k.error().what()}});
       }
       const double t_point = steady_now_s();
       const Status s = co_await run_point(r, p, rec);
@@ -328,13 +346,14 @@ asio::awaitable<void> run_sweep(Rig& r) {
         kit_rate = 0.5 * static_cast<double>(rec.pulses.size() - 1) /
                    (static_cast<double>(rec.pulses.back().time_us - rec.pulses.front().time_us) * 1e-6);
       }
-      std::printf("  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu\n", kit_rate,
-                  r.kit->timing().min_gap_us, overhead_ms, r.writer->max_queue_depth());
+      std::printf("  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu\n",
+                  kit_rate, r.kit->timing().min_gap_us, overhead_ms, r.writer->max_queue_depth());
       for (const auto& [m, res] : a.methods) r.table[m][p.surface].push_back(res.score.accepted_best.mse);
-      std::printf("  %zu pulses, %zu mocap, %zu telemetry | MSE batrig %.4f, paper %.4f, flow %.4f, onboard %.4f -> %s\n",
-                  rec.pulses.size(), rec.mocap.size(), rec.telemetry.size(), a.methods.at("batrig").score.all_best.mse,
-                  a.methods.at("paper").score.accepted_best.mse, a.methods.at("flow").score.accepted_best.mse,
-                  a.methods.at("onboard").score.accepted_best.mse, sweep::to_string(a.verdict));
+      std::printf(
+          "  %zu pulses, %zu mocap, %zu telemetry | MSE batrig %.4f, paper %.4f, flow %.4f, onboard %.4f -> %s\n",
+          rec.pulses.size(), rec.mocap.size(), rec.telemetry.size(), a.methods.at("batrig").score.all_best.mse,
+          a.methods.at("paper").score.accepted_best.mse, a.methods.at("flow").score.accepted_best.mse,
+          a.methods.at("onboard").score.accepted_best.mse, sweep::to_string(a.verdict));
       for (const auto& n : a.notes) std::printf("  note: %s\n", n.c_str());
       if (a.verdict != sweep::Verdict::kPass) r.exit_code = std::max(r.exit_code, 1);
       std::fflush(stdout);
@@ -380,7 +399,9 @@ int main(int argc, char** argv) {
   if (!opt.count("--bench")) return fail("--bench FILE is required");
   const int modes = static_cast<int>(opt.count("--run") + opt.count("--resume") + opt.count("--dry-run"));
   if (modes != 1) return fail("give exactly one of --run, --resume, --dry-run");
-  const std::string sweep_path = opt.count("--run") ? opt["--run"] : opt.count("--resume") ? opt["--resume"] : opt["--dry-run"];
+  const std::string sweep_path = opt.count("--run")      ? opt["--run"]
+                                 : opt.count("--resume") ? opt["--resume"]
+                                                         : opt["--dry-run"];
   Rig r;
   try {
     r.bench = sweep::load_bench(opt["--bench"]);
@@ -415,7 +436,8 @@ int main(int argc, char** argv) {
     const std::string sim_cfg = (bench_dir / r.bench.sim_config).string();
     if (opt.count("--attach")) {
       if (auto s = r.sim->attach(opt["--attach"]); !s) return fail(s.error().message);
-    } else if (auto s = r.sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir); !s) {
+    } else if (auto s = r.sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir);
+               !s) {
       return fail(s.error().message);
     }
     std::printf("simulated rig up (rig-sim pid %d, control %s)\n", r.sim->pid(),
@@ -438,8 +460,11 @@ int main(int argc, char** argv) {
     kit_path = *kp;
   }
 
-  const nlohmann::json prov = {{"batrig", kVersion}, {"bench", r.bench.id}, {"sensor_model", r.bench.kit.sensor_model},
-                               {"baseline_m", r.bench.kit.baseline_m}, {"phase_sign", r.bench.kit.phase_sign}};
+  const nlohmann::json prov = {{"batrig", kVersion},
+                               {"bench", r.bench.id},
+                               {"sensor_model", r.bench.kit.sensor_model},
+                               {"baseline_m", r.bench.kit.baseline_m},
+                               {"phase_sign", r.bench.kit.phase_sign}};
   {
     auto db = storage::Db::open(db_path, false);
     if (!db) return fail(db.error().message);
@@ -447,9 +472,11 @@ int main(int argc, char** argv) {
     if (!run) return fail(run.error().message);
     r.run = run.value();
   }
-  std::printf("run %lld%s\n", static_cast<long long>(r.run.id),
-              r.run.resumed ? (" resumed: " + std::to_string(r.run.done.size()) + " points already committed").c_str() : "");
-  app::log_event(*r.writer, r.run.id, "state", "rigd", {{"event", r.run.resumed ? "resumed" : "started"}, {"sweep", r.sweep.name}});
+  std::printf(
+      "run %lld%s\n", static_cast<long long>(r.run.id),
+      r.run.resumed ? (" resumed: " + std::to_string(r.run.done.size()) + " points already committed").c_str() : "");
+  app::log_event(*r.writer, r.run.id, "state", "rigd",
+                 {{"event", r.run.resumed ? "resumed" : "started"}, {"sweep", r.sweep.name}});
 
   asio::io_context io;
   devices::GrblConfig gc;
@@ -480,65 +507,72 @@ int main(int argc, char** argv) {
   std::unique_ptr<app::ControlSocket> control;
   if (opt.count("--control")) {
     r.use_control = true;
-    control = std::make_unique<app::ControlSocket>(io, opt["--control"], [&](const nlohmann::json& q) -> nlohmann::json {
-      const std::string cmd = q["cmd"];
-      app::log_event(*r.writer, r.run.id, "command", q.value("who", "rigctl"), q);
-      if (cmd == "status") {
-        auto dev = [](Lifecycle l, Health h) {
-          return nlohmann::json{{"lifecycle", to_string(l)}, {"health", to_string(h.level)}, {"reason", h.reason}};
-        };
-        nlohmann::json st = {{"run", r.run.id}, {"state", r.state}, {"points", r.plan.order.size()}, {"current", r.current},
-                             {"prompt", r.prompt}};
-        if (r.current < r.plan.order.size()) st["point"] = r.plan.order[r.current].to_json();
-        st["devices"] = {{"stand", dev(r.stand->lifecycle(), r.stand->health())},
-                         {"evalkit", dev(r.kit->lifecycle(), r.kit->health())},
-                         {"mocap", dev(r.mocap->lifecycle(), r.mocap->health())},
-                         {"crazyflie", dev(r.drone->lifecycle(), r.drone->health())}};
-        st["devices"]["stand"]["x_mm"] = r.stand->state().x_mm;
-        st["devices"]["stand"]["state"] = r.stand->state().state;
-        return st;
-      }
-      if (cmd == "pause") {
-        r.paused = true;
-        return {{"note", "pauses before the next point"}};
-      }
-      if (cmd == "resume") {
-        r.paused = false;
-        r.wake->cancel();
-        return {};
-      }
-      if (cmd == "abort") {
-        stop_now("abort");
-        return {};
-      }
-      if (cmd == "estop") {
-        r.drone->estop();
-        stop_now("e-stop");
-        return {};
-      }
-      if (cmd == "confirm") {
-        if (r.prompt.empty()) throw std::runtime_error("no changeover is waiting for confirmation");
-        if (!q.contains("who") || !q["who"].is_string() || q["who"].get<std::string>().empty()) {
-          throw std::runtime_error("field 'who' (the operator's name) is required");
-        }
-        r.confirmed_by = q["who"].get<std::string>();
-        r.wake->cancel();
-        return {};
-      }
-      throw std::runtime_error("unknown command '" + cmd + "' (status, pause, resume, abort, estop, confirm)");
-    });
+    control =
+        std::make_unique<app::ControlSocket>(io, opt["--control"], [&](const nlohmann::json& q) -> nlohmann::json {
+          const std::string cmd = q["cmd"];
+          app::log_event(*r.writer, r.run.id, "command", q.value("who", "rigctl"), q);
+          if (cmd == "status") {
+            auto dev = [](Lifecycle l, Health h) {
+              return nlohmann::json{{"lifecycle", to_string(l)}, {"health", to_string(h.level)}, {"reason", h.reason}};
+            };
+            nlohmann::json st = {{"run", r.run.id},
+                                 {"state", r.state},
+                                 {"points", r.plan.order.size()},
+                                 {"current", r.current},
+                                 {"prompt", r.prompt}};
+            if (r.current < r.plan.order.size()) st["point"] = r.plan.order[r.current].to_json();
+            st["devices"] = {{"stand", dev(r.stand->lifecycle(), r.stand->health())},
+                             {"evalkit", dev(r.kit->lifecycle(), r.kit->health())},
+                             {"mocap", dev(r.mocap->lifecycle(), r.mocap->health())},
+                             {"crazyflie", dev(r.drone->lifecycle(), r.drone->health())}};
+            st["devices"]["stand"]["x_mm"] = r.stand->state().x_mm;
+            st["devices"]["stand"]["state"] = r.stand->state().state;
+            return st;
+          }
+          if (cmd == "pause") {
+            r.paused = true;
+            return {{"note", "pauses before the next point"}};
+          }
+          if (cmd == "resume") {
+            r.paused = false;
+            r.wake->cancel();
+            return {};
+          }
+          if (cmd == "abort") {
+            stop_now("abort");
+            return {};
+          }
+          if (cmd == "estop") {
+            r.drone->estop();
+            stop_now("e-stop");
+            return {};
+          }
+          if (cmd == "confirm") {
+            if (r.prompt.empty()) throw std::runtime_error("no changeover is waiting for confirmation");
+            if (!q.contains("who") || !q["who"].is_string() || q["who"].get<std::string>().empty()) {
+              throw std::runtime_error("field 'who' (the operator's name) is required");
+            }
+            r.confirmed_by = q["who"].get<std::string>();
+            r.wake->cancel();
+            return {};
+          }
+          throw std::runtime_error("unknown command '" + cmd + "' (status, pause, resume, abort, estop, confirm)");
+        });
   }
   bool finished = false;
-  asio::co_spawn(io, [&]() -> asio::awaitable<void> {
-    co_await run_sweep(r);
-    finished = true;
-    signals.cancel();
-    control.reset();
-    r.drone->close();
-    r.mocap->close();
-    r.kit->close();
-    r.stand->close();
-  }, asio::detached);
+  asio::co_spawn(
+      io,
+      [&]() -> asio::awaitable<void> {
+        co_await run_sweep(r);
+        finished = true;
+        signals.cancel();
+        control.reset();
+        r.drone->close();
+        r.mocap->close();
+        r.kit->close();
+        r.stand->close();
+      },
+      asio::detached);
   io.run();
   r.writer->flush();
   if (!finished) r.exit_code = 2;

@@ -42,7 +42,8 @@ struct Stmt {
     return *this;
   }
   void run() {
-    if (sqlite3_step(s) != SQLITE_DONE) throw std::runtime_error(std::string("sqlite: ") + sqlite3_errmsg(sqlite3_db_handle(s)));
+    if (sqlite3_step(s) != SQLITE_DONE)
+      throw std::runtime_error(std::string("sqlite: ") + sqlite3_errmsg(sqlite3_db_handle(s)));
     sqlite3_reset(s);
   }
   sqlite3_stmt* s = nullptr;
@@ -54,13 +55,16 @@ Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::B
                          bool resume) {
   RunInfo info;
   if (resume) {
-    db.query("SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = '" + sw.name + "' AND bench_id = '" +
-                 bench.id + "' ORDER BY id DESC LIMIT 1",
+    db.query("SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = '" + sw.name +
+                 "' AND bench_id = '" + bench.id + "' ORDER BY id DESC LIMIT 1",
              [&](const auto& r) { info.id = std::stoll(*r[0]); });
-    if (info.id == 0) return Error{Errc::kInvalidArgument, "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};
+    if (info.id == 0)
+      return Error{Errc::kInvalidArgument,
+                   "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};
     info.resumed = true;
     db.exec("UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = " + std::to_string(info.id));
-    db.query("SELECT idx FROM points WHERE run_id = " + std::to_string(info.id) + " AND status IN ('done','failed','skipped')",
+    db.query("SELECT idx FROM points WHERE run_id = " + std::to_string(info.id) +
+                 " AND status IN ('done','failed','skipped')",
              [&](const auto& r) { info.done.push_back(std::stoi(*r[0])); });
     // Rows of a point that was open when rigd died were rolled back with its transaction.
     return info;
@@ -70,7 +74,13 @@ Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::B
           "VALUES (?,?,?,?,?,?,'running')");
   nlohmann::json cfg = {{"origin", bench.origin}, {"id", bench.id}, {"simulated", bench.simulated}};
   try {
-    st.bind(1, now_iso()).bind(2, sw.name).bind(3, sw.source.dump()).bind(4, bench.id).bind(5, cfg.dump()).bind(6, prov.dump()).run();
+    st.bind(1, now_iso())
+        .bind(2, sw.name)
+        .bind(3, sw.source.dump())
+        .bind(4, bench.id)
+        .bind(5, cfg.dump())
+        .bind(6, prov.dump())
+        .run();
   } catch (const std::exception& e) {
     return Error{Errc::kPermanent, e.what()};
   }
@@ -78,18 +88,29 @@ Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::B
   return info;
 }
 
-void log_event(storage::Writer& w, int64_t run, const std::string& kind, const std::string& who, const nlohmann::json& detail) {
+void log_event(storage::Writer& w, int64_t run, const std::string& kind, const std::string& who,
+               const nlohmann::json& detail) {
   w.post([=](storage::Db& db) {
     Stmt(db.handle(), "INSERT INTO events(run_id, at, kind, who, detail_json) VALUES (?,?,?,?,?)")
-        .bind(1, run).bind(2, now_iso()).bind(3, kind).bind(4, who).bind(5, detail.dump()).run();
+        .bind(1, run)
+        .bind(2, now_iso())
+        .bind(3, kind)
+        .bind(4, who)
+        .bind(5, detail.dump())
+        .run();
   });
 }
 
 void begin_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p) {
   w.post([run, p](storage::Db& db) {
     db.exec("BEGIN");
-    Stmt(db.handle(), "INSERT OR REPLACE INTO points(run_id, idx, params_json, status, started_at) VALUES (?,?,?,'recording',?)")
-        .bind(1, run).bind(2, static_cast<int64_t>(p.index)).bind(3, p.to_json().dump()).bind(4, now_iso()).run();
+    Stmt(db.handle(),
+         "INSERT OR REPLACE INTO points(run_id, idx, params_json, status, started_at) VALUES (?,?,?,'recording',?)")
+        .bind(1, run)
+        .bind(2, static_cast<int64_t>(p.index))
+        .bind(3, p.to_json().dump())
+        .bind(4, now_iso())
+        .run();
     g_point = db.last_insert_id();
   });
 }
@@ -98,8 +119,12 @@ void store_pulse(storage::Writer& w, int seq, const devices::KitRecord& r) {
   w.post([seq, r](storage::Db& db) {
     static thread_local std::unique_ptr<Stmt> st;
     if (!st) st = std::make_unique<Stmt>(db.handle(), "INSERT INTO pulses VALUES (?,?,?,?,?,?,?,?)");
-    st->bind(1, g_point).bind(2, static_cast<int64_t>(seq)).bind(3, static_cast<int64_t>(r.record.tx_id))
-        .bind(4, static_cast<int64_t>(r.record.rx_id)).bind(5, static_cast<int64_t>(r.time_us)).bind(6, r.host_time_s)
+    st->bind(1, g_point)
+        .bind(2, static_cast<int64_t>(seq))
+        .bind(3, static_cast<int64_t>(r.record.tx_id))
+        .bind(4, static_cast<int64_t>(r.record.rx_id))
+        .bind(5, static_cast<int64_t>(r.time_us))
+        .bind(6, r.host_time_s)
         .bind(7, static_cast<int64_t>(r.first_sample))
         .blob(8, r.record.iq.data(), static_cast<int>(r.record.iq.size() * sizeof(protocols::IqSample)));
     st->run();
@@ -110,8 +135,13 @@ void store_mocap(storage::Writer& w, const devices::MocapSample& m) {
   w.post([m](storage::Db& db) {
     static thread_local std::unique_ptr<Stmt> st;
     if (!st) st = std::make_unique<Stmt>(db.handle(), "INSERT INTO mocap VALUES (?,?,?,?,?,?,?)");
-    st->bind(1, g_point).bind(2, m.t_exposure_s).bind(3, m.host_time_s).bind(4, m.pos[0]).bind(5, m.pos[1])
-        .bind(6, m.pos[2]).bind(7, static_cast<int64_t>(m.tracked ? 1 : 0));
+    st->bind(1, g_point)
+        .bind(2, m.t_exposure_s)
+        .bind(3, m.host_time_s)
+        .bind(4, m.pos[0])
+        .bind(5, m.pos[1])
+        .bind(6, m.pos[2])
+        .bind(7, static_cast<int64_t>(m.tracked ? 1 : 0));
     st->run();
   });
 }
@@ -134,36 +164,66 @@ void commit_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p, co
     if (g_point == 0) {  // no recording (the point failed before it started): open it now
       db.exec("BEGIN");
       Stmt(db.handle(), "INSERT OR REPLACE INTO points(run_id, idx, params_json, status) VALUES (?,?,?,'recording')")
-          .bind(1, run).bind(2, static_cast<int64_t>(p.index)).bind(3, p.to_json().dump()).run();
+          .bind(1, run)
+          .bind(2, static_cast<int64_t>(p.index))
+          .bind(3, p.to_json().dump())
+          .run();
       g_point = db.last_insert_id();
     }
     const int64_t pid = g_point;
     g_point = 0;
     Stmt(db.handle(), "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ? WHERE id = ?")
-        .bind(1, status).bind(2, copy ? std::string(sweep::to_string(copy->verdict)) : std::string("")).bind(3, reason)
-        .bind(4, now_iso()).bind(5, pid).run();
+        .bind(1, status)
+        .bind(2, copy ? std::string(sweep::to_string(copy->verdict)) : std::string(""))
+        .bind(3, reason)
+        .bind(4, now_iso())
+        .bind(5, pid)
+        .run();
     if (copy) {
       Stmt e(db.handle(), "INSERT INTO estimates VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
       for (std::size_t i = 0; i < copy->estimates.size(); ++i) {
         const auto& x = copy->estimates[i];
-        e.bind(1, pid).bind(2, static_cast<int64_t>(x.index)).bind(3, x.t_s).bind(4, x.v_paper).bind(5, x.v_raw).bind(6, x.v)
-            .bind(7, x.coherence).bind(8, x.snr_db).bind(9, x.height_m).bind(10, std::string(analysis::to_string(x.reject)))
-            .bind(11, std::string(analysis::to_string(x.paper_reject))).bind(12, copy->truth_at_estimate[i]);
+        e.bind(1, pid)
+            .bind(2, static_cast<int64_t>(x.index))
+            .bind(3, x.t_s)
+            .bind(4, x.v_paper)
+            .bind(5, x.v_raw)
+            .bind(6, x.v)
+            .bind(7, x.coherence)
+            .bind(8, x.snr_db)
+            .bind(9, x.height_m)
+            .bind(10, std::string(analysis::to_string(x.reject)))
+            .bind(11, std::string(analysis::to_string(x.paper_reject)))
+            .bind(12, copy->truth_at_estimate[i]);
         e.run();
       }
       Stmt m(db.handle(), "INSERT INTO metrics VALUES (?,?,?,?,?,?,?,?,?,?,?)");
       for (const auto& [name, r] : copy->methods) {
         const bool all = name == "batrig";
         const auto& met = all ? r.score.all_best : r.score.accepted_best;
-        m.bind(1, pid).bind(2, name).bind(3, static_cast<int64_t>(met.n)).bind(4, static_cast<int64_t>(r.score.rejected))
-            .bind(5, met.mse).bind(6, met.rmse).bind(7, met.bias).bind(8, met.std).bind(9, r.score.all_best.mse)
-            .bind(10, r.score.best_shift_s).bind(11, r.graded ? std::string(sweep::to_string(r.verdict)) : std::string(""));
+        m.bind(1, pid)
+            .bind(2, name)
+            .bind(3, static_cast<int64_t>(met.n))
+            .bind(4, static_cast<int64_t>(r.score.rejected))
+            .bind(5, met.mse)
+            .bind(6, met.rmse)
+            .bind(7, met.bias)
+            .bind(8, met.std)
+            .bind(9, r.score.all_best.mse)
+            .bind(10, r.score.best_shift_s)
+            .bind(11, r.graded ? std::string(sweep::to_string(r.verdict)) : std::string(""));
         m.run();
       }
       Stmt al(db.handle(), "INSERT INTO alignment VALUES (?,?,?,?,?,?,?)");
-      for (auto [dev, f] : {std::pair{"evalkit", &copy->kit}, std::pair{"natnet", &copy->mocap}, std::pair{"crazyflie", &copy->drone}}) {
-        al.bind(1, pid).bind(2, std::string(dev)).bind(3, f->offset_s).bind(4, f->drift * 1e6).bind(5, f->residual_rms_s)
-            .bind(6, static_cast<int64_t>(f->n)).bind(7, static_cast<int64_t>(f->poor ? 1 : 0));
+      for (auto [dev, f] : {std::pair{"evalkit", &copy->kit}, std::pair{"natnet", &copy->mocap},
+                            std::pair{"crazyflie", &copy->drone}}) {
+        al.bind(1, pid)
+            .bind(2, std::string(dev))
+            .bind(3, f->offset_s)
+            .bind(4, f->drift * 1e6)
+            .bind(5, f->residual_rms_s)
+            .bind(6, static_cast<int64_t>(f->n))
+            .bind(7, static_cast<int64_t>(f->poor ? 1 : 0));
         al.run();
       }
     }
@@ -181,7 +241,11 @@ void abort_point(storage::Writer& w) {
 void finish_run(storage::Writer& w, int64_t run, const std::string& status, const std::string& outcome) {
   w.post([=](storage::Db& db) {
     Stmt(db.handle(), "UPDATE runs SET status = ?, outcome = ?, finished_at = ? WHERE id = ?")
-        .bind(1, status).bind(2, outcome).bind(3, now_iso()).bind(4, run).run();
+        .bind(1, status)
+        .bind(2, outcome)
+        .bind(3, now_iso())
+        .bind(4, run)
+        .run();
   });
 }
 

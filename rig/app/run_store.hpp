@@ -22,7 +22,8 @@ struct RunInfo {
 /// Creates a run, or (resume) reopens the newest unfinished run of this sweep on this bench.
 Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::Bench& bench,
                          const nlohmann::json& provenance, bool resume);
-void log_event(storage::Writer& w, int64_t run, const std::string& kind, const std::string& who, const nlohmann::json& detail);
+void log_event(storage::Writer& w, int64_t run, const std::string& kind, const std::string& who,
+               const nlohmann::json& detail);
 void begin_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p);
 void store_pulse(storage::Writer& w, int seq, const devices::KitRecord& r);
 void store_mocap(storage::Writer& w, const devices::MocapSample& m);

@@ -1,8 +1,8 @@
 #include "sim_launcher.hpp"
 
 #include <poll.h>
-#include <sys/prctl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -28,8 +28,8 @@ Status SimLauncher::start(const std::string& binary, const std::string& config, 
   if (::pipe(p) != 0) return Error{Errc::kPermanent, "pipe failed"};
   // Free UDP ports: several simulated benches (parallel tests, two technicians) can run at once;
   // rigd takes the endpoints from READY anyway.
-  std::vector<std::string> args = {binary, "--config", config, "--seed", std::to_string(seed), "--run-dir", dir,
-                                   "--ephemeral-ports"};
+  std::vector<std::string> args = {binary, "--config",         config, "--seed", std::to_string(seed), "--run-dir",
+                                   dir,    "--ephemeral-ports"};
   pid_ = ::fork();
   if (pid_ == 0) {
     ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the simulated rig does not outlive rigd, even after kill -9
@@ -67,7 +67,8 @@ Status SimLauncher::attach(const std::string& path) {
   std::ifstream in(path);
   if (!in) return Error{Errc::kPermanent, "cannot open " + path};
   ready_ = nlohmann::json::parse(in, nullptr, false);
-  if (ready_.is_discarded() || !ready_.is_object()) return Error{Errc::kPermanent, path + " is not a rig-sim ready.json"};
+  if (ready_.is_discarded() || !ready_.is_object())
+    return Error{Errc::kPermanent, path + " is not a rig-sim ready.json"};
   pid_ = -1;  // not ours to stop
   return ok_status();
 }

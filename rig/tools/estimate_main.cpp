@@ -52,21 +52,20 @@ double num(const std::string& flag, const std::string& v) {
 }
 
 void print_row(const char* name, const Score& s) {
-  std::printf("  %-22s %9.5f %9.5f %8.4f %8.4f %+9.4f %7.4f %6zu %6zu %+5.0f ms\n", name,
-              s.accepted_best.mse, s.accepted_zero.mse, s.all_best.mse, s.accepted_best.rmse,
-              s.accepted_best.bias, s.accepted_best.std, s.accepted_best.n, s.rejected,
-              s.best_shift_s * 1e3);
+  std::printf("  %-22s %9.5f %9.5f %8.4f %8.4f %+9.4f %7.4f %6zu %6zu %+5.0f ms\n", name, s.accepted_best.mse,
+              s.accepted_zero.mse, s.all_best.mse, s.accepted_best.rmse, s.accepted_best.bias, s.accepted_best.std,
+              s.accepted_best.n, s.rejected, s.best_shift_s * 1e3);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  static const std::set<std::string> kValued = {
-      "--out",  "--truth", "--truth-time", "--truth-column", "--imu", "--sensor-a", "--sensor-b",
-      "--baseline", "--temp", "--humidity", "--odr", "--phase-sign", "--calib-static",
-      "--min-coherence", "--max-speed"};
-  static const std::set<std::string> kSwitches = {"--no-interleave", "--linear", "--no-gyro",
-                                                  "--median3", "--no-kalman"};
+  static const std::set<std::string> kValued = {"--out",          "--truth",         "--truth-time", "--truth-column",
+                                                "--imu",          "--sensor-a",      "--sensor-b",   "--baseline",
+                                                "--temp",         "--humidity",      "--odr",        "--phase-sign",
+                                                "--calib-static", "--min-coherence", "--max-speed"};
+  static const std::set<std::string> kSwitches = {"--no-interleave", "--linear", "--no-gyro", "--median3",
+                                                  "--no-kalman"};
   std::map<std::string, std::string> opt;
   std::string log_path;
   for (int i = 1; i < argc; ++i) {
@@ -107,8 +106,10 @@ int main(int argc, char** argv) {
     get("--calib-static", ec.calib_static_s);
     get("--min-coherence", ec.min_coherence);
     get("--max-speed", ec.max_speed_mps);
-    if (sa < 0 || sb < 0 || sa != std::floor(sa) || sb != std::floor(sb)) return fail("sensor ids must be integers >= 0");
-    if (odr != 0 && odr != 2 && odr != 4 && odr != 8 && odr != 16 && odr != 32) return fail("--odr must be 2, 4, 8, 16 or 32");
+    if (sa < 0 || sb < 0 || sa != std::floor(sa) || sb != std::floor(sb))
+      return fail("sensor ids must be integers >= 0");
+    if (odr != 0 && odr != 2 && odr != 4 && odr != 8 && odr != 16 && odr != 32)
+      return fail("--odr must be 2, 4, 8, 16 or 32");
     if (sign != 1 && sign != -1) return fail("--phase-sign must be +1 or -1");
     if (!(ec.baseline_m > 0 && ec.baseline_m < 1)) return fail("--baseline must be in (0, 1) m");
     ec.sensor_a = static_cast<int>(sa);
@@ -148,8 +149,8 @@ int main(int argc, char** argv) {
       pap_n += e.paper_accepted();
     }
     std::printf("%s: %zu records, %zu pairs (%zu accepted, paper %zu), f_op %.0f Hz, f_s %.0f Hz, c %.2f m/s\n",
-                log_path.c_str(), static_cast<std::size_t>(r.stats.records), r.estimates.size(), acc_n,
-                pap_n, r.carrier_hz, r.sample_rate_hz, r.speed_of_sound);
+                log_path.c_str(), static_cast<std::size_t>(r.stats.records), r.estimates.size(), acc_n, pap_n,
+                r.carrier_hz, r.sample_rate_hz, r.speed_of_sound);
 
     if (opt.count("--out")) {
       std::ofstream out(opt["--out"]);
@@ -158,17 +159,16 @@ int main(int argc, char** argv) {
       char line[320];
       for (const auto& e : r.estimates) {
         std::snprintf(line, sizeof line, "%llu,%.6f,%.7f,%.4f,%.1f,%.4f,%d,%.5f,%s,%.5f,%.5f,%s\n",
-                      static_cast<unsigned long long>(e.index), e.t_s, e.tof_s, e.height_m, e.snr_db,
-                      e.coherence, e.interleaved ? 1 : 0, e.v_paper, to_string(e.paper_reject), e.v_raw,
-                      e.v, to_string(e.reject));
+                      static_cast<unsigned long long>(e.index), e.t_s, e.tof_s, e.height_m, e.snr_db, e.coherence,
+                      e.interleaved ? 1 : 0, e.v_paper, to_string(e.paper_reject), e.v_raw, e.v, to_string(e.reject));
         out << line;
       }
       if (!out) return fail("write error on '" + opt["--out"] + "'");
     }
     if (opt.count("--truth")) {
       const MethodScores ms = score_methods(r.estimates, truth);
-      std::printf("  %-22s %9s %9s %8s %8s %9s %7s %6s %6s %8s\n", "method", "MSE", "MSE@0", "MSE all",
-                  "RMSE", "bias", "std", "n", "rej", "shift");
+      std::printf("  %-22s %9s %9s %8s %8s %9s %7s %6s %6s %8s\n", "method", "MSE", "MSE@0", "MSE all", "RMSE", "bias",
+                  "std", "n", "rej", "shift");
       std::printf("  %-22s %9s %9s %8s %8s %9s %7s\n", "", "(m/s)^2", "(m/s)^2", "(m/s)^2", "m/s", "m/s", "m/s");
       print_row("paper (peak, quadratic)", ms.paper);
       print_row("batrig per pair", ms.raw);

@@ -63,10 +63,11 @@ void bench(const char* name, const Data& d) {
     while (auto e = p.poll()) n += std::holds_alternative<protocols::RsRecord>(*e);
     pbest = std::min(pbest, std::chrono::duration<double>(Clock::now() - t0).count());
   }
-  std::printf("  %-8s %7zu pairs  estimator %6.2f us/pair  %9.0f pairs/s  (%.2fx the 20 us budget)"
-              "   parser %6.1f MB/s, %6.2f us/record\n",
-              name, pairs, us, 1e6 / us, us / 20.0, d.text.size() / pbest / 1e6,
-              pbest / static_cast<double>(d.records.size()) * 1e6);
+  std::printf(
+      "  %-8s %7zu pairs  estimator %6.2f us/pair  %9.0f pairs/s  (%.2fx the 20 us budget)"
+      "   parser %6.1f MB/s, %6.2f us/record\n",
+      name, pairs, us, 1e6 / us, us / 20.0, d.text.size() / pbest / 1e6,
+      pbest / static_cast<double>(d.records.size()) * 1e6);
 }
 
 }  // namespace

@@ -27,7 +27,8 @@ struct Rigd {
   int pid = -1, fd = -1;
   std::string text;
   bool read_until(const std::string& needle, double timeout_s) {
-    const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout_s));
+    const auto until =
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout_s));
     char buf[4096];
     while (text.find(needle) == std::string::npos) {
       const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
@@ -49,7 +50,9 @@ struct Rigd {
   }
 };
 
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
 
 struct Trial {
   double motors_ms = -1, hold_ms = -1, rest_ms = -1, speed_mps = 0;
@@ -125,10 +128,11 @@ int main(int argc, char** argv) {
     hold.push_back(r->hold_ms);
     rest.push_back(r->rest_ms);
   }
-  std::printf("  median: motors off %.1f ms, feed hold %.1f ms, at rest %.1f ms; worst: %.1f / %.1f / %.1f ms "
-              "(target: motion and motors stopped within 100 ms)\n",
-              median(motors), median(hold), median(rest), *std::max_element(motors.begin(), motors.end()),
-              *std::max_element(hold.begin(), hold.end()), *std::max_element(rest.begin(), rest.end()));
+  std::printf(
+      "  median: motors off %.1f ms, feed hold %.1f ms, at rest %.1f ms; worst: %.1f / %.1f / %.1f ms "
+      "(target: motion and motors stopped within 100 ms)\n",
+      median(motors), median(hold), median(rest), *std::max_element(motors.begin(), motors.end()),
+      *std::max_element(hold.begin(), hold.end()), *std::max_element(rest.begin(), rest.end()));
   std::filesystem::remove_all(dir);
   return 0;
 }

@@ -76,11 +76,12 @@ int main(int argc, char** argv) {
               table.s.raw.all_best.mse, carpet.s.raw.all_best.mse);
   const auto& a = table.sc.acoustics;
   const auto& f = table.sc.airflow;
-  std::printf("  calibrated model: motor noise %.0f LSB at hover thrust %.2f, sigma_u %.3f m/s, pitch-rate jitter %.2f rad/s,\n"
-              "    v_z jitter %.1f mm/s, A_ref %.0f LSB at %.2f m, carpet sigma_h %.2f mm, diffuse %.0f dB\n",
-              f.motor_noise_lsb_at_hover, f.hover_thrust, f.sigma_u_at_hover_mps, table.sc.platform.pitch_rate_rms_at_hover,
-              table.sc.platform.vz_rms_at_hover_mps * 1e3, a.a_ref_lsb, a.l_ref_m, carpet.sc.surface.roughness_rms_m * 1e3,
-              carpet.sc.surface.diffuse_level_db);
+  std::printf(
+      "  calibrated model: motor noise %.0f LSB at hover thrust %.2f, sigma_u %.3f m/s, pitch-rate jitter %.2f rad/s,\n"
+      "    v_z jitter %.1f mm/s, A_ref %.0f LSB at %.2f m, carpet sigma_h %.2f mm, diffuse %.0f dB\n",
+      f.motor_noise_lsb_at_hover, f.hover_thrust, f.sigma_u_at_hover_mps, table.sc.platform.pitch_rate_rms_at_hover,
+      table.sc.platform.vz_rms_at_hover_mps * 1e3, a.a_ref_lsb, a.l_ref_m, carpet.sc.surface.roughness_rms_m * 1e3,
+      carpet.sc.surface.diffuse_level_db);
 
   std::printf("\nPaper quadratic formula fed with the exact path difference (c = 343.2 m/s)\n");
   std::printf("  %-8s %-8s %12s %12s %10s\n", "h [m]", "v [m/s]", "paper v", "exact v", "error");
@@ -93,7 +94,8 @@ int main(int argc, char** argv) {
       const auto vp = analysis::velocity_paper(dm, l_ab / c, aa, c);
       const double ve = analysis::velocity_exact(dm, aa, c);
       if (vp) {
-        std::printf("  %-8.2f %+-8.1f %12.3f %12.3f %+9.1f %%\n", h, v, *vp, ve, 100 * (std::abs(*vp) / std::abs(v) - 1));
+        std::printf("  %-8.2f %+-8.1f %12.3f %12.3f %+9.1f %%\n", h, v, *vp, ve,
+                    100 * (std::abs(*vp) / std::abs(v) - 1));
       } else {
         std::printf("  %-8.2f %+-8.1f %12s %12.3f %10s\n", h, v, "no root", ve, "-");
       }

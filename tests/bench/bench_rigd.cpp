@@ -47,9 +47,10 @@ int main() {
   std::ofstream(dir + "/bench.json") << bench.dump(2);
   const nlohmann::json sweep = {
       {"name", "bench-rates"},
-      {"points", {{{"surface", "table"}, {"height_m", 0.30}, {"speed_mps", 0.6}, {"thrust", 0.6}},
-                  {{"surface", "table"}, {"height_m", 0.56}, {"speed_mps", 0.6}, {"thrust", 0.6}},
-                  {{"surface", "table"}, {"height_m", 1.00}, {"speed_mps", 0.6}, {"thrust", 0.6}}}},
+      {"points",
+       {{{"surface", "table"}, {"height_m", 0.30}, {"speed_mps", 0.6}, {"thrust", 0.6}},
+        {{"surface", "table"}, {"height_m", 0.56}, {"speed_mps", 0.6}, {"thrust", 0.6}},
+        {{"surface", "table"}, {"height_m", 1.00}, {"speed_mps", 0.6}, {"thrust", 0.6}}}},
       {"profile", {{"x_from_mm", -600}, {"x_to_mm", -200}, {"legs", 4}, {"settle_s", 0.5}, {"static_s", 1.0}}},
       {"pulses", {{"odr_div", 0}, {"count", 64}, {"mode", "binary"}}},
       {"on_fault", "abort"},
@@ -62,8 +63,8 @@ int main() {
   if (pid == 0) {
     ::dup2(p[1], 1);
     ::dup2(p[1], 2);
-    ::execl((bin + "/rigd").c_str(), "rigd", "--bench", (dir + "/bench.json").c_str(), "--run", (dir + "/sweep.json").c_str(),
-            "--db", (dir + "/b.sqlite").c_str(), static_cast<char*>(nullptr));
+    ::execl((bin + "/rigd").c_str(), "rigd", "--bench", (dir + "/bench.json").c_str(), "--run",
+            (dir + "/sweep.json").c_str(), "--db", (dir + "/b.sqlite").c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
   ::close(p[1]);
@@ -88,21 +89,24 @@ int main() {
   const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
                      static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) * 1e-6;
   std::printf("rigd on the simulated rig, mocap 360 Hz, binary kit records of 64 samples\n");
-  std::regex timing(R"(timing: ([0-9.]+) pairs/s \(kit min gap ([0-9]+) us\), daemon overhead ([0-9-]+) ms, writer queue max ([0-9]+))");
+  std::regex timing(
+      R"(timing: ([0-9.]+) pairs/s \(kit min gap ([0-9]+) us\), daemon overhead ([0-9-]+) ms, writer queue max ([0-9]+))");
   std::regex point(R"(point \d+/\d+ \(#\d+\): table, ([0-9.]+) m)");
   std::vector<double> heights;
-  for (std::sregex_iterator it(out.begin(), out.end(), point), end; it != end; ++it) heights.push_back(std::stod((*it)[1]));
+  for (std::sregex_iterator it(out.begin(), out.end(), point), end; it != end; ++it)
+    heights.push_back(std::stod((*it)[1]));
   std::size_t k = 0;
   const double link_limit = 92160.0 / (2 * (8 + 24 + 4 * 64));
   for (std::sregex_iterator it(out.begin(), out.end(), timing), end; it != end; ++it, ++k) {
     const double rate = std::stod((*it)[1]), gap = std::stod((*it)[2]);
     const double phys = 1e6 / (2 * gap), limit = std::min(phys, link_limit);
-    std::printf("  h %.2f m: %6.1f pairs/s; physical limit %6.1f, link limit %6.1f -> %5.1f %% of the lower; "
-                "daemon overhead %s ms; writer queue max %s\n",
-                k < heights.size() ? heights[k] : 0.0, rate, phys, link_limit, 100 * rate / limit,
-                (*it)[3].str().c_str(), (*it)[4].str().c_str());
+    std::printf(
+        "  h %.2f m: %6.1f pairs/s; physical limit %6.1f, link limit %6.1f -> %5.1f %% of the lower; "
+        "daemon overhead %s ms; writer queue max %s\n",
+        k < heights.size() ? heights[k] : 0.0, rate, phys, link_limit, 100 * rate / limit, (*it)[3].str().c_str(),
+        (*it)[4].str().c_str());
   }
-  std::printf("  rigd: %.1f %% of one core over %.0f s (%.1f s CPU), peak RSS %.1f MB, exit %d\n", 100 * cpu / wall, wall, cpu,
-              static_cast<double>(peak) / 1024, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+  std::printf("  rigd: %.1f %% of one core over %.0f s (%.1f s CPU), peak RSS %.1f MB, exit %d\n", 100 * cpu / wall,
+              wall, cpu, static_cast<double>(peak) / 1024, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
   return 0;
 }

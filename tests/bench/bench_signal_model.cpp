@@ -22,20 +22,22 @@ void bench(const char* file, int records) {
   std::size_t scatterers = 0;
   // Start after the static lead so the carriage is moving.
   const double t0 = sc.static_lead_s + 0.5;
-  for (int k = 0; k < 20; ++k) model.synthesize(*motion, cond, k % 2, 1 - k % 2, t0 + k * interval, sc.pulses.odr_div, sc.pulses.samples, rec);
+  for (int k = 0; k < 20; ++k)
+    model.synthesize(*motion, cond, k % 2, 1 - k % 2, t0 + k * interval, sc.pulses.odr_div, sc.pulses.samples, rec);
   const auto start = Clock::now();
   for (int k = 0; k < records; ++k) {
-    model.synthesize(*motion, cond, k % 2, 1 - k % 2, t0 + (20 + k) * interval, sc.pulses.odr_div,
-                     sc.pulses.samples, rec);
+    model.synthesize(*motion, cond, k % 2, 1 - k % 2, t0 + (20 + k) * interval, sc.pulses.odr_div, sc.pulses.samples,
+                     rec);
     scatterers += model.last_scatterers();
   }
   const double s = std::chrono::duration<double>(Clock::now() - start).count();
   const double pairs_per_s = records / 2.0 / s;
   const double physical = 1.0 / (2 * interval);
-  std::printf("  %-7s h %.2f m: %8.0f pairs/s wall, physical %5.1f pairs/s -> %6.1fx real time"
-              "  (%.0f us/record, %.0f scatterers/record)\n",
-              sc.surface.name.c_str(), sc.stand.height_m, pairs_per_s, physical, pairs_per_s / physical,
-              s / records * 1e6, static_cast<double>(scatterers) / records);
+  std::printf(
+      "  %-7s h %.2f m: %8.0f pairs/s wall, physical %5.1f pairs/s -> %6.1fx real time"
+      "  (%.0f us/record, %.0f scatterers/record)\n",
+      sc.surface.name.c_str(), sc.stand.height_m, pairs_per_s, physical, pairs_per_s / physical, s / records * 1e6,
+      static_cast<double>(scatterers) / records);
 }
 
 }  // namespace

@@ -45,7 +45,9 @@ int udp_to(const std::string& hostport, bool connected, sockaddr_in* peer = null
   if (peer) *peer = a;
   return fd;
 }
-void put(int fd, const std::string& s) { (void)!::write(fd, s.data(), s.size()); }
+void put(int fd, const std::string& s) {
+  (void)!::write(fd, s.data(), s.size());
+}
 
 double cpu_seconds(int pid) {
   std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
@@ -117,10 +119,11 @@ void run(const std::string& config, const std::string& surface, double seconds) 
   const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
   const double cpu = cpu_seconds(sim.pid()) - cpu0;
   const long rss = rss_kb(sim.pid());
-  std::printf("  %-7s %5.1f s: rig-sim CPU %5.1f %% of one core, RSS %5.1f MB | kit %5.0f pairs/s (%.0f kB/s), mocap %4.0f Hz, "
-              "CF logs %4.0f packets/s\n",
-              surface.c_str(), wall, 100 * cpu / wall, rss / 1024.0, kit_bytes / 352.0 / 2 / wall, kit_bytes / wall / 1e3,
-              frames / wall, logs / wall);
+  std::printf(
+      "  %-7s %5.1f s: rig-sim CPU %5.1f %% of one core, RSS %5.1f MB | kit %5.0f pairs/s (%.0f kB/s), mocap %4.0f Hz, "
+      "CF logs %4.0f packets/s\n",
+      surface.c_str(), wall, 100 * cpu / wall, rss / 1024.0, kit_bytes / 352.0 / 2 / wall, kit_bytes / wall / 1e3,
+      frames / wall, logs / wall);
   ::close(kit);
   ::close(stand);
   ::close(mocap);
@@ -137,7 +140,8 @@ int main() {
   cfg["world"]["surfaces_dir"] = std::string(RIG_SOURCE_DIR) + "/fixtures/surfaces";
   const std::string path = "/tmp/batrig-bench-sim-" + std::to_string(::getpid()) + ".json";
   std::ofstream(path) << cfg.dump(2);
-  std::printf("rig-sim, all devices at full rate (kit at the physical pair limit, mocap 360 Hz, CF logs 100 Hz x 3 blocks)\n");
+  std::printf(
+      "rig-sim, all devices at full rate (kit at the physical pair limit, mocap 360 Hz, CF logs 100 Hz x 3 blocks)\n");
   run(path, "table", 8);
   run(path, "carpet", 8);
   std::remove(path.c_str());

@@ -48,7 +48,10 @@ TEST_CASE("kit driver: identify, configure a binary window, stream records with 
   std::vector<devices::KitRecord> got;
   std::optional<uint64_t> done;
   kit.on_stream_end([&](uint64_t n) { done = n; });
-  REQUIRE(h.wait([&](auto d) { kit.start(20, std::nullopt, [&](const devices::KitRecord& r) { got.push_back(r); }, d); }));
+  REQUIRE(h.wait([&](auto d) {
+    kit.start(
+        20, std::nullopt, [&](const devices::KitRecord& r) { got.push_back(r); }, d);
+  }));
   h.until([&] { return done.has_value(); });
   REQUIRE(got.size() == 40);
   CHECK(*done == 40);
@@ -76,11 +79,15 @@ TEST_CASE("kit driver: text mode, refusals, garbage and a dropped port") {
   text.binary = false;
   text.samples = 330;
   REQUIRE(h.wait([&](auto d) { kit.configure(text, d); }));
-  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "garbage"}, {"bytes", 40}})["ok"]);
+  REQUIRE(test::control(sim.path("control"),
+                        {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "garbage"}, {"bytes", 40}})["ok"]);
   std::vector<devices::KitRecord> got;
   std::optional<uint64_t> done;
   kit.on_stream_end([&](uint64_t n) { done = n; });
-  REQUIRE(h.wait([&](auto d) { kit.start(3, 110000, [&](const devices::KitRecord& r) { got.push_back(r); }, d); }));
+  REQUIRE(h.wait([&](auto d) {
+    kit.start(
+        3, 110000, [&](const devices::KitRecord& r) { got.push_back(r); }, d);
+  }));
   h.until([&] { return done.has_value(); });
   CHECK(got.size() == 6);
   CHECK(kit.stats().bad_lines + kit.stats().bad_frames >= 1);

@@ -33,7 +33,9 @@ struct Harness {
   }
 };
 
-uint16_t port(const std::string& hp) { return static_cast<uint16_t>(std::stoi(hp.substr(hp.find(':') + 1))); }
+uint16_t port(const std::string& hp) {
+  return static_cast<uint16_t>(std::stoi(hp.substr(hp.find(':') + 1)));
+}
 double truth(const test::SimProcess& sim, const char* k) {
   return test::control(sim.path("control"), {{"cmd", "truth"}})[k].get<double>();
 }
@@ -72,8 +74,9 @@ TEST_CASE("drone driver: connect, params, telemetry, thrust, and the watchdog wh
   REQUIRE(h.wait([&](auto d) { cf->set_param("motorPowerSet.enable", 0, d); }));
   std::vector<devices::TelemetrySample> tel;
   REQUIRE(h.wait([&](auto d) {
-    cf->start_log(1, {"stateEstimate.vx", "range.zrange", "motion.squal", "gyro.y"}, 10,
-                  [&](const devices::TelemetrySample& s) { tel.push_back(s); }, d);
+    cf->start_log(
+        1, {"stateEstimate.vx", "range.zrange", "motion.squal", "gyro.y"}, 10,
+        [&](const devices::TelemetrySample& s) { tel.push_back(s); }, d);
   }));
   h.until([&] { return tel.size() >= 20; });
   CHECK(tel.back().values.size() == 4);

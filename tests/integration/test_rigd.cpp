@@ -83,8 +83,13 @@ int count(const std::string& db, const std::string& sql) {
 }
 
 std::vector<std::string> rigd(const std::string& mode, const std::string& db) {
-  return {RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", mode, kSrc + "/fixtures/sweeps/demo.json",
-          "--db", db};
+  return {RIG_BIN_DIR "/rigd",
+          "--bench",
+          kSrc + "/fixtures/bench-sim.json",
+          mode,
+          kSrc + "/fixtures/sweeps/demo.json",
+          "--db",
+          db};
 }
 
 }  // namespace
@@ -108,8 +113,8 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   auto mse = [&](const char* m, const char* surface) {
     auto d = rig::storage::Db::open(db, true);
     double v = -1;
-    (*d)->query(std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") + m +
-                    "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
+    (*d)->query(std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") +
+                    m + "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
                 [&](const auto& r) { v = std::stod(*r[0]); });
     return v;
   };
@@ -122,9 +127,8 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   // fit spans ~15 s of kit time.
   auto d = rig::storage::Db::open(db, true);
   std::vector<double> drift;
-  (*d)->query("SELECT drift_ppm FROM alignment WHERE device = 'evalkit' ORDER BY point_id", [&](const auto& r) {
-    drift.push_back(std::stod(*r[0]));
-  });
+  (*d)->query("SELECT drift_ppm FROM alignment WHERE device = 'evalkit' ORDER BY point_id",
+              [&](const auto& r) { drift.push_back(std::stod(*r[0])); });
   REQUIRE(drift.size() == 4);
   CHECK(drift.back() == Approx(-40).margin(10));
   CHECK(count(db, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%measured_fop_hz%'") == 1);
@@ -162,8 +166,8 @@ TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops 
   // The drone outlives rigd here: rig-sim runs on its own and rigd attaches to it.
   rig::test::SimProcess sim(kSrc + "/fixtures/sim.json");
   const std::string db = temp_db();
-  Proc p({RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run", kSrc + "/fixtures/sweeps/demo.json",
-          "--db", db, "--attach", sim.path("run_dir") + "/ready.json"});
+  Proc p({RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
+          kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--attach", sim.path("run_dir") + "/ready.json"});
   const std::string ctl = sim.path("control");
   auto thrust = [&] { return rig::test::control(ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
   REQUIRE(p.read_until("point 1/4"));

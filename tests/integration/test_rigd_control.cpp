@@ -42,8 +42,15 @@ struct Rigd {
     if (pid == 0) {
       ::dup2(p[1], 1);
       ::dup2(p[1], 2);
-      std::vector<std::string> a = {RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
-                                    kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--control", sock};
+      std::vector<std::string> a = {RIG_BIN_DIR "/rigd",
+                                    "--bench",
+                                    kSrc + "/fixtures/bench-sim.json",
+                                    "--run",
+                                    kSrc + "/fixtures/sweeps/demo.json",
+                                    "--db",
+                                    db,
+                                    "--control",
+                                    sock};
       std::vector<char*> argv;
       for (auto& x : a) argv.push_back(x.data());
       argv.push_back(nullptr);

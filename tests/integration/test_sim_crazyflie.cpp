@@ -122,9 +122,9 @@ TEST_CASE("cflib's connect sequence: scan, TOCs, every param read with exact val
   l.send(std::string(1, '\xff'));
   CHECK(hex(l.recv({0xFF})) == "ff");
   auto [log, param] = connect(l);
-  for (const char* v : {"motion.deltaX", "motion.deltaY", "motion.squal", "range.zrange", "stateEstimate.vx",
-                        "stateEstimate.vy", "stateEstimate.vz", "gyro.x", "gyro.y", "gyro.z", "acc.x", "acc.y",
-                        "acc.z", "pm.vbat"}) {
+  for (const char* v :
+       {"motion.deltaX", "motion.deltaY", "motion.squal", "range.zrange", "stateEstimate.vx", "stateEstimate.vy",
+        "stateEstimate.vz", "gyro.x", "gyro.y", "gyro.z", "acc.x", "acc.y", "acc.z", "pm.vbat"}) {
     INFO(v);
     CHECK(log.items.count(v));
   }
@@ -149,7 +149,7 @@ TEST_CASE("motorPowerSet drives the world's thrust; read-only params get no repl
   auto [log, param] = connect(l);
   const auto m1 = param.items["motorPowerSet.m1"].id, en = param.items["motorPowerSet.enable"].id;
   const std::string w1 = bytes({0x2E, m1 & 0xff, m1 >> 8, 0x30, 0x75});  // m1 = 30000
-  CHECK(l.request(w1, 0x22) == w1);  // the write is echoed unchanged
+  CHECK(l.request(w1, 0x22) == w1);                                      // the write is echoed unchanged
   CHECK(truth(sim, "thrust") == Approx(0.0));
   CHECK(l.request(bytes({0x2E, en & 0xff, en >> 8, 2}), 0x22).size() == 4);  // enable=2: m1 to all
   CHECK(truth(sim, "thrust") == Approx(30000.0 / 65535).epsilon(1e-6));
@@ -166,15 +166,16 @@ TEST_CASE("log blocks: create and start, data at the period with the 24-bit time
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
   auto [log, param] = connect(l);
-  const auto squal = log.items["motion.squal"].id, zr = log.items["range.zrange"].id, vx = log.items["stateEstimate.vx"].id;
-  const std::string create = bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8, 0x22, zr & 0xff, zr >> 8,
-                                    0x77, vx & 0xff, vx >> 8});
+  const auto squal = log.items["motion.squal"].id, zr = log.items["range.zrange"].id,
+             vx = log.items["stateEstimate.vx"].id;
+  const std::string create =
+      bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8, 0x22, zr & 0xff, zr >> 8, 0x77, vx & 0xff, vx >> 8});
   CHECK(hex(l.request(create, 0x51)) == "5d 06 01 00");
-  CHECK(hex(l.request(create, 0x51)) == "5d 06 01 11");  // EEXIST
+  CHECK(hex(l.request(create, 0x51)) == "5d 06 01 11");                                       // EEXIST
   CHECK(hex(l.request(bytes({0x5D, 0x06, 0x02, 0x77, 0xFE, 0x7F}), 0x51)) == "5d 06 02 02");  // ENOENT
   std::string big = bytes({0x5D, 0x06, 0x03});
   for (int i = 0; i < 7; ++i) big += bytes({0x77, vx & 0xff, vx >> 8});  // 28 bytes > 26
-  CHECK(hex(l.request(big, 0x51)) == "5d 06 03 07");  // E2BIG
+  CHECK(hex(l.request(big, 0x51)) == "5d 06 03 07");                     // E2BIG
   CHECK(hex(l.request(bytes({0x5D, 0x03, 0x09, 5}), 0x51)) == "5d 03 09 02");
   CHECK(hex(l.request(bytes({0x5D, 0x03, 0x01, 5}), 0x51)) == "5d 03 01 00");  // every 50 ms
   std::vector<crtp::LogData> data;
@@ -189,7 +190,8 @@ TEST_CASE("log blocks: create and start, data at the period with the 24-bit time
   for (std::size_t i = 1; i < data.size(); ++i) {
     CHECK(((data[i].timestamp_ms - data[i - 1].timestamp_ms) & 0xFFFFFF) == Approx(50).margin(3));
   }
-  const double zrange = *crtp::unpack_log_value(std::string_view(data.back().values).substr(1, 2), crtp::ltype::kUint16);
+  const double zrange =
+      *crtp::unpack_log_value(std::string_view(data.back().values).substr(1, 2), crtp::ltype::kUint16);
   CHECK(zrange == Approx(560).margin(10));  // mm, the flow deck's ToF at 0.56 m
   CHECK(hex(l.request(bytes({0x5D, 0x04, 0x01}), 0x51)) == "5d 04 01 00");
   CHECK(hex(l.request(bytes({0x5D, 0x00, 0x01}), 0x51)) == "5d 00 01 08");  // V1 create: ENOEXEC
@@ -249,15 +251,16 @@ TEST_CASE("link loss deletes log blocks; the e-stop watchdog locks but motorPowe
     REQUIRE(r.size() == 4);
     std::memcpy(&bits, r.data() + 2, 2);
   }
-  CHECK((bits & 64) != 0);  // locked
-  CHECK((bits & 8) == 0);   // cannot fly
+  CHECK((bits & 64) != 0);                                               // locked
+  CHECK((bits & 8) == 0);                                                // cannot fly
   CHECK(truth(sim, "thrust") == Approx(10000.0 / 65535).epsilon(1e-6));  // motorPowerSet still applies
 }
 
 TEST_CASE("CRTP over CPX on the serial link: sync tokens, system packets, a request") {
   rig::test::SimProcess sim(kConfig);
   rig::test::SerialClient s(sim.path("cf_serial"));
-  const std::string hello = s.read_until([](const std::string& b) { return b.find(std::string("\xff\x00", 2)) != std::string::npos; });
+  const std::string hello =
+      s.read_until([](const std::string& b) { return b.find(std::string("\xff\x00", 2)) != std::string::npos; });
   REQUIRE_FALSE(hello.empty());
   s.write(crtp::cpx::cts());
   s.write(std::string("\xff\x04\x19\x01\x21\x01\xc3", 7));  // enable the CRTP bridge

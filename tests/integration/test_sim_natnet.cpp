@@ -47,7 +47,8 @@ class Udp {
         continue;
       }
       const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
-      if (n >= 4 && static_cast<uint8_t>(buf[0]) + 256 * static_cast<uint8_t>(buf[1]) == id) return std::string(buf, static_cast<std::size_t>(n));
+      if (n >= 4 && static_cast<uint8_t>(buf[0]) + 256 * static_cast<uint8_t>(buf[1]) == id)
+        return std::string(buf, static_cast<std::size_t>(n));
     }
     return {};
   }
@@ -80,8 +81,8 @@ Decoded decode(const std::string& d) {
   std::size_t o = 4;
   Decoded r{};
   r.frame = at<int32_t>(d, o);
-  REQUIRE(at<int32_t>(d, o + 4) == 0);  // marker sets
-  REQUIRE(at<int32_t>(d, o + 8) == 0);  // unlabelled markers
+  REQUIRE(at<int32_t>(d, o + 4) == 0);   // marker sets
+  REQUIRE(at<int32_t>(d, o + 8) == 0);   // unlabelled markers
   REQUIRE(at<int32_t>(d, o + 12) == 1);  // one rigid body
   o += 16;
   r.id = at<int32_t>(d, o);
@@ -185,7 +186,8 @@ TEST_CASE("a dropout burst marks frames untracked and tracking comes back") {
   Udp c(port_of(sim));
   c.send(0, connect_payload());
   REQUIRE_FALSE(c.recv(1).empty());
-  REQUIRE(rig::test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "natnet"}, {"kind", "dropout"}, {"ms", 200}})["ok"]);
+  REQUIRE(rig::test::control(sim.path("control"),
+                             {{"cmd", "fault"}, {"device", "natnet"}, {"kind", "dropout"}, {"ms", 200}})["ok"]);
   int untracked = 0, tracked_after = 0;
   for (int i = 0; i < 60; ++i) {
     const Decoded f = decode(c.recv(7));

@@ -23,9 +23,12 @@ std::string unescape(const std::string& s) {
       continue;
     }
     const char c = s[++i];
-    if (c == 'r') out += '\r';
-    else if (c == 'n') out += '\n';
-    else if (c == '\\') out += '\\';
+    if (c == 'r')
+      out += '\r';
+    else if (c == 'n')
+      out += '\n';
+    else if (c == '\\')
+      out += '\\';
     else if (c == 'x') {
       out += static_cast<char>(std::stoi(s.substr(i + 1, 2), nullptr, 16));
       i += 2;
@@ -38,8 +41,9 @@ std::string unescape(const std::string& s) {
 std::string send(test::SerialClient& s, const std::string& line) {
   s.write(line + "\n");
   return s.read_until([](const std::string& b) {
-    return b.size() >= 4 && b.compare(b.size() - 4, 4, "ok\r\n") == 0 ? true
-           : b.find("error:") != std::string::npos && b.back() == '\n';
+    return b.size() >= 4 && b.compare(b.size() - 4, 4, "ok\r\n") == 0
+               ? true
+               : b.find("error:") != std::string::npos && b.back() == '\n';
   });
 }
 
@@ -193,7 +197,8 @@ TEST_CASE("a hard limit trips ALARM:1, blocks until reset and reports the pin") 
   reset_and_sync(stand);
   send(stand, "$H");
   send(stand, "G1 X-700 F6000");
-  REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}, {"axis", "X"}})["ok"]);
+  REQUIRE(test::control(sim.path("control"),
+                        {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}, {"axis", "X"}})["ok"]);
   CHECK_THAT(stand.read_line_with("Reset to continue"), Catch::Contains("ALARM:1\r\n[MSG:Reset to continue]\r\n"));
   stand.write("?");
   CHECK(stand.read_for(std::chrono::milliseconds(300)).empty());  // critical alarm: no status

@@ -39,8 +39,8 @@ SimProcess::SimProcess(const std::string& config, uint64_t seed, std::vector<std
   dir_ = tmpl;
   int out[2], err[2];
   if (::pipe(out) != 0 || ::pipe(err) != 0) throw std::runtime_error("pipe failed");
-  std::vector<std::string> args = {RIG_BIN_DIR "/rig-sim", "--config", config, "--seed", std::to_string(seed),
-                                   "--run-dir", dir_, "--ephemeral-ports"};
+  std::vector<std::string> args = {RIG_BIN_DIR "/rig-sim", "--config",  config, "--seed",
+                                   std::to_string(seed),   "--run-dir", dir_,   "--ephemeral-ports"};
   args.insert(args.end(), extra.begin(), extra.end());
   pid_ = ::fork();
   if (pid_ == 0) {
@@ -62,7 +62,8 @@ SimProcess::SimProcess(const std::string& config, uint64_t seed, std::vector<std
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (Clock::now() < deadline) {
     pollfd p{out_fd_, POLLIN, 0};
-    const int ms = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
+    const int ms =
+        static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
     if (::poll(&p, 1, ms) <= 0) break;
     char c;
     if (::read(out_fd_, &c, 1) != 1) break;  // rig-sim exited
@@ -95,7 +96,9 @@ int SimProcess::stop() {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
 }
 
-SimProcess::~SimProcess() { stop(); }
+SimProcess::~SimProcess() {
+  stop();
+}
 
 SerialClient::SerialClient(const std::string& path) {
   fd_ = ::open(path.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
@@ -172,7 +175,8 @@ nlohmann::json control(const std::string& path, const nlohmann::json& request) {
     throw std::runtime_error("cannot connect to " + path);
   }
   const std::string line = request.dump() + "\n";
-  if (::write(fd, line.data(), line.size()) != static_cast<ssize_t>(line.size())) throw std::runtime_error("control write");
+  if (::write(fd, line.data(), line.size()) != static_cast<ssize_t>(line.size()))
+    throw std::runtime_error("control write");
   std::string reply;
   char c;
   while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;

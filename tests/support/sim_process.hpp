@@ -44,7 +44,8 @@ class SerialClient {
   std::string read_until(const std::function<bool(const std::string&)>& done,
                          std::chrono::milliseconds deadline = std::chrono::milliseconds(5000));
   /// Reads until a line containing `needle` has arrived (returns all bytes read).
-  std::string read_line_with(const std::string& needle, std::chrono::milliseconds deadline = std::chrono::milliseconds(5000));
+  std::string read_line_with(const std::string& needle,
+                             std::chrono::milliseconds deadline = std::chrono::milliseconds(5000));
   /// Bytes arriving within `window` (for checks that something does *not* arrive).
   std::string read_for(std::chrono::milliseconds window);
   bool hung_up() const { return hung_up_; }

@@ -34,9 +34,8 @@ inline protocols::RsHeader header_for(const sim::IqModel& m, int samples, int od
 
 /// n_records records starting at t0, one every `interval` seconds.
 inline std::vector<protocols::RsRecord> synth_records(sim::IqModel& m, const sim::Motion& motion,
-                                                      const sim::PulseConditions& cond, double t0,
-                                                      int n_records, double interval = 4.886e-3,
-                                                      int odr = 2, int samples = 340) {
+                                                      const sim::PulseConditions& cond, double t0, int n_records,
+                                                      double interval = 4.886e-3, int odr = 2, int samples = 340) {
   std::vector<protocols::RsRecord> out;
   sim::SynthRecord rec;
   for (int s = 0; s < n_records; ++s) {

@@ -83,8 +83,8 @@ TEST_CASE("the stream decoder separates lines and frames and resynchronises afte
   ek::encode_frame(good, r);
   std::string bad = good;
   bad[10] ^= 0x40;  // payload bit flip: CRC mismatch
-  const std::string stream = "#rig ok start\r\n" + good + std::string("\x01\x02\xff garbage\r\n") + bad + good +
-                             "chlog, 1, 0.1\r\n";
+  const std::string stream =
+      "#rig ok start\r\n" + good + std::string("\x01\x02\xff garbage\r\n") + bad + good + "chlog, 1, 0.1\r\n";
   for (std::size_t chunk : {1u, 3u, 7u, 1000u}) {
     ek::KitStreamDecoder d;
     std::vector<ek::KitStreamDecoder::Item> items;

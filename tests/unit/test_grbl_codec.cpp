@@ -63,7 +63,7 @@ TEST_CASE("status reports format and parse, tolerating missing and reordered fie
   REQUIRE(q);
   CHECK_FALSE(q->machine);
   CHECK(q->pos[2] == 3.0);
-  CHECK_FALSE(g::parse_status("<Idle|FS:0,0>"));    // no position
+  CHECK_FALSE(g::parse_status("<Idle|FS:0,0>"));  // no position
   CHECK_FALSE(g::parse_status("<Idle|MPos:1,x,3>"));
   CHECK_FALSE(g::parse_status("Idle|MPos:0,0,0"));
 }

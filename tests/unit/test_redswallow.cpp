@@ -51,7 +51,9 @@ Parsed parse_chunks(const std::string& data, const std::vector<std::size_t>& cut
   return out;
 }
 
-Parsed parse_all(const std::string& data) { return parse_chunks(data, {}); }
+Parsed parse_all(const std::string& data) {
+  return parse_chunks(data, {});
+}
 
 std::string reencode(const Parsed& p) {
   std::string s;
@@ -145,15 +147,15 @@ TEST_CASE("malformed lines give an error with line number and reason; good lines
   const auto first_chlog = raw.find("chlog");
   std::string bad = raw.substr(0, first_chlog);
   const std::string good = "chlog, 1, 0.5, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3, 4, 5, 6, 7, 8, 1, 2, 3, 4, 5, 6, 7, 8\r\n";
-  bad += good;                                                                   // line 15
-  bad += "chlog, 1, 0.6, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3\r\n";                   // 16: odd count
-  bad += "chlog, 1, 0.7, 0, x, 56.2, 3021, 1, 0\r\n";                            // 17: bad rx_id
-  bad += "chlog, 1, 0.8, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3, 4, 1, 2, 3, 4\r\n";    // 18: 4 != 8
+  bad += good;                                                                 // line 15
+  bad += "chlog, 1, 0.6, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3\r\n";                 // 16: odd count
+  bad += "chlog, 1, 0.7, 0, x, 56.2, 3021, 1, 0\r\n";                          // 17: bad rx_id
+  bad += "chlog, 1, 0.8, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3, 4, 1, 2, 3, 4\r\n";  // 18: 4 != 8
   bad += "chlog, 1, 0.9, 0, 1, 56.2, 3021, 1, 0, 1, 2, 3, 4, 5, 6, 7, 40000, 1, 2, 3, 4, 5, 6, 7, 8\r\n";  // 19
-  bad += std::string("ch\x01\x02log garbage\r\n");                              // 20: control bytes
-  bad += "chlog, 1\r\n";                                                         // 21: too short
-  bad += "# Sensors FOP: fast Hz\r\n";                                           // 22: bad header
-  bad += good;                                                                   // 23
+  bad += std::string("ch\x01\x02log garbage\r\n");  // 20: control bytes
+  bad += "chlog, 1\r\n";                            // 21: too short
+  bad += "# Sensors FOP: fast Hz\r\n";              // 22: bad header
+  bad += good;                                      // 23
   const Parsed p = parse_all(bad);
   REQUIRE(p.records.size() == 2);
   CHECK(p.records[0].time_s == Approx(0.5));
@@ -176,8 +178,8 @@ TEST_CASE("malformed lines give an error with line number and reason; good lines
 TEST_CASE("an overlong line is dropped with an error and parsing resumes") {
   std::string raw = slurp("redswallow_tdk.rslog");
   const auto first_chlog = raw.find("chlog");
-  std::string s = raw.substr(0, first_chlog) + std::string(RedSwallowParser::kMaxLine + 10, '7') + "\r\n" +
-                  raw.substr(first_chlog);
+  std::string s =
+      raw.substr(0, first_chlog) + std::string(RedSwallowParser::kMaxLine + 10, '7') + "\r\n" + raw.substr(first_chlog);
   // Feed in small chunks so the overflow happens mid-line.
   std::vector<std::size_t> cuts;
   for (std::size_t c = 1000; c < s.size(); c += 1000) cuts.push_back(c);
@@ -188,8 +190,7 @@ TEST_CASE("an overlong line is dropped with an error and parsing resumes") {
 }
 
 TEST_CASE("kit replies are comments and the start banner is text, not errors") {
-  const Parsed p = parse_all(
-      "Hello Chirp! - SonicLib Example Application for ICU Sensors\r\n#rig ok start\r\n\r\n");
+  const Parsed p = parse_all("Hello Chirp! - SonicLib Example Application for ICU Sensors\r\n#rig ok start\r\n\r\n");
   CHECK(p.errors.empty());
   REQUIRE(p.texts.size() == 1);
   REQUIRE(p.comments.size() == 1);

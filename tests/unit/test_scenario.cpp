@@ -17,8 +17,8 @@ sim::Scenario scenario(nlohmann::json j) {
 }
 
 nlohmann::json base(const std::string& surface = "table") {
-  return {{"name", "t"}, {"surface", surface}, {"height_m", 0.5}, {"duration_s", 2.0}, {"static_lead_s", 0.5},
-          {"profile", {{"type", "constant"}, {"speed_mps", 0.5}}}};
+  return {{"name", "t"},       {"surface", surface},   {"height_m", 0.5},
+          {"duration_s", 2.0}, {"static_lead_s", 0.5}, {"profile", {{"type", "constant"}, {"speed_mps", 0.5}}}};
 }
 }  // namespace
 

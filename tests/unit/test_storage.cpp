@@ -37,7 +37,8 @@ void insert_point(Db& db, int idx, bool commit) {
   db.exec("INSERT INTO points(run_id, idx, params_json, status) VALUES (1, " + std::to_string(idx) + ", '{}', 'done')");
   const std::string point = std::to_string(db.last_insert_id());
   for (int k = 0; k < 50; ++k) {
-    REQUIRE(db.exec("INSERT INTO pulses VALUES (" + point + ", " + std::to_string(k) + ", 0, 1, 0, 0.0, 0, x'0102030405060708')"));
+    REQUIRE(db.exec("INSERT INTO pulses VALUES (" + point + ", " + std::to_string(k) +
+                    ", 0, 1, 0, 0.0, 0, x'0102030405060708')"));
   }
   if (commit) db.exec("COMMIT");
 }
@@ -72,8 +73,9 @@ TEST_CASE("readers see committed points while the writer works; a killed writer 
     auto w = Writer::open(path);
     REQUIRE(w);
     (*w)->post([](Db& db) {
-      db.exec("INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
-              "VALUES ('now', 'demo', '{}', 'sim', '{}', '{}', 'running')");
+      db.exec(
+          "INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
+          "VALUES ('now', 'demo', '{}', 'sim', '{}', '{}', 'running')");
       insert_point(db, 0, true);
     });
     (*w)->flush();

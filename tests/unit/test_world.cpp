@@ -8,9 +8,9 @@ using namespace rig::sim;
 
 TEST_CASE("trajectory pieces give position, velocity and acceleration at any time") {
   Trajectory t({0.1, 0.0});
-  t.append(1.0, 0.5, {}, {2.0, 0.0});        // accelerate at 2 m/s² for 0.5 s
-  t.append(0.0, 1.0, {1.0, 0.0}, {});        // cruise at 1 m/s (starts where the last ended)
-  CHECK(t.at(0.5).pos.x == Approx(0.1));    // before: at rest
+  t.append(1.0, 0.5, {}, {2.0, 0.0});     // accelerate at 2 m/s² for 0.5 s
+  t.append(0.0, 1.0, {1.0, 0.0}, {});     // cruise at 1 m/s (starts where the last ended)
+  CHECK(t.at(0.5).pos.x == Approx(0.1));  // before: at rest
   CHECK(t.at(1.25).vel.x == Approx(0.5));
   CHECK(t.at(1.5).pos.x == Approx(0.1 + 0.25));
   CHECK(t.at(2.0).pos.x == Approx(0.1 + 0.25 + 0.5));

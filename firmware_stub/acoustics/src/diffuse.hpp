@@ -25,9 +25,9 @@ inline std::complex<float> carrier(double f, double tau) {
 struct DiffuseSpec {
   SensorTrack ttx, trx;  ///< sensor paths around the echo
   double t_trig = 0;
-  double t_first = 0;    ///< time (after the trigger) of the first output sample
-  int n_out = 0;         ///< output samples from t_first on
-  double shift = 0;      ///< medium delay + trigger skew
+  double t_first = 0;  ///< time (after the trigger) of the first output sample
+  int n_out = 0;       ///< output samples from t_first on
+  double shift = 0;    ///< medium delay + trigger skew
   double c = 343, f_tx = 175e3, alpha = 0, gain = 0, l_nom = 1;
   double obliquity_exponent = 1, radius = 0.3;
 };

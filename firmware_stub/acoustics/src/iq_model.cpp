@@ -28,16 +28,18 @@ struct IqModel::Impl {
   std::vector<cf> z, bins;  // bins: delay bins of the diffuse convolution
 };
 
-IqModel::IqModel(const AcousticParams& params, std::vector<SensorSpec> sensors,
-                 const Surface& surface, uint64_t seed)
-    : p_(params), surface_(surface), seed_(seed), rng_(seed), medium_(hash_seed(seed, 7)),
+IqModel::IqModel(const AcousticParams& params, std::vector<SensorSpec> sensors, const Surface& surface, uint64_t seed)
+    : p_(params),
+      surface_(surface),
+      seed_(seed),
+      rng_(seed),
+      medium_(hash_seed(seed, 7)),
       impl_(std::make_unique<Impl>()) {
   Rng dev_rng(hash_seed(seed, 3));
   for (std::size_t i = 0; i < sensors.size(); ++i) {
     SensorDevice d;
     d.spec = sensors[i];
-    d.fop_hz = p_.shared_clock ? p_.fop_hz
-                               : p_.fop_hz + p_.delta_f_hz * (0.5 - static_cast<double>(i));
+    d.fop_hz = p_.shared_clock ? p_.fop_hz : p_.fop_hz + p_.delta_f_hz * (0.5 - static_cast<double>(i));
     d.fn_hz = p_.fop_hz + p_.fn_spread_hz * dev_rng.normal();
     d.phi_tx = dev_rng.uniform(0, kTwoPi);
     d.phi_lo = dev_rng.uniform(0, kTwoPi);
@@ -69,7 +71,9 @@ int IqModel::index_of(int id) const {
   throw std::invalid_argument("unknown sensor id " + std::to_string(id));
 }
 
-const SensorDevice& IqModel::device(int id) const { return devices_[static_cast<std::size_t>(index_of(id))]; }
+const SensorDevice& IqModel::device(int id) const {
+  return devices_[static_cast<std::size_t>(index_of(id))];
+}
 
 const Envelope& IqModel::envelope(int tx, int rx, int odr) {
   // The cascade commutes: key on the unordered pair so AB and BA share one envelope.
@@ -91,8 +95,8 @@ const Envelope& IqModel::envelope(int tx, int rx, int odr) {
 // Gain G_d that puts the mean diffuse peak power diffuse_level_db below a table (R = 1) echo at
 // this height: E|z_diff(t)|² = G_d²·density·∫ w(ρ)²|E(t − τ(ρ))|² dA, maximised over t.
 double IqModel::diffuse_gain(double h, double c, double alpha, double f, const Envelope& env) {
-  const auto key = std::make_tuple(surface_.name, std::lround(h * 1000), std::lround(c * 10),
-                                   std::lround(alpha * 100), static_cast<int>(env.samples().size()));
+  const auto key = std::make_tuple(surface_.name, std::lround(h * 1000), std::lround(c * 10), std::lround(alpha * 100),
+                                   static_cast<int>(env.samples().size()));
   auto it = impl_->gains.find(key);
   if (it != impl_->gains.end()) return it->second;
   (void)f;
@@ -111,7 +115,8 @@ double IqModel::diffuse_gain(double h, double c, double alpha, double f, const E
   const double t0 = 2 * h / c;
   for (double t = t0; t < t0 + env.duration_s(); t += 2e-6) {
     double pw = 0;
-    for (int i = 0; i < kRad; ++i) pw += wa[static_cast<std::size_t>(i)] * std::norm(env.at(t - tau[static_cast<std::size_t>(i)]));
+    for (int i = 0; i < kRad; ++i)
+      pw += wa[static_cast<std::size_t>(i)] * std::norm(env.at(t - tau[static_cast<std::size_t>(i)]));
     pmax = std::max(pmax, pw);
   }
   const double a0 = p_.a_ref_lsb * p_.l_ref_m * std::pow(10.0, alpha * p_.l_ref_m / 20);
@@ -122,8 +127,8 @@ double IqModel::diffuse_gain(double h, double c, double alpha, double f, const E
   return g;
 }
 
-void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int tx, int rx,
-                         double t_trig, int odr, int n, SynthRecord& out) {
+void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int tx, int rx, double t_trig, int odr,
+                         int n, SynthRecord& out) {
   if (odr != 2 && odr != 4 && odr != 8) throw std::invalid_argument("ODR divider must be 2, 4 or 8");
   if (n < 1 || n > 340) throw std::invalid_argument("record length must be 1..340 samples");
   const SensorDevice& dt = device(tx);
@@ -137,9 +142,8 @@ void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int 
   const bool pitch_catch = tx != rx;
   const double df = f_tx - f_rx;
   const double smclk = 1.0 / (16.0 * p_.fop_hz);
-  const double skew = (p_.shared_clock || !pitch_catch)
-                          ? 0.0
-                          : rng_.uniform(-0.5, 0.5) * smclk - rng_.uniform(-0.5, 0.5) * smclk;
+  const double skew =
+      (p_.shared_clock || !pitch_catch) ? 0.0 : rng_.uniform(-0.5, 0.5) * smclk - rng_.uniform(-0.5, 0.5) * smclk;
 
   auto& z = impl_->z;
   z.assign(static_cast<std::size_t>(n), cf{});
@@ -160,16 +164,15 @@ void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int 
   if (r_eff > 1e-6 && k_first <= k_last) {
     // Incidence angles on each sensor's axis (the axis tilts with pitch).
     const double ray = std::atan2(prx.x - ptx.x, ptx.z + prx.z);
-    const double d = std::pow(std::cos(ray - b0.pitch), p_.beam_exponent) *
-                     std::pow(std::cos(ray + b0.pitch), p_.beam_exponent);
+    const double d =
+        std::pow(std::cos(ray - b0.pitch), p_.beam_exponent) * std::pow(std::cos(ray + b0.pitch), p_.beam_exponent);
     // Exact solves every 8 samples; τ is smooth within a record, so interpolate between them.
     constexpr int kStep = 8;
     double tau_prev = specular_path(motion, dt.spec.offset, dr.spec.offset, t_trig + t_of(k_first), c) / c;
     for (int k0 = k_first; k0 <= k_last; k0 += kStep) {
       const int k1 = std::min(k0 + kStep, k_last);
       const double tau_next =
-          k1 == k0 ? tau_prev
-                   : specular_path(motion, dt.spec.offset, dr.spec.offset, t_trig + t_of(k1), c) / c;
+          k1 == k0 ? tau_prev : specular_path(motion, dt.spec.offset, dr.spec.offset, t_trig + t_of(k1), c) / c;
       for (int k = k0; k < (k1 == k_last ? k1 + 1 : k1); ++k) {
         const double u = k1 == k0 ? 0.0 : static_cast<double>(k - k0) / (k1 - k0);
         const double tau = tau_prev + u * (tau_next - tau_prev);
@@ -233,13 +236,15 @@ void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int 
     const double a = (dr.spec.offset - dt.spec.offset).norm();
     const double t_air = a / c;
     const float amp_air = static_cast<float>(a0 / a * std::pow(10.0, p_.direct_path_db / 20));
-    const cf rot_air = carrier(f_tx, t_air) * cf(std::cos(static_cast<float>(phi_dev)), std::sin(static_cast<float>(phi_dev)));
-    const cf rot_pcb(std::cos(static_cast<float>(dt.phi_tx + dr.phi_ring)), std::sin(static_cast<float>(dt.phi_tx + dr.phi_ring)));
+    const cf rot_air =
+        carrier(f_tx, t_air) * cf(std::cos(static_cast<float>(phi_dev)), std::sin(static_cast<float>(phi_dev)));
+    const cf rot_pcb(std::cos(static_cast<float>(dt.phi_tx + dr.phi_ring)),
+                     std::sin(static_cast<float>(dt.phi_tx + dr.phi_ring)));
     const auto k_end = std::min(n, static_cast<int>((t_air + env.duration_s()) * fs) + 1);
     for (int k = 0; k < k_end; ++k) {
       const double tk = t_of(k);
-      z[static_cast<std::size_t>(k)] += amp_air * env.at(tk - t_air) * rot_air +
-                                        static_cast<float>(p_.structure_lsb) * env.at(tk - 2e-6) * rot_pcb;
+      z[static_cast<std::size_t>(k)] +=
+          amp_air * env.at(tk - t_air) * rot_air + static_cast<float>(p_.structure_lsb) * env.at(tk - 2e-6) * rot_pcb;
     }
     const auto k_ring = std::min(n, static_cast<int>(8 * p_.ringdown_tau_s * fs) + 1);
     for (int k = 0; k < k_ring; ++k) {
@@ -273,9 +278,7 @@ void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int 
            cf(static_cast<float>(sigma * rng_.normal()), static_cast<float>(sigma * rng_.normal()));
     const float m = std::abs(v);
     if (m > sat) v *= sat / m;
-    auto q16 = [](float x) {
-      return static_cast<int16_t>(std::clamp(std::lround(x), -32768L, 32767L));
-    };
+    auto q16 = [](float x) { return static_cast<int16_t>(std::clamp(std::lround(x), -32768L, 32767L)); };
     out.iq[static_cast<std::size_t>(k)] = IqSample{q16(v.imag()), q16(v.real())};
     if (k >= k_search && std::min(m, sat) > out.peak_lsb) {
       out.peak_lsb = std::min(m, sat);

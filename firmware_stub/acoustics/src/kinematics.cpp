@@ -22,8 +22,7 @@ SensorTrack sensor_track(const BodyState& b, const Vec3& o, double t0) {
   return t;
 }
 
-double specular_path(const Motion& m, const Vec3& tx_off, const Vec3& rx_off, double t_r, double c,
-                     int iterations) {
+double specular_path(const Motion& m, const Vec3& tx_off, const Vec3& rx_off, double t_r, double c, int iterations) {
   const Vec3 rx = body_point(m.at(t_r), rx_off);
   double t_e = t_r - 2.0 * rx.z / c;
   double len = 0;
@@ -36,8 +35,7 @@ double specular_path(const Motion& m, const Vec3& tx_off, const Vec3& rx_off, do
   return len;
 }
 
-ScatterPath scatter_path(const SensorTrack& tx, const SensorTrack& rx, const Vec3& s, double t_r,
-                         double c) {
+ScatterPath scatter_path(const SensorTrack& tx, const SensorTrack& rx, const Vec3& s, double t_r, double c) {
   ScatterPath p;
   const Vec3 xr = rx.at(t_r);
   p.r2 = (xr - s).norm();

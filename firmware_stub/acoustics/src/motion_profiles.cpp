@@ -8,8 +8,7 @@
 
 namespace rig::sim {
 
-BackAndForth::BackAndForth(double x0, double x1, double speed, double accel, double dwell,
-                           double t_start)
+BackAndForth::BackAndForth(double x0, double x1, double speed, double accel, double dwell, double t_start)
     : x0_(x0), x1_(x1), accel_(accel), dwell_(dwell), t_start_(t_start) {
   if (!(speed > 0) || !(accel > 0)) throw std::invalid_argument("speed and acceleration must be > 0");
   dist_ = std::abs(x1 - x0);
@@ -100,8 +99,8 @@ double JitterTrack::accel(double t) const {
   return (v_[k + 1] - v_[k]) / kDt;
 }
 
-StandMotion::StandMotion(std::shared_ptr<const CarriageProfile> carriage, StandGeometry g,
-                         JitterTrack pitch, JitterTrack vertical)
+StandMotion::StandMotion(std::shared_ptr<const CarriageProfile> carriage, StandGeometry g, JitterTrack pitch,
+                         JitterTrack vertical)
     : carriage_(std::move(carriage)), g_(g), pitch_(std::move(pitch)), vertical_(std::move(vertical)) {}
 
 BodyState StandMotion::at(double t) const {

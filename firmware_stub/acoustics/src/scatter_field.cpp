@@ -19,8 +19,7 @@ const std::vector<Scatterer>& ScatterField::tile(int64_t ix, int64_t iy) {
     const double x = (static_cast<double>(ix) + rng.uniform()) * kTile;
     const double y = (static_cast<double>(iy) + rng.uniform()) * kTile;
     const double gr = rng.normal() * s, gi = rng.normal() * s;
-    v.push_back({static_cast<float>(x), static_cast<float>(y),
-                 {static_cast<float>(gr), static_cast<float>(gi)}});
+    v.push_back({static_cast<float>(x), static_cast<float>(y), {static_cast<float>(gr), static_cast<float>(gi)}});
   }
   return tiles_.emplace(key, std::move(v)).first->second;
 }

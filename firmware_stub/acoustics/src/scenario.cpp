@@ -30,9 +30,9 @@ double Scenario::record_interval_s() const {
 }
 
 void read_acoustics(const JsonReader& r, AcousticParams& a) {
-  r.only({"fop_hz", "fn_spread_hz", "q_m", "tx_cycles", "beam_exponent", "a_ref_lsb", "l_ref_m",
-          "thermal_noise_lsb", "ringdown_lsb", "ringdown_tau_us", "ringdown_freq_hz",
-          "direct_path_db", "structure_lsb", "drone_reflectivity", "clock", "delta_f_hz"});
+  r.only({"fop_hz", "fn_spread_hz", "q_m", "tx_cycles", "beam_exponent", "a_ref_lsb", "l_ref_m", "thermal_noise_lsb",
+          "ringdown_lsb", "ringdown_tau_us", "ringdown_freq_hz", "direct_path_db", "structure_lsb",
+          "drone_reflectivity", "clock", "delta_f_hz"});
   a.fop_hz = r.number("fop_hz", a.fop_hz, 40e3, 200e3);
   a.fn_spread_hz = r.number("fn_spread_hz", a.fn_spread_hz, 0, 10e3);
   a.q_m = r.number("q_m", a.q_m, 2, 100);
@@ -54,8 +54,8 @@ void read_acoustics(const JsonReader& r, AcousticParams& a) {
 }
 
 void read_airflow(const JsonReader& r, AirflowParams& a) {
-  r.only({"hover_thrust", "motor_noise_lsb_at_hover", "motor_noise_exponent",
-          "sigma_u_at_hover_mps", "sigma_t_at_hover_k", "draft_mps", "length_m", "tau_c_ms"});
+  r.only({"hover_thrust", "motor_noise_lsb_at_hover", "motor_noise_exponent", "sigma_u_at_hover_mps",
+          "sigma_t_at_hover_k", "draft_mps", "length_m", "tau_c_ms"});
   a.hover_thrust = r.number("hover_thrust", a.hover_thrust, 0.05, 1);
   a.motor_noise_lsb_at_hover = r.number("motor_noise_lsb_at_hover", a.motor_noise_lsb_at_hover, 0, 5000);
   a.motor_noise_exponent = r.number("motor_noise_exponent", a.motor_noise_exponent, 0, 4);
@@ -67,8 +67,8 @@ void read_airflow(const JsonReader& r, AirflowParams& a) {
 }
 
 void read_platform(const JsonReader& r, PlatformParams& p) {
-  r.only({"baseline_m", "sensor_below_com_m", "lift_at_hover_m", "pitch_rate_rms_at_hover",
-          "pitch_f0_hz", "vz_rms_at_hover_mps", "vz_f0_hz"});
+  r.only({"baseline_m", "sensor_below_com_m", "lift_at_hover_m", "pitch_rate_rms_at_hover", "pitch_f0_hz",
+          "vz_rms_at_hover_mps", "vz_f0_hz"});
   p.baseline_m = r.number("baseline_m", p.baseline_m, 0.005, 0.5);
   p.sensor_below_com_m = r.number("sensor_below_com_m", p.sensor_below_com_m, 0, 0.2);
   p.lift_at_hover_m = r.number("lift_at_hover_m", p.lift_at_hover_m, 0, 0.1);
@@ -79,8 +79,7 @@ void read_platform(const JsonReader& r, PlatformParams& p) {
 }
 
 void read_imu(const JsonReader& r, ImuParams& m) {
-  r.only({"rate_hz", "gyro_noise_rps", "gyro_bias_rps", "acc_noise_mps2", "acc_bias_mps2",
-          "range_noise_m"});
+  r.only({"rate_hz", "gyro_noise_rps", "gyro_bias_rps", "acc_noise_mps2", "acc_bias_mps2", "range_noise_m"});
   m.rate_hz = r.number("rate_hz", m.rate_hz, 1, 2000);
   m.gyro_noise_rps = r.number("gyro_noise_rps", m.gyro_noise_rps, 0, 1);
   m.gyro_bias_rps = r.number("gyro_bias_rps", m.gyro_bias_rps, -1, 1);
@@ -89,11 +88,11 @@ void read_imu(const JsonReader& r, ImuParams& m) {
   m.range_noise_m = r.number("range_noise_m", m.range_noise_m, 0, 0.5);
 }
 
-Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin,
-                            const std::string& base_dir, const std::string& surfaces_dir) {
+Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin, const std::string& base_dir,
+                            const std::string& surfaces_dir) {
   JsonReader r(j, origin);
-  r.only({"name", "description", "seed", "duration_s", "static_lead_s", "surface", "height_m",
-          "motors", "air", "profile", "pulses", "acoustics", "airflow", "platform", "imu"});
+  r.only({"name", "description", "seed", "duration_s", "static_lead_s", "surface", "height_m", "motors", "air",
+          "profile", "pulses", "acoustics", "airflow", "platform", "imu"});
   Scenario s;
   s.origin = origin;
   s.name = r.string("name", "unnamed");
@@ -105,11 +104,10 @@ Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin,
 
   const std::string surf = r.string("surface");
   namespace fs = std::filesystem;
-  fs::path sp = (surf.find('/') != std::string::npos || surf.ends_with(".json"))
-                    ? fs::path(base_dir) / surf
-                    : (surfaces_dir.empty() ? fs::path(base_dir) / ".." / "surfaces"
-                                            : fs::path(surfaces_dir)) /
-                          (surf + ".json");
+  fs::path sp =
+      (surf.find('/') != std::string::npos || surf.ends_with(".json"))
+          ? fs::path(base_dir) / surf
+          : (surfaces_dir.empty() ? fs::path(base_dir) / ".." / "surfaces" : fs::path(surfaces_dir)) / (surf + ".json");
   if (!fs::exists(sp)) r.fail("surface", "'" + surf + "': no surface file " + sp.lexically_normal().string());
   s.surface = load_surface(sp.lexically_normal().string());
 
@@ -158,8 +156,8 @@ Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin,
   s.stand.sensor_below_com_m = s.platform.sensor_below_com_m;
   const double window = s.pulses.samples / (s.acoustics.fop_hz / s.pulses.odr_div);
   if (s.pulses.interval_s > 0 && s.pulses.interval_s < window) {
-    r.fail("pulses.interval_ms", "is shorter than the record window (" +
-                                     std::to_string(window * 1e3) + " ms): the kit cannot do that");
+    r.fail("pulses.interval_ms",
+           "is shorter than the record window (" + std::to_string(window * 1e3) + " ms): the kit cannot do that");
   }
   return s;
 }
@@ -173,8 +171,8 @@ std::unique_ptr<StandMotion> make_motion(const Scenario& s) {
   std::shared_ptr<const CarriageProfile> carriage;
   const auto& p = s.profile;
   if (p.type == "back_and_forth") {
-    carriage = std::make_shared<BackAndForth>(p.x_min_m, p.x_max_m, p.speed_mps, p.accel_mps2,
-                                              p.dwell_s, s.static_lead_s);
+    carriage =
+        std::make_shared<BackAndForth>(p.x_min_m, p.x_max_m, p.speed_mps, p.accel_mps2, p.dwell_s, s.static_lead_s);
   } else {
     carriage = std::make_shared<ConstantVelocity>(p.x_min_m, p.type == "static" ? 0.0 : p.speed_mps);
   }
@@ -182,10 +180,8 @@ std::unique_ptr<StandMotion> make_motion(const Scenario& s) {
   StandGeometry g = s.stand;
   g.lift_m = s.platform.lift_at_hover_m * std::min(r, 1.5);
   const double span = s.duration_s + 1.0;
-  JitterTrack pitch(s.platform.pitch_rate_rms_at_hover * r, s.platform.pitch_f0_hz, 0.3, span,
-                    hash_seed(s.seed, 21));
-  JitterTrack vert(s.platform.vz_rms_at_hover_mps * r, s.platform.vz_f0_hz, 0.3, span,
-                   hash_seed(s.seed, 22));
+  JitterTrack pitch(s.platform.pitch_rate_rms_at_hover * r, s.platform.pitch_f0_hz, 0.3, span, hash_seed(s.seed, 21));
+  JitterTrack vert(s.platform.vz_rms_at_hover_mps * r, s.platform.vz_f0_hz, 0.3, span, hash_seed(s.seed, 22));
   return std::make_unique<StandMotion>(carriage, g, std::move(pitch), std::move(vert));
 }
 
@@ -229,8 +225,8 @@ std::size_t generate_recording(const Scenario& s, const RecordingSinks& out) {
     for (double t = n_truth * truth_dt; out.truth && t <= until && t <= s.duration_s; t = ++n_truth * truth_dt) {
       const BodyState b = motion->at(t);
       const double vb = b.vel.x * std::cos(b.pitch) - b.vel.z * std::sin(b.pitch);
-      std::snprintf(line, sizeof line, "%.4f,%.6f,%.6f,%.6f,%.6f,%.7f,%.6f,%.6f\n", t, b.pos.x,
-                    b.vel.x, b.pos.z, b.vel.z, b.pitch, b.pitch_rate, vb);
+      std::snprintf(line, sizeof line, "%.4f,%.6f,%.6f,%.6f,%.6f,%.7f,%.6f,%.6f\n", t, b.pos.x, b.vel.x, b.pos.z,
+                    b.vel.z, b.pitch, b.pitch_rate, vb);
       *out.truth << line;
     }
     for (double t = n_imu * imu_dt; out.imu && t <= until && t <= s.duration_s; t = ++n_imu * imu_dt) {

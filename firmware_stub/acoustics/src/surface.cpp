@@ -11,9 +11,8 @@ using protocols::read_json_file;
 
 Surface surface_from_json(const nlohmann::json& j, const std::string& origin) {
   JsonReader r(j, origin);
-  r.only({"name", "description", "reflection", "roughness_rms_mm", "diffuse_level_db",
-          "scatterer_density_per_m2", "footprint_radius_m", "obliquity_exponent",
-          "optical_texture"});
+  r.only({"name", "description", "reflection", "roughness_rms_mm", "diffuse_level_db", "scatterer_density_per_m2",
+          "footprint_radius_m", "obliquity_exponent", "optical_texture"});
   Surface s;
   s.name = r.string("name");
   s.reflection = r.number("reflection", 0.0, 1.0);
@@ -26,6 +25,8 @@ Surface surface_from_json(const nlohmann::json& j, const std::string& origin) {
   return s;
 }
 
-Surface load_surface(const std::string& path) { return surface_from_json(read_json_file(path), path); }
+Surface load_surface(const std::string& path) {
+  return surface_from_json(read_json_file(path), path);
+}
 
 }  // namespace rig::sim

@@ -10,7 +10,7 @@ namespace crtp = protocols::crtp;
 using crtp::Packet;
 
 namespace {
-constexpr double kSensorDt = 0.01;            // flow deck and estimator task: 100 Hz
+constexpr double kSensorDt = 0.01;                 // flow deck and estimator task: 100 Hz
 constexpr double kNpix = 35, kThetaPix = 0.71674;  // PMW3901: pixels across its 42° field of view
 constexpr double kRad2Deg = 180.0 / std::numbers::pi;
 constexpr double kG = 9.81;
@@ -21,7 +21,9 @@ T le(const std::string& d, std::size_t off) {
   if (off + sizeof(T) <= d.size()) std::memcpy(&v, d.data() + off, sizeof(T));
   return v;
 }
-std::string u16(uint16_t v) { return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)}; }
+std::string u16(uint16_t v) {
+  return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)};
+}
 
 uint32_t crc32(const std::string& s) {
   uint32_t c = 0xFFFFFFFF;
@@ -33,15 +35,19 @@ uint32_t crc32(const std::string& s) {
 }
 }  // namespace
 
-Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& time, CrazyflieConfig cfg,
-                     uint64_t seed)
+Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& time, CrazyflieConfig cfg, uint64_t seed)
     : io_(io), world_(world), time_(time), cfg_(cfg), rng_(hash_seed(seed, 71)), sensor_timer_(io) {
   namespace P = crtp::ptype;
-  params_ = {{"motorPowerSet", "enable", P::kUint8 | P::kCore, 0}, {"motorPowerSet", "m1", P::kUint16 | P::kCore, 0},
-             {"motorPowerSet", "m2", P::kUint16 | P::kCore, 0},    {"motorPowerSet", "m3", P::kUint16 | P::kCore, 0},
-             {"motorPowerSet", "m4", P::kUint16 | P::kCore, 0},    {"stabilizer", "stop", P::kUint8 | P::kCore, 0},
-             {"deck", "bcFlow2", P::kUint8 | P::kReadOnly | P::kCore, 1}, {"deck", "bcZRanger2", P::kUint8 | P::kReadOnly, 1},
-             {"motion", "disable", P::kUint8, 0},              {"firmware", "revision0", P::kUint32 | P::kReadOnly | P::kCore, 0x2b1e5e01}};
+  params_ = {{"motorPowerSet", "enable", P::kUint8 | P::kCore, 0},
+             {"motorPowerSet", "m1", P::kUint16 | P::kCore, 0},
+             {"motorPowerSet", "m2", P::kUint16 | P::kCore, 0},
+             {"motorPowerSet", "m3", P::kUint16 | P::kCore, 0},
+             {"motorPowerSet", "m4", P::kUint16 | P::kCore, 0},
+             {"stabilizer", "stop", P::kUint8 | P::kCore, 0},
+             {"deck", "bcFlow2", P::kUint8 | P::kReadOnly | P::kCore, 1},
+             {"deck", "bcZRanger2", P::kUint8 | P::kReadOnly, 1},
+             {"motion", "disable", P::kUint8, 0},
+             {"firmware", "revision0", P::kUint32 | P::kReadOnly | P::kCore, 0x2b1e5e01}};
   namespace L = crtp::ltype;
   auto body = [this] { return world_.body(time_.now()); };
   logs_ = {
@@ -53,9 +59,14 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
       {"stateEstimate", "vy", L::kFloat, [this] { return 0.01 * rng_.normal(); }},
       {"stateEstimate", "vz", L::kFloat, [body] { return body().vel.z; }},
       {"gyro", "x", L::kFloat, [this] { return 0.05 * rng_.normal(); }},
-      {"gyro", "y", L::kFloat, [this, body] { return body().pitch_rate * kRad2Deg + gyro_bias_ + 0.05 * rng_.normal(); }},
+      {"gyro", "y", L::kFloat,
+       [this, body] { return body().pitch_rate * kRad2Deg + gyro_bias_ + 0.05 * rng_.normal(); }},
       {"gyro", "z", L::kFloat, [this] { return 0.05 * rng_.normal(); }},
-      {"acc", "x", L::kFloat, [this, body] { const auto b = body(); return (b.acc.x + kG * b.pitch) / kG + 0.004 * rng_.normal(); }},
+      {"acc", "x", L::kFloat,
+       [this, body] {
+         const auto b = body();
+         return (b.acc.x + kG * b.pitch) / kG + 0.004 * rng_.normal();
+       }},
       {"acc", "y", L::kFloat, [this] { return 0.004 * rng_.normal(); }},
       {"acc", "z", L::kFloat, [this, body] { return 1.0 + body().acc.z / kG + 0.004 * rng_.normal(); }},
       {"pm", "vbat", L::kFloat, [this] { return vbat_; }},
@@ -110,7 +121,7 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
         return send(15, 1, src);
       }
       if (p.channel == 0) return send(15, 0, p.data, true);  // echo, unchanged
-      return;                                        // sink, null packets
+      return;                                                // sink, null packets
     case crtp::port::kPlatform:
       if (p.channel == 1 && !p.data.empty() && p.data[0] == 0) {
         std::string v(1, '\0');
@@ -127,7 +138,8 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
       if (p.channel == 0) return send(13, 0, p.data, true);
       return;
     case crtp::port::kMem:
-      if (p.channel == 0 && !p.data.empty() && p.data[0] == 1) return send(4, 0, std::string{'\x01', '\x00'});  // GET_NBR: no memories
+      if (p.channel == 0 && !p.data.empty() && p.data[0] == 1)
+        return send(4, 0, std::string{'\x01', '\x00'});  // GET_NBR: no memories
       return;
     case crtp::port::kParam:
       return param_port(p);
@@ -357,7 +369,8 @@ void Crazyflie::supervisor_port(const Packet& p) {
     const bool arm = d[1] != 0;
     const bool ok = !locked_ && !flying_;
     if (ok) armed_ = arm;
-    return send(9, 1, std::string{static_cast<char>(0x81), static_cast<char>(ok ? 1 : 0), static_cast<char>(armed_ ? 1 : 0)});
+    return send(9, 1,
+                std::string{static_cast<char>(0x81), static_cast<char>(ok ? 1 : 0), static_cast<char>(armed_ ? 1 : 0)});
   }
   if (cmd == 0x02) return send(9, 1, std::string{static_cast<char>(0x82), 0, static_cast<char>(1)});
   if (cmd == 0x03) locked_ = true;

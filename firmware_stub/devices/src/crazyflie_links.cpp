@@ -60,7 +60,7 @@ void CrazyflieCpx::on_bytes(std::string_view b) {
       continue;
     }
     const auto& m = it->message;
-    pty_.write(crtp::cpx::cts());  // ready for the host's next packet
+    pty_.write(crtp::cpx::cts());                                    // ready for the host's next packet
     if (m.function != crtp::cpx::kCrtp || m.data.empty()) continue;  // SYSTEM: bridge on, client connected
     if (auto p = crtp::parse(m.data)) {
       cf_.receive(*p, [this](const crtp::Packet& r) {

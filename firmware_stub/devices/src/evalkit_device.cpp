@@ -8,7 +8,7 @@ namespace rig::sim {
 namespace ek = protocols::evalkit;
 
 namespace {
-constexpr double kKitOverheadS = 1.0e-3;   // trigger set-up, interrupt, bookkeeping
+constexpr double kKitOverheadS = 1.0e-3;    // trigger set-up, interrupt, bookkeeping
 constexpr double kSpiBytesPerS = 12e6 / 8;  // readout at 12 MHz
 constexpr double kStartLeadS = 2e-3;
 // Readout complete → first byte on the UART: the firmware's record queue. Constant on a real kit;
@@ -24,14 +24,18 @@ EvalKitDevice::EvalKitDevice(boost::asio::io_context& io, World& world, const Si
   pty_.start([this](std::string_view b) { on_bytes(b); });
 }
 
-double EvalKitDevice::sample_rate() const { return worker_.devices().front().fop_hz / odr_; }
+double EvalKitDevice::sample_rate() const {
+  return worker_.devices().front().fop_hz / odr_;
+}
 
 double EvalKitDevice::overhead_s() const {
   const int sent = count_ > 0 ? count_ : samples_ - first_;
   return kKitOverheadS + 4.0 * sent / kSpiBytesPerS;
 }
 
-double EvalKitDevice::min_gap_s() const { return samples_ / sample_rate() + overhead_s(); }
+double EvalKitDevice::min_gap_s() const {
+  return samples_ / sample_rate() + overhead_s();
+}
 
 void EvalKitDevice::on_bytes(std::string_view b) {
   for (char c : b) {
@@ -55,7 +59,9 @@ void EvalKitDevice::send_line(std::string s) {
   if (!pty_.write(std::move(s), kUartBuffer)) ++overruns_;
 }
 
-void EvalKitDevice::reply(const ek::Reply& r) { send_line(ek::format_reply(r)); }
+void EvalKitDevice::reply(const ek::Reply& r) {
+  send_line(ek::format_reply(r));
+}
 
 std::optional<std::string> EvalKitDevice::check_timing(const ek::Sequence& s, std::optional<uint32_t> period_us) const {
   const double min_gap = min_gap_s();
@@ -88,7 +94,8 @@ void EvalKitDevice::on_line(std::string_view line) {
   if (std::holds_alternative<ek::Hello>(cmd)) {
     ek::HelloReply h;
     h.firmware = std::string("batrig-kit-") + kVersion;
-    for (const auto& d : worker_.devices()) h.sensors.emplace_back(d.spec.id, static_cast<uint32_t>(std::lround(d.fop_hz)));
+    for (const auto& d : worker_.devices())
+      h.sensors.emplace_back(d.spec.id, static_cast<uint32_t>(std::lround(d.fop_hz)));
     return reply(h);
   }
   if (auto* c = std::get_if<ek::Configure>(&cmd)) {
@@ -146,7 +153,8 @@ void EvalKitDevice::on_line(std::string_view line) {
     r.count = count_;
     r.binary = binary_;
     if (faults_.no_echo_sensor >= 0) r.fault = "no-echo:" + std::to_string(faults_.no_echo_sensor);
-    if (faults_.saturate_sensor >= 0) r.fault += (r.fault.empty() ? "" : ",") + std::string("saturated:") + std::to_string(faults_.saturate_sensor);
+    if (faults_.saturate_sensor >= 0)
+      r.fault += (r.fault.empty() ? "" : ",") + std::string("saturated:") + std::to_string(faults_.saturate_sensor);
     return reply(r);
   }
   if (std::holds_alternative<ek::Timing>(cmd)) {
@@ -215,7 +223,8 @@ void EvalKitDevice::schedule_next() {
     return;  // "#rig done" follows the last record (see emit)
   }
   double offset = 0;
-  for (std::size_t i = 1; i <= next_slot_; ++i) offset += seq_.slots[i].gap_us ? seq_.slots[i].gap_us * 1e-6 : min_gap_s();
+  for (std::size_t i = 1; i <= next_slot_; ++i)
+    offset += seq_.slots[i].gap_us ? seq_.slots[i].gap_us * 1e-6 : min_gap_s();
   const double t_trig = cycle_t0_ + static_cast<double>(cycle_) * period_s_ + offset;
   const double ready = t_trig + samples_ / sample_rate() + overhead_s();
   const std::size_t slot = next_slot_;

@@ -10,11 +10,13 @@ namespace g = protocols::grbl;
 
 namespace {
 bool known_setting(int n) {
-  static const std::set<int> k = {0,  1,  2,  3,  4,  5,  6,  10, 11, 12, 13, 20, 21, 22, 23, 24, 25,
+  static const std::set<int> k = {0,  1,  2,  3,  4,  5,   6,   10,  11,  12,  13,  20,  21,  22,  23,  24,  25,
                                   26, 27, 30, 31, 32, 100, 101, 102, 110, 111, 112, 120, 121, 122, 130, 131, 132};
   return k.count(n) > 0;
 }
-bool integer_setting(int n) { return n <= 6 || n == 10 || n == 13 || (n >= 20 && n <= 23) || n == 26 || n == 32; }
+bool integer_setting(int n) {
+  return n <= 6 || n == 10 || n == 13 || (n >= 20 && n <= 23) || n == 26 || n == 32;
+}
 }  // namespace
 
 // Returns an error code, 0 for "ok now", or −1 when the ok comes later (planner full, dwell,
@@ -26,7 +28,8 @@ int GrblDevice::gcode(const std::string& line, bool jog) {
   int motion = -1;  // 0, 1 or 80 when given in this block
   bool g4 = false, g53 = false;
   std::optional<bool> units_inch, absolute;
-  std::set<int> groups;  // modal groups seen: 0 non-modal, 1 motion, 2 plane, 3 distance, 5 feed, 6 units, 12 wcs; 104+ M groups
+  std::set<int>
+      groups;  // modal groups seen: 0 non-modal, 1 motion, 2 plane, 3 distance, 5 feed, 6 units, 12 wcs; 104+ M groups
   std::map<char, double> v;
   for (const auto& w : words) {
     if (w.letter == 'G' || w.letter == 'M') {
@@ -35,27 +38,61 @@ int GrblDevice::gcode(const std::string& line, bool jog) {
       int group = -1;
       if (w.letter == 'G') {
         switch (n) {
-          case 0: case 1: case 80:
+          case 0:
+          case 1:
+          case 80:
             if (motion >= 0 && n != 80) return g::err::kAxisCommandConflict;
             motion = n;
             group = 1;
             break;
-          case 4: g4 = true; group = 0; break;
-          case 53: g53 = true; group = 0; break;
-          case 17: case 18: case 19: group = 2; break;
-          case 90: case 91: absolute = n == 90; group = 3; break;
-          case 94: group = 5; break;
-          case 20: case 21: units_inch = n == 20; group = 6; break;
-          case 54: case 55: case 56: case 57: case 58: case 59: group = 12; break;
-          default: return g::err::kUnsupportedCommand;  // incl. G2/G3: arcs are not simulated
+          case 4:
+            g4 = true;
+            group = 0;
+            break;
+          case 53:
+            g53 = true;
+            group = 0;
+            break;
+          case 17:
+          case 18:
+          case 19:
+            group = 2;
+            break;
+          case 90:
+          case 91:
+            absolute = n == 90;
+            group = 3;
+            break;
+          case 94:
+            group = 5;
+            break;
+          case 20:
+          case 21:
+            units_inch = n == 20;
+            group = 6;
+            break;
+          case 54:
+          case 55:
+          case 56:
+          case 57:
+          case 58:
+          case 59:
+            group = 12;
+            break;
+          default:
+            return g::err::kUnsupportedCommand;  // incl. G2/G3: arcs are not simulated
         }
         if (jog && !(n == 20 || n == 21 || n == 90 || n == 91 || n == 53)) return g::err::kInvalidJogCommand;
       } else {
         if (jog) return g::err::kInvalidJogCommand;
-        if (n == 0 || n == 1 || n == 2 || n == 30) group = 104;
-        else if (n == 3 || n == 4 || n == 5) group = 107;
-        else if (n == 8 || n == 9) group = 108;
-        else return g::err::kUnsupportedCommand;
+        if (n == 0 || n == 1 || n == 2 || n == 30)
+          group = 104;
+        else if (n == 3 || n == 4 || n == 5)
+          group = 107;
+        else if (n == 8 || n == 9)
+          group = 108;
+        else
+          return g::err::kUnsupportedCommand;
       }
       if (!groups.insert(group).second) return g::err::kModalGroupViolation;
       continue;
@@ -182,7 +219,8 @@ int GrblDevice::system_command(const std::string& l) {
     if (!idle_or_alarm) return g::err::kIdleError;
     const std::string z = inches_ ? "0.0000,0.0000,0.0000" : "0.000,0.000,0.000";
     std::string out;
-    for (const char* s : {"G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"}) out += std::string("[") + s + ":" + z + "]\r\n";
+    for (const char* s : {"G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"})
+      out += std::string("[") + s + ":" + z + "]\r\n";
     out += std::string("[TLO:") + (inches_ ? "0.0000" : "0.000") + "]\r\n[PRB:" + z + ":0]\r\n";
     send(out);
     return 0;

@@ -10,11 +10,10 @@ namespace {
 
 // Grbl 1.1h DEFAULTS_GENERIC ($$ order), grbl-notes.md §6.
 const std::vector<std::pair<int, double>> kDefaults = {
-    {0, 10},     {1, 25},     {2, 0},      {3, 0},      {4, 0},      {5, 0},      {6, 0},      {10, 1},
-    {11, 0.010}, {12, 0.002}, {13, 0},     {20, 0},     {21, 0},     {22, 0},     {23, 0},     {24, 25},
-    {25, 500},   {26, 250},   {27, 1},     {30, 1000},  {31, 0},     {32, 0},     {100, 250},  {101, 250},
-    {102, 250},  {110, 500},  {111, 500},  {112, 500},  {120, 10},   {121, 10},   {122, 10},   {130, 200},
-    {131, 200},  {132, 200}};
+    {0, 10},     {1, 25},    {2, 0},    {3, 0},    {4, 0},     {5, 0},     {6, 0},     {10, 1},    {11, 0.010},
+    {12, 0.002}, {13, 0},    {20, 0},   {21, 0},   {22, 0},    {23, 0},    {24, 25},   {25, 500},  {26, 250},
+    {27, 1},     {30, 1000}, {31, 0},   {32, 0},   {100, 250}, {101, 250}, {102, 250}, {110, 500}, {111, 500},
+    {112, 500},  {120, 10},  {121, 10}, {122, 10}, {130, 200}, {131, 200}, {132, 200}};
 
 const char* kUnlockMsg = "[MSG:'$H'|'$X' to unlock]\r\n";
 
@@ -22,7 +21,12 @@ const char* kUnlockMsg = "[MSG:'$H'|'$X' to unlock]\r\n";
 
 GrblDevice::GrblDevice(boost::asio::io_context& io, World& world, const SimTime& time, std::string link, GrblConfig cfg,
                        double baud)
-    : io_(io), world_(world), time_(time), pty_(io, std::move(link), baud), timer_(io), dwell_timer_(io),
+    : io_(io),
+      world_(world),
+      time_(time),
+      pty_(io, std::move(link), baud),
+      timer_(io),
+      dwell_timer_(io),
       cfg_(std::move(cfg)) {
   restore_defaults();
   // Power-up: Grbl believes it is at machine zero wherever the carriage is.
@@ -59,19 +63,29 @@ std::array<double, 3> GrblDevice::mpos() {
 
 std::string GrblDevice::state_name() const {
   switch (state_) {
-    case State::Idle: return "Idle";
-    case State::Run: return "Run";
-    case State::Hold: return "Hold";
-    case State::Jog: return "Jog";
-    case State::Alarm: return "Alarm";
-    case State::Home: return "Home";
-    case State::Check: return "Check";
-    case State::Sleep: return "Sleep";
+    case State::Idle:
+      return "Idle";
+    case State::Run:
+      return "Run";
+    case State::Hold:
+      return "Hold";
+    case State::Jog:
+      return "Jog";
+    case State::Alarm:
+      return "Alarm";
+    case State::Home:
+      return "Home";
+    case State::Check:
+      return "Check";
+    case State::Sleep:
+      return "Sleep";
   }
   return "?";
 }
 
-void GrblDevice::send(std::string s) { pty_.write(std::move(s)); }
+void GrblDevice::send(std::string s) {
+  pty_.write(std::move(s));
+}
 
 bool GrblDevice::limit_active(int axis, double p) const {
   if (pin_fault_.find(axis == 0 ? 'X' : 'Z') != std::string::npos) return true;
@@ -170,7 +184,8 @@ void GrblDevice::soft_reset() {
     next = State::Alarm;
   } else if (moving) {
     world_.stand().stop_at(t);  // steppers killed: position may be lost (we keep it exact)
-    out += "ALARM:" + std::to_string(state_ == State::Home ? g::alarm::kHomingFailReset : g::alarm::kAbortCycle) + "\r\n";
+    out +=
+        "ALARM:" + std::to_string(state_ == State::Home ? g::alarm::kHomingFailReset : g::alarm::kAbortCycle) + "\r\n";
     next = State::Alarm;
   } else if (state_ == State::Alarm || state_ == State::Sleep) {
     next = State::Alarm;
@@ -197,7 +212,8 @@ void GrblDevice::soft_reset() {
   px_ = p[0] - offset_x_;
   pz_ = p[1] - offset_z_;
   out += g::kBanner;
-  if (next == State::Alarm && setting(21) != 0 && (limit_active(0, p[0]) || limit_active(2, p[1]))) out += "[MSG:Check Limits]\r\n";
+  if (next == State::Alarm && setting(21) != 0 && (limit_active(0, p[0]) || limit_active(2, p[1])))
+    out += "[MSG:Check Limits]\r\n";
   if (next == State::Alarm) out += kUnlockMsg;
   state_ = next;
   send(out);
@@ -422,7 +438,8 @@ void GrblDevice::home() {
     }
     if (fail) {
       state_ = State::Alarm;
-      send("ALARM:" + std::to_string(g::alarm::kHomingFailApproach) + "\r\nok\r\n" + std::string(g::kBanner) + kUnlockMsg);
+      send("ALARM:" + std::to_string(g::alarm::kHomingFailApproach) + "\r\nok\r\n" + std::string(g::kBanner) +
+           kUnlockMsg);
     } else {
       const auto q = physical(now());
       px_ = q[0] - offset_x_;

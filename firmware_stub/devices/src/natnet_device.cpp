@@ -10,7 +10,13 @@ using boost::asio::ip::udp;
 
 NatNetDevice::NatNetDevice(boost::asio::io_context& io, World& world, const SimTime& time, NatNetConfig cfg,
                            uint64_t seed)
-    : io_(io), world_(world), time_(time), cfg_(std::move(cfg)), cmd_(io), data_(io), timer_(io),
+    : io_(io),
+      world_(world),
+      time_(time),
+      cfg_(std::move(cfg)),
+      cmd_(io),
+      data_(io),
+      timer_(io),
       rng_(hash_seed(seed, 61)) {
   const auto lo = boost::asio::ip::make_address("127.0.0.1");
   cmd_.open(udp::v4());
@@ -28,7 +34,8 @@ uint64_t NatNetDevice::ticks(double t) {
 
 void NatNetDevice::send_to(const udp::endpoint& to, std::string bytes, bool from_data) {
   auto buf = std::make_shared<std::string>(std::move(bytes));
-  (from_data ? data_ : cmd_).async_send_to(boost::asio::buffer(*buf), to, [buf](boost::system::error_code, std::size_t) {});
+  (from_data ? data_ : cmd_)
+      .async_send_to(boost::asio::buffer(*buf), to, [buf](boost::system::error_code, std::size_t) {});
 }
 
 void NatNetDevice::receive() {

@@ -111,18 +111,19 @@ void PtyEndpoint::pump() {
   }
   writing_ = true;
   auto piece = std::make_shared<std::string>(out_.front().substr(0, chunk));
-  asio::async_write(*master_, asio::buffer(*piece), [this, piece, alive = alive_](boost::system::error_code ec, std::size_t) {
-    if (!*alive) return;
-    writing_ = false;
-    if (ec) return;
-    queued_ -= piece->size();
-    if (piece->size() == out_.front().size()) {
-      out_.pop_front();
-    } else {
-      out_.front().erase(0, piece->size());
-    }
-    pump();
-  });
+  asio::async_write(*master_, asio::buffer(*piece),
+                    [this, piece, alive = alive_](boost::system::error_code ec, std::size_t) {
+                      if (!*alive) return;
+                      writing_ = false;
+                      if (ec) return;
+                      queued_ -= piece->size();
+                      if (piece->size() == out_.front().size()) {
+                        out_.pop_front();
+                      } else {
+                        out_.front().erase(0, piece->size());
+                      }
+                      pump();
+                    });
 }
 
 void PtyEndpoint::set_stalled(bool s) {

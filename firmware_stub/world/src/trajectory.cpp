@@ -7,8 +7,7 @@ namespace rig::sim {
 
 KinematicState Trajectory::at(double t) const {
   if (pieces_.empty() || t < pieces_.front().t0) return {rest_, {}, {}};
-  auto it = std::upper_bound(pieces_.begin(), pieces_.end(), t,
-                             [](double tt, const Piece& p) { return tt < p.t0; });
+  auto it = std::upper_bound(pieces_.begin(), pieces_.end(), t, [](double tt, const Piece& p) { return tt < p.t0; });
   const Piece& p = *(it - 1);
   if (t >= p.t1) {
     // In a gap after this piece (or after the last one): at rest where it ended.

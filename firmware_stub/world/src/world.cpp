@@ -45,12 +45,8 @@ struct JitterWindow {
 
 struct Lift {
   double target = 0, from = 0, t_change = 0, tau = 0.3;
-  double value(double t) const {
-    return target + (from - target) * std::exp(-std::max(0.0, t - t_change) / tau);
-  }
-  double rate(double t) const {
-    return -(from - target) / tau * std::exp(-std::max(0.0, t - t_change) / tau);
-  }
+  double value(double t) const { return target + (from - target) * std::exp(-std::max(0.0, t - t_change) / tau); }
+  double rate(double t) const { return -(from - target) / tau * std::exp(-std::max(0.0, t - t_change) / tau); }
 };
 
 Lift make_lift(const WorldConfig& c, double thrust, double from, double t_change) {
@@ -67,8 +63,13 @@ Lift make_lift(const WorldConfig& c, double thrust, double from, double t_change
 class Snapshot final : public Motion {
  public:
   Snapshot(Trajectory tr, JitterWindow pitch, JitterWindow vert, Lift lift, double h0, bool has_z, double below)
-      : tr_(std::move(tr)), pitch_(std::move(pitch)), vert_(std::move(vert)), lift_(lift), h0_(h0),
-        has_z_(has_z), below_(below) {}
+      : tr_(std::move(tr)),
+        pitch_(std::move(pitch)),
+        vert_(std::move(vert)),
+        lift_(lift),
+        h0_(h0),
+        has_z_(has_z),
+        below_(below) {}
   BodyState at(double t) const override {
     const KinematicState k = tr_.at(t);
     BodyState b;
@@ -94,10 +95,13 @@ class Snapshot final : public Motion {
 JitterWindow window_of(const std::deque<std::pair<double, double>>& s, double t_first, double t0, double t1) {
   JitterWindow w;
   if (s.empty()) return w;
-  const auto i0 = static_cast<std::size_t>(std::clamp((t0 - t_first) / kJitterDt - 2, 0.0, static_cast<double>(s.size() - 1)));
-  const auto i1 = static_cast<std::size_t>(std::clamp((t1 - t_first) / kJitterDt + 3, 0.0, static_cast<double>(s.size())));
+  const auto i0 =
+      static_cast<std::size_t>(std::clamp((t0 - t_first) / kJitterDt - 2, 0.0, static_cast<double>(s.size() - 1)));
+  const auto i1 =
+      static_cast<std::size_t>(std::clamp((t1 - t_first) / kJitterDt + 3, 0.0, static_cast<double>(s.size())));
   w.t_first = t_first + static_cast<double>(i0) * kJitterDt;
-  w.s.assign(s.begin() + static_cast<std::ptrdiff_t>(i0), s.begin() + static_cast<std::ptrdiff_t>(std::max(i0 + 1, i1)));
+  w.s.assign(s.begin() + static_cast<std::ptrdiff_t>(i0),
+             s.begin() + static_cast<std::ptrdiff_t>(std::max(i0 + 1, i1)));
   return w;
 }
 
@@ -105,8 +109,8 @@ JitterWindow window_of(const std::deque<std::pair<double, double>>& s, double t_
 
 WorldConfig world_config_from_json(const nlohmann::json& j, const std::string& origin, const std::string& base_dir) {
   JsonReader r(j, origin, "world");
-  r.only({"height_m", "has_z", "surface", "layout", "surfaces_dir", "air", "acoustics",
-          "airflow", "platform", "lift_tau_s", "clocks"});
+  r.only({"height_m", "has_z", "surface", "layout", "surfaces_dir", "air", "acoustics", "airflow", "platform",
+          "lift_tau_s", "clocks"});
   WorldConfig c;
   c.height_m = r.number("height_m", c.height_m, 0.05, 5.0);
   c.has_z = r.boolean("has_z", c.has_z);
@@ -146,8 +150,11 @@ WorldConfig world_config_from_json(const nlohmann::json& j, const std::string& o
 }
 
 World::World(WorldConfig cfg, uint64_t seed)
-    : cfg_(std::move(cfg)), default_surface_(cfg_.surface), rng_pitch_(hash_seed(seed, 41)),
-      rng_vert_(hash_seed(seed, 42)), seed_(seed) {
+    : cfg_(std::move(cfg)),
+      default_surface_(cfg_.surface),
+      rng_pitch_(hash_seed(seed, 41)),
+      rng_vert_(hash_seed(seed, 42)),
+      seed_(seed) {
   surface(default_surface_);  // fail early on a bad name
   for (const auto& s : cfg_.layout) surface(s.surface);
 }
@@ -182,7 +189,9 @@ DeviceClock& World::clock(const std::string& device) {
   return it->second;
 }
 
-double World::lift(double t) const { return make_lift(cfg_, thrust_, lift_at_change_, thrust_t_).value(t); }
+double World::lift(double t) const {
+  return make_lift(cfg_, thrust_, lift_at_change_, thrust_t_).value(t);
+}
 
 void World::set_thrust(double t, double thrust) {
   lift_at_change_ = lift(t);
@@ -216,7 +225,9 @@ void World::advance_jitter(Jitter& j, double t, double f0, double rate_rms, Rng&
   }
 }
 
-BodyState World::body(double t) { return snapshot(t, t)->at(t); }
+BodyState World::body(double t) {
+  return snapshot(t, t)->at(t);
+}
 
 std::shared_ptr<const Motion> World::snapshot(double t0, double t1) {
   advance_jitter(pitch_, t1, cfg_.platform.pitch_f0_hz, cfg_.platform.pitch_rate_rms_at_hover, rng_pitch_);

@@ -43,13 +43,12 @@ std::optional<Packet> parse(std::string_view bytes);
 /// Parameter type byte: bits 0–1 size (1/2/4/8 B), 0x04 float, 0x08 unsigned, 0x20 core,
 /// 0x40 read-only.
 namespace ptype {
-inline constexpr uint8_t kInt8 = 0x00, kInt16 = 0x01, kInt32 = 0x02, kFloat = 0x06, kUint8 = 0x08,
-                         kUint16 = 0x09, kUint32 = 0x0A, kCore = 0x20, kReadOnly = 0x40;
+inline constexpr uint8_t kInt8 = 0x00, kInt16 = 0x01, kInt32 = 0x02, kFloat = 0x06, kUint8 = 0x08, kUint16 = 0x09,
+                         kUint32 = 0x0A, kCore = 0x20, kReadOnly = 0x40;
 }
 /// Log type codes (log.h): 1 u8, 2 u16, 3 u32, 4 i8, 5 i16, 6 i32, 7 float, 8 fp16.
 namespace ltype {
-inline constexpr uint8_t kUint8 = 1, kUint16 = 2, kUint32 = 3, kInt8 = 4, kInt16 = 5, kInt32 = 6, kFloat = 7,
-                         kFp16 = 8;
+inline constexpr uint8_t kUint8 = 1, kUint16 = 2, kUint32 = 3, kInt8 = 4, kInt16 = 5, kInt32 = 6, kFloat = 7, kFp16 = 8;
 }
 int param_size(uint8_t type);  ///< bytes of a parameter value
 int log_size(uint8_t type);    ///< bytes of a log value; 0 for an unknown code
@@ -65,7 +64,7 @@ struct TocItem {
   uint8_t type = 0;
   std::string group, name;
 };
-std::string encode_toc_item(const TocItem& t);  ///< including the leading command byte 0x02
+std::string encode_toc_item(const TocItem& t);                  ///< including the leading command byte 0x02
 std::optional<TocItem> decode_toc_item(std::string_view data);  ///< `data` starts with 0x02
 
 /// Log data packet payload: block id, 24-bit ms timestamp, values.

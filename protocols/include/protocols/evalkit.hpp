@@ -27,27 +27,27 @@ inline constexpr std::size_t kMaxLine = 80;
 enum class ErrorCode : int {
   kUnknownCommand = 1,
   kBadArgument = 2,
-  kBusy = 3,         ///< not allowed while streaming
+  kBusy = 3,  ///< not allowed while streaming
   kSensorFault = 4,
-  kOverrun = 5,      ///< output buffer overflowed; records were dropped
-  kTiming = 6,       ///< the schedule is faster than the physics and the kit allow
+  kOverrun = 5,  ///< output buffer overflowed; records were dropped
+  kTiming = 6,   ///< the schedule is faster than the physics and the kit allow
   kLineTooLong = 7,
 };
 
 struct Slot {
-  int tx = 0, rx = 0;      ///< sensor ids
-  uint32_t gap_us = 0;     ///< trigger-to-trigger time from the previous slot; 0: the minimum
+  int tx = 0, rx = 0;   ///< sensor ids
+  uint32_t gap_us = 0;  ///< trigger-to-trigger time from the previous slot; 0: the minimum
   friend bool operator==(const Slot&, const Slot&) = default;
 };
 
 // --- host commands ------------------------------------------------------------------------
 struct Hello {};
 struct Configure {
-  std::optional<int> odr_div;     ///< 2, 4 or 8
-  std::optional<int> samples;     ///< samples the sensor records, 1..340
-  std::optional<int> first;       ///< windowed readout: first sample sent
-  std::optional<int> count;       ///< windowed readout: samples sent (0: all from first)
-  std::optional<int> tx_cycles;   ///< burst length in transducer cycles
+  std::optional<int> odr_div;    ///< 2, 4 or 8
+  std::optional<int> samples;    ///< samples the sensor records, 1..340
+  std::optional<int> first;      ///< windowed readout: first sample sent
+  std::optional<int> count;      ///< windowed readout: samples sent (0: all from first)
+  std::optional<int> tx_cycles;  ///< burst length in transducer cycles
   std::optional<bool> pretrigger;
   friend bool operator==(const Configure&, const Configure&) = default;
 };
@@ -100,10 +100,10 @@ struct StatusReply {
   std::string fault;  ///< empty when healthy, e.g. "no-echo:1"
 };
 struct TimingReply {
-  uint32_t min_gap_us = 0;      ///< shortest trigger-to-trigger gap for the configured record
-  uint32_t overhead_us = 0;     ///< kit overhead inside that gap
+  uint32_t min_gap_us = 0;   ///< shortest trigger-to-trigger gap for the configured record
+  uint32_t overhead_us = 0;  ///< kit overhead inside that gap
   uint32_t link_bytes_per_s = 0;
-  uint32_t record_bytes = 0;    ///< bytes one record takes on the link in the current mode
+  uint32_t record_bytes = 0;  ///< bytes one record takes on the link in the current mode
 };
 struct DoneReply {
   uint64_t records = 0;  ///< "#rig done": a counted !start finished
@@ -130,7 +130,7 @@ struct BinaryRecord {
   uint64_t time_us = 0;
   uint32_t range_q5 = 0xFFFFFFFF;  ///< one-way range in 1/32 mm; 0xFFFFFFFF: no target
   uint16_t amplitude = 0;
-  uint16_t first = 0;              ///< index of iq[0] in the full record
+  uint16_t first = 0;  ///< index of iq[0] in the full record
   std::vector<IqSample> iq;
   friend bool operator==(const BinaryRecord&, const BinaryRecord&) = default;
 };

@@ -30,20 +30,21 @@ inline constexpr uint8_t kStatus = '?', kFeedHold = '!', kCycleStart = '~', kRes
 inline constexpr uint8_t kSafetyDoor = 0x84, kJogCancel = 0x85;
 }  // namespace rt
 /// True for bytes Grbl takes out of the stream in its RX interrupt.
-inline bool is_realtime(uint8_t b) { return b == '?' || b == '!' || b == '~' || b == 0x18 || b >= 0x80; }
+inline bool is_realtime(uint8_t b) {
+  return b == '?' || b == '!' || b == '~' || b == 0x18 || b >= 0x80;
+}
 
 // Error and alarm codes used by batrig (doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
 namespace err {
-inline constexpr int kExpectedCommandLetter = 1, kBadNumberFormat = 2, kInvalidStatement = 3,
-                     kNegativeValue = 4, kSettingDisabled = 5, kIdleError = 8, kSystemGcLock = 9,
-                     kSoftLimitError = 10, kOverflow = 11, kTravelExceeded = 15, kInvalidJogCommand = 16,
-                     kUnsupportedCommand = 20, kModalGroupViolation = 21, kUndefinedFeedRate = 22,
-                     kCommandValueNotInteger = 23, kAxisCommandConflict = 24, kWordRepeated = 25,
-                     kNoAxisWords = 26, kValueWordMissing = 28, kUnusedWords = 36;
+inline constexpr int kExpectedCommandLetter = 1, kBadNumberFormat = 2, kInvalidStatement = 3, kNegativeValue = 4,
+                     kSettingDisabled = 5, kIdleError = 8, kSystemGcLock = 9, kSoftLimitError = 10, kOverflow = 11,
+                     kTravelExceeded = 15, kInvalidJogCommand = 16, kUnsupportedCommand = 20, kModalGroupViolation = 21,
+                     kUndefinedFeedRate = 22, kCommandValueNotInteger = 23, kAxisCommandConflict = 24,
+                     kWordRepeated = 25, kNoAxisWords = 26, kValueWordMissing = 28, kUnusedWords = 36;
 }
 namespace alarm {
-inline constexpr int kHardLimit = 1, kSoftLimit = 2, kAbortCycle = 3, kHomingFailReset = 6,
-                     kHomingFailDoor = 7, kHomingFailPulloff = 8, kHomingFailApproach = 9;
+inline constexpr int kHardLimit = 1, kSoftLimit = 2, kAbortCycle = 3, kHomingFailReset = 6, kHomingFailDoor = 7,
+                     kHomingFailPulloff = 8, kHomingFailApproach = 9;
 }
 const char* error_text(int code);  ///< short English description, "" if unknown
 const char* alarm_text(int code);
@@ -52,7 +53,7 @@ const char* alarm_text(int code);
 class LineIntake {
  public:
   struct Line {
-    std::string text;    ///< cleaned: no spaces/comments, upper-case
+    std::string text;       ///< cleaned: no spaces/comments, upper-case
     bool overflow = false;  ///< more than 79 kept characters: Grbl replies error:11
   };
   struct Realtime {
@@ -82,10 +83,10 @@ std::variant<std::vector<Word>, int> parse_words(std::string_view cleaned);
 std::string format_number(double v, int decimals);
 
 struct Status {
-  std::string state = "Idle";  ///< Idle, Run, Hold, Jog, Alarm, Door, Check, Home, Sleep
-  int substate = -1;           ///< Hold:0/1, Door:0..3; −1 when absent
-  std::array<double, 3> pos{};  ///< MPos or WPos
-  bool machine = true;          ///< MPos (true) or WPos
+  std::string state = "Idle";                 ///< Idle, Run, Hold, Jog, Alarm, Door, Check, Home, Sleep
+  int substate = -1;                          ///< Hold:0/1, Door:0..3; −1 when absent
+  std::array<double, 3> pos{};                ///< MPos or WPos
+  bool machine = true;                        ///< MPos (true) or WPos
   std::optional<std::pair<int, int>> buffer;  ///< Bf: planner blocks free, RX bytes free
   double feed = 0, spindle = 0;
   std::optional<std::array<double, 3>> wco;

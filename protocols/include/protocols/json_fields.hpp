@@ -39,8 +39,7 @@ class JsonReader {
     if (!v.is_number()) fail(k, "must be a number");
     double d = v.get<double>();
     if (!(d >= lo && d <= hi)) {
-      fail(k, "= " + std::to_string(d) + " is outside [" + std::to_string(lo) + ", " +
-                  std::to_string(hi) + "]");
+      fail(k, "= " + std::to_string(d) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
     }
     return d;
   }
@@ -60,7 +59,8 @@ class JsonReader {
     for (const auto& v : j_.at(k)) {
       if (!v.is_number()) fail(k, "must contain numbers only");
       const double d = v.get<double>();
-      if (!(d >= lo && d <= hi)) fail(k, "has " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      if (!(d >= lo && d <= hi))
+        fail(k, "has " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
       out.push_back(d);
     }
     return out;

@@ -65,18 +65,18 @@ std::optional<std::vector<RigidBodyDescription>> decode_model_def(std::string_vi
 
 struct RigidBody {
   int32_t id = 1;
-  std::array<float, 3> pos{};     ///< metres, in Motive's up-axis convention
+  std::array<float, 3> pos{};             ///< metres, in Motive's up-axis convention
   std::array<float, 4> quat{0, 0, 0, 1};  ///< qx, qy, qz, qw
   float mean_error = 0;
-  bool tracked = true;            ///< params bit 0
+  bool tracked = true;  ///< params bit 0
 };
 struct Frame {
   int32_t frame_number = 0;
   std::vector<RigidBody> bodies;
   uint32_t timecode = 0, timecode_sub = 0;
-  double timestamp_s = 0;          ///< seconds since the server started
+  double timestamp_s = 0;  ///< seconds since the server started
   uint64_t mid_exposure_ticks = 0, data_received_ticks = 0, transmit_ticks = 0;
-  int16_t params = 0;              ///< bit 0 recording, bit 1 tracked models changed
+  int16_t params = 0;  ///< bit 0 recording, bit 1 tracked models changed
 };
 /// NAT_FRAMEOFDATA datagram (NatNet 3.1: no section sizes, no assets, no precision time).
 std::string encode_frame(const Frame& f);

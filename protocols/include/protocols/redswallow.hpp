@@ -72,7 +72,7 @@ struct RsRecord {
   double range_cm = kRsNoTargetRangeCm;  ///< one-way range; kRsNoTargetRangeCm when none
   uint32_t amplitude = 0;
   bool detected = false;
-  uint32_t annotation = 0;  ///< batrig kits: slot index within the pulse schedule
+  uint32_t annotation = 0;   ///< batrig kits: slot index within the pulse schedule
   std::vector<IqSample> iq;  ///< in amp content: q = 0, i = amplitude
   friend bool operator==(const RsRecord&, const RsRecord&) = default;
 };
@@ -131,8 +131,7 @@ class RedSwallowParser {
 };
 
 /// Column labels for a sensor, as ch_log_init prints them: max_range·(k+1)/(N·10) cm.
-std::vector<double> rs_range_labels(double max_range_mm, int nb_samples, int first_skipped,
-                                    int decimation);
+std::vector<double> rs_range_labels(double max_range_mm, int nb_samples, int first_skipped, int decimation);
 
 /// The kit's timestamp as ch_log_append computes it: µs → float32 → /1e6 (resolution degrades
 /// with uptime: ≈ 64 µs after 17 min).

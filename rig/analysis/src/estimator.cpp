@@ -13,16 +13,26 @@ constexpr double kMaxPairGapS = 0.05;  // records farther apart than this are no
 
 const char* to_string(Reject r) {
   switch (r) {
-    case Reject::kNone: return "";
-    case Reject::kNoEcho: return "no_echo";
-    case Reject::kSaturated: return "saturated";
-    case Reject::kLowSnr: return "low_snr";
-    case Reject::kLowCoherence: return "low_coherence";
-    case Reject::kIndexMismatch: return "index_mismatch";
-    case Reject::kOverSpeed: return "over_speed";
-    case Reject::kNoRoot: return "no_root";
-    case Reject::kInnovation: return "innovation";
-    case Reject::kCalibrating: return "calibrating";
+    case Reject::kNone:
+      return "";
+    case Reject::kNoEcho:
+      return "no_echo";
+    case Reject::kSaturated:
+      return "saturated";
+    case Reject::kLowSnr:
+      return "low_snr";
+    case Reject::kLowCoherence:
+      return "low_coherence";
+    case Reject::kIndexMismatch:
+      return "index_mismatch";
+    case Reject::kOverSpeed:
+      return "over_speed";
+    case Reject::kNoRoot:
+      return "no_root";
+    case Reject::kInnovation:
+      return "innovation";
+    case Reject::kCalibrating:
+      return "calibrating";
   }
   return "?";
 }
@@ -32,16 +42,19 @@ void decode_iq(const std::vector<protocols::IqSample>& iq, std::vector<cf>& z) {
   for (std::size_t k = 0; k < iq.size(); ++k) z[k] = cf(static_cast<float>(iq[k].i), static_cast<float>(iq[k].q));
 }
 
-EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c,
-                     const EchoConfig& cfg, std::vector<float>& p, int first) {
+EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c, const EchoConfig& cfg,
+                     std::vector<float>& p, int first) {
   EchoWindow w;
   const int n = static_cast<int>(std::min(ab.size(), ba.size()));
-  const int k0 = std::max(0, std::max(static_cast<int>(cfg.gate_s * fs), static_cast<int>(2 * cfg.min_height_m / c * fs)) - first);
+  const int k0 =
+      std::max(0, std::max(static_cast<int>(cfg.gate_s * fs), static_cast<int>(2 * cfg.min_height_m / c * fs)) - first);
   const int k1 = std::min(n - 1, static_cast<int>(2 * cfg.max_height_m / c * fs) + 1 - first);
   if (k1 - k0 < 4) return w;
   // Power product |z_AB|²|z_BA|², smoothed over three samples against noise wiggles.
   p.assign(static_cast<std::size_t>(n), 0.0f);
-  for (int k = k0; k <= k1; ++k) p[static_cast<std::size_t>(k)] = std::norm(ab[static_cast<std::size_t>(k)]) * std::norm(ba[static_cast<std::size_t>(k)]);
+  for (int k = k0; k <= k1; ++k)
+    p[static_cast<std::size_t>(k)] =
+        std::norm(ab[static_cast<std::size_t>(k)]) * std::norm(ba[static_cast<std::size_t>(k)]);
   float pmax = 0;
   for (int k = k0; k <= k1; ++k) pmax = std::max(pmax, p[static_cast<std::size_t>(k)]);
   if (!(pmax > 0)) return w;
@@ -127,7 +140,9 @@ VelocityEstimator::VelocityEstimator(EstimatorConfig cfg, const protocols::RsHea
   }
   double fa = cfg_.fop_a_hz > 0 ? cfg_.fop_a_hz : (sa ? sa->fop_hz : 0.0);
   double fb = cfg_.fop_b_hz > 0 ? cfg_.fop_b_hz : (sb ? sb->fop_hz : 0.0);
-  if (!(fa > 0) || !(fb > 0)) throw std::invalid_argument("no operating frequency for the sensors: the log header has no 'Sensors FOP' and none was given");
+  if (!(fa > 0) || !(fb > 0))
+    throw std::invalid_argument(
+        "no operating frequency for the sensors: the log header has no 'Sensors FOP' and none was given");
   f_ = 0.5 * (fa + fb);
   int odr = cfg_.odr_div;
   if (odr == 0 && sa && sa->range_cm.size() >= 2) {

@@ -17,8 +17,10 @@ void apply_filter(std::vector<Estimate>& est, const FilterConfig& cfg, const Ser
     for (std::size_t i = 0; i < est.size(); ++i) {
       if (std::isnan(z[i])) continue;
       std::size_t p = i, n = i;
-      while (p > 0 && std::isnan(z[--p])) {}
-      while (n + 1 < est.size() && std::isnan(z[++n])) {}
+      while (p > 0 && std::isnan(z[--p])) {
+      }
+      while (n + 1 < est.size() && std::isnan(z[++n])) {
+      }
       if (p == i || n == i || std::isnan(z[p]) || std::isnan(z[n])) continue;
       double a = z[p], b = z[i], c = z[n];
       m[i] = std::max(std::min(a, b), std::min(std::max(a, b), c));

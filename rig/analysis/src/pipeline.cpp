@@ -17,8 +17,9 @@ PipelineResult estimate_log(std::istream& in, const PipelineOptions& opt) {
     while (auto ev = parser.poll()) {
       if (auto* r = std::get_if<protocols::RsRecord>(&*ev)) {
         if (parser.header().content != protocols::RsContent::kIq) {
-          throw LogError("the log holds amplitude data only (# Content: amp); velocity needs IQ "
-                         "(# Content: iq)");
+          throw LogError(
+              "the log holds amplitude data only (# Content: amp); velocity needs IQ "
+              "(# Content: iq)");
         }
         if (!est) {
           est.emplace(opt.estimator, parser.header());
@@ -46,10 +47,9 @@ PipelineResult estimate_log(std::istream& in, const PipelineOptions& opt) {
   res.header = parser.header();
   res.parse = parser.stats();
   if (!est) {
-    throw LogError(res.parse.records == 0
-                       ? "no chlog records in the log (" + std::to_string(res.parse.lines) + " lines, " +
-                             std::to_string(res.parse.errors) + " malformed)"
-                       : "no usable records");
+    throw LogError(res.parse.records == 0 ? "no chlog records in the log (" + std::to_string(res.parse.lines) +
+                                                " lines, " + std::to_string(res.parse.errors) + " malformed)"
+                                          : "no usable records");
   }
   est->finish(res.estimates);
   res.stats = est->stats();
@@ -61,8 +61,8 @@ PipelineResult estimate_log(std::istream& in, const PipelineOptions& opt) {
   res.speed_of_sound = est->speed_of_sound();
   res.carrier_hz = est->carrier_hz();
   FilterConfig fc = opt.filter;
-  fc.dv_dphi = res.speed_of_sound * res.speed_of_sound /
-               (4 * std::numbers::pi * opt.estimator.baseline_m * res.carrier_hz);
+  fc.dv_dphi =
+      res.speed_of_sound * res.speed_of_sound / (4 * std::numbers::pi * opt.estimator.baseline_m * res.carrier_hz);
   apply_filter(res.estimates, fc, opt.acc_x);
   return res;
 }

@@ -5,8 +5,7 @@
 
 namespace rig::analysis {
 
-Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only,
-                double max_gap) {
+Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only, double max_gap) {
   Metrics m;
   double se = 0, sum = 0, sum2 = 0;
   for (const auto& x : s) {
@@ -31,8 +30,7 @@ Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift,
   return m;
 }
 
-Score score(const std::vector<Sample>& s, const Series& truth, double max_shift, double step,
-            double max_gap) {
+Score score(const std::vector<Sample>& s, const Series& truth, double max_shift, double step, double max_gap) {
   Score r;
   r.total = s.size();
   for (const auto& x : s) r.rejected += x.accepted ? 0 : 1;

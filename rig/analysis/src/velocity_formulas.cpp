@@ -5,9 +5,13 @@
 
 namespace rig::analysis {
 
-double exact_delta_m(double a, double beta) { return 2 * a * beta / (1 - beta * beta); }
+double exact_delta_m(double a, double beta) {
+  return 2 * a * beta / (1 - beta * beta);
+}
 
-double velocity_linear(double dm, double a, double c) { return c * dm / (2 * a); }
+double velocity_linear(double dm, double a, double c) {
+  return c * dm / (2 * a);
+}
 
 double velocity_exact(double dm, double a, double c) {
   if (std::abs(dm) < 1e-15) return c * dm / (2 * a);
@@ -24,7 +28,9 @@ double delta_m_from_phase(double dphi, double c, double f, double sign) {
   return -sign * dphi * (c / f) / (2 * std::numbers::pi);
 }
 
-double wrap_velocity(double a, double c, double f) { return c * c / (4 * a * f); }
+double wrap_velocity(double a, double c, double f) {
+  return c * c / (4 * a * f);
+}
 
 double speed_of_sound_estimate(double t_c, double rh) {
   return 331.3 * std::sqrt(1 + t_c / 273.15) + 0.0124 * rh;

@@ -8,13 +8,17 @@
 
 namespace rig::devices {
 namespace crtp = protocols::crtp;
-using crtp::Packet;
 using boost::asio::ip::udp;
+using crtp::Packet;
 
 namespace {
 constexpr double kRequestTimeoutS = 0.3;
-std::string u16(uint16_t v) { return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)}; }
-Packet pk(uint8_t port, uint8_t ch, std::string data) { return Packet{port, ch, std::move(data), true}; }
+std::string u16(uint16_t v) {
+  return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)};
+}
+Packet pk(uint8_t port, uint8_t ch, std::string data) {
+  return Packet{port, ch, std::move(data), true};
+}
 }  // namespace
 
 CrtpDrone::CrtpDrone(boost::asio::io_context& io, std::string host, uint16_t port)
@@ -36,8 +40,8 @@ void CrtpDrone::receive() {
   sock_.async_receive(boost::asio::buffer(buf_), [this, alive = alive_](boost::system::error_code ec, std::size_t n) {
     if (!*alive || ec == boost::asio::error::operation_aborted) return;
     if (ec == boost::asio::error::connection_refused) {
-      health_ = {HealthLevel::kFaulted, "crazyflie: nothing listens at " + peer_.address().to_string() + ":" +
-                                            std::to_string(peer_.port())};
+      health_ = {HealthLevel::kFaulted,
+                 "crazyflie: nothing listens at " + peer_.address().to_string() + ":" + std::to_string(peer_.port())};
     } else if (!ec) {
       if (auto p = crtp::parse(std::string_view(buf_.data(), n))) on_packet(*p);
     }
@@ -83,7 +87,8 @@ void CrtpDrone::on_packet(const Packet& p) {
     s.host_time_s = steady_now_s();
     std::size_t off = 0;
     for (const auto& [name, type] : it->second.first) {
-      const auto v = crtp::unpack_log_value(std::string_view(ld->values).substr(std::min(off, ld->values.size())), type);
+      const auto v =
+          crtp::unpack_log_value(std::string_view(ld->values).substr(std::min(off, ld->values.size())), type);
       if (!v) return;  // short packet: drop it
       s.values.emplace_back(name, *v);
       off += static_cast<std::size_t>(crtp::log_size(type));
@@ -109,82 +114,92 @@ void CrtpDrone::connect(Done done) {
     receive();
   }
   auto shared = std::make_shared<Done>(std::move(done));
-  request(pk(15, 1, std::string(1, '\0')), [](const Packet& r) { return r.port == 15 && r.channel == 1; },
-          [this, shared](Result<Packet> r) {
-            if (!r) return (*shared)(r.error());
-            if (r->data.substr(0, 18) != "Bitcraze Crazyflie") {
-              return (*shared)(Error{Errc::kPermanent, "crazyflie: the link source is not a Crazyflie"});
-            }
-            request(pk(13, 1, std::string(1, '\0')), [](const Packet& v) { return v.port == 13 && v.channel == 1; },
-                    [this, shared](Result<Packet> v) {
-                      if (!v) return (*shared)(v.error());
-                      if (v->data.size() < 2 || static_cast<uint8_t>(v->data[1]) < 4) {
-                        return (*shared)(Error{Errc::kPermanent, "crazyflie: protocol version below 4 (no V2 TOC)"});
-                      }
-                      request(pk(5, 1, std::string(1, '\x05')), [](const Packet& x) { return x.port == 5 && x.channel == 1 && !x.data.empty() && x.data[0] == 5; },
-                              [this, shared](Result<Packet> x) {
-                                if (!x) return (*shared)(x.error());
-                                fetch_toc(5, [this, shared](Status s) {
-                                  if (!s) return (*shared)(s);
-                                  fetch_toc(2, [this, shared](Status t) {
-                                    if (t) {
-                                      lifecycle_ = Lifecycle::kInactive;
-                                      health_ = {};
-                                      // From now on: zero-thrust setpoints and the e-stop watchdog
-                                      // at 20 Hz. They keep the link (and its log blocks) alive,
-                                      // and if this process dies the drone locks within 1 s.
-                                      spin(0.0);
-                                    }
-                                    (*shared)(std::move(t));
-                                  });
-                                });
-                              });
+  request(
+      pk(15, 1, std::string(1, '\0')), [](const Packet& r) { return r.port == 15 && r.channel == 1; },
+      [this, shared](Result<Packet> r) {
+        if (!r) return (*shared)(r.error());
+        if (r->data.substr(0, 18) != "Bitcraze Crazyflie") {
+          return (*shared)(Error{Errc::kPermanent, "crazyflie: the link source is not a Crazyflie"});
+        }
+        request(
+            pk(13, 1, std::string(1, '\0')), [](const Packet& v) { return v.port == 13 && v.channel == 1; },
+            [this, shared](Result<Packet> v) {
+              if (!v) return (*shared)(v.error());
+              if (v->data.size() < 2 || static_cast<uint8_t>(v->data[1]) < 4) {
+                return (*shared)(Error{Errc::kPermanent, "crazyflie: protocol version below 4 (no V2 TOC)"});
+              }
+              request(
+                  pk(5, 1, std::string(1, '\x05')),
+                  [](const Packet& x) { return x.port == 5 && x.channel == 1 && !x.data.empty() && x.data[0] == 5; },
+                  [this, shared](Result<Packet> x) {
+                    if (!x) return (*shared)(x.error());
+                    fetch_toc(5, [this, shared](Status s) {
+                      if (!s) return (*shared)(s);
+                      fetch_toc(2, [this, shared](Status t) {
+                        if (t) {
+                          lifecycle_ = Lifecycle::kInactive;
+                          health_ = {};
+                          // From now on: zero-thrust setpoints and the e-stop watchdog
+                          // at 20 Hz. They keep the link (and its log blocks) alive,
+                          // and if this process dies the drone locks within 1 s.
+                          spin(0.0);
+                        }
+                        (*shared)(std::move(t));
+                      });
                     });
-          });
+                  });
+            });
+      });
 }
 
 void CrtpDrone::fetch_toc(uint8_t port, std::function<void(Status)> done) {
   auto& toc = port == 5 ? log_toc_ : param_toc_;
   toc.clear();
-  request(pk(port, 0, std::string(1, '\x03')), [port](const Packet& r) { return r.port == port && r.channel == 0 && !r.data.empty() && r.data[0] == 3; },
-          [this, port, done = std::move(done), &toc](Result<Packet> r) {
-            if (!r) return done(r.error());
-            if (r->data.size() < 7) return done(Error{Errc::kTransient, "crazyflie: short TOC info"});
-            uint16_t n = 0;
-            std::memcpy(&n, r->data.data() + 1, 2);
-            auto next = std::make_shared<std::function<void(uint16_t)>>();
-            *next = [this, port, n, next, done, &toc](uint16_t id) {
-              if (id == n) return done(ok_status());
-              request(pk(port, 0, std::string(1, '\x02') + u16(id)),
-                      [port, id](const Packet& x) {
-                        return x.port == port && x.channel == 0 && x.data.size() >= 3 && x.data[0] == 2 &&
-                               static_cast<uint8_t>(x.data[1]) == (id & 0xff) && static_cast<uint8_t>(x.data[2]) == (id >> 8);
-                      },
-                      [next, id, done, &toc](Result<Packet> x) {
-                        if (!x) return done(x.error());
-                        const auto item = crtp::decode_toc_item(x->data);
-                        if (!item) return done(Error{Errc::kTransient, "crazyflie: malformed TOC item " + std::to_string(id)});
-                        toc[item->group + "." + item->name] = *item;
-                        (*next)(static_cast<uint16_t>(id + 1));
-                      });
-            };
-            (*next)(0);
-          });
+  request(
+      pk(port, 0, std::string(1, '\x03')),
+      [port](const Packet& r) { return r.port == port && r.channel == 0 && !r.data.empty() && r.data[0] == 3; },
+      [this, port, done = std::move(done), &toc](Result<Packet> r) {
+        if (!r) return done(r.error());
+        if (r->data.size() < 7) return done(Error{Errc::kTransient, "crazyflie: short TOC info"});
+        uint16_t n = 0;
+        std::memcpy(&n, r->data.data() + 1, 2);
+        auto next = std::make_shared<std::function<void(uint16_t)>>();
+        *next = [this, port, n, next, done, &toc](uint16_t id) {
+          if (id == n) return done(ok_status());
+          request(
+              pk(port, 0, std::string(1, '\x02') + u16(id)),
+              [port, id](const Packet& x) {
+                return x.port == port && x.channel == 0 && x.data.size() >= 3 && x.data[0] == 2 &&
+                       static_cast<uint8_t>(x.data[1]) == (id & 0xff) && static_cast<uint8_t>(x.data[2]) == (id >> 8);
+              },
+              [next, id, done, &toc](Result<Packet> x) {
+                if (!x) return done(x.error());
+                const auto item = crtp::decode_toc_item(x->data);
+                if (!item) return done(Error{Errc::kTransient, "crazyflie: malformed TOC item " + std::to_string(id)});
+                toc[item->group + "." + item->name] = *item;
+                (*next)(static_cast<uint16_t>(id + 1));
+              });
+        };
+        (*next)(0);
+      });
 }
 
 void CrtpDrone::set_param(const std::string& name, double value, Done done) {
   auto it = param_toc_.find(name);
   if (it == param_toc_.end()) return done(Error{Errc::kInvalidArgument, "crazyflie: no parameter '" + name + "'"});
-  if (it->second.type & crtp::ptype::kReadOnly) return done(Error{Errc::kInvalidArgument, "crazyflie: parameter '" + name + "' is read-only"});
+  if (it->second.type & crtp::ptype::kReadOnly)
+    return done(Error{Errc::kInvalidArgument, "crazyflie: parameter '" + name + "' is read-only"});
   std::string d = u16(it->second.id);
   crtp::pack_param_value(d, it->second.type, value);
   const std::string expect = d;
-  request(pk(2, 2, d), [expect](const Packet& r) { return r.port == 2 && r.channel == 2 && r.data.substr(0, 2) == expect.substr(0, 2); },
-          [done = std::move(done), name, expect](Result<Packet> r) {
-            if (!r) return done(r.error());
-            if (r->data != expect) return done(Error{Errc::kRejected, "crazyflie: writing '" + name + "' was refused"});
-            done(ok_status());
-          });
+  request(
+      pk(2, 2, d),
+      [expect](const Packet& r) { return r.port == 2 && r.channel == 2 && r.data.substr(0, 2) == expect.substr(0, 2); },
+      [done = std::move(done), name, expect](Result<Packet> r) {
+        if (!r) return done(r.error());
+        if (r->data != expect) return done(Error{Errc::kRejected, "crazyflie: writing '" + name + "' was refused"});
+        done(ok_status());
+      });
 }
 
 void CrtpDrone::start_log(uint8_t id, const std::vector<std::string>& vars, int period_ms, Sink sink, Done done) {
@@ -198,38 +213,48 @@ void CrtpDrone::start_log(uint8_t id, const std::vector<std::string>& vars, int 
     auto it = log_toc_.find(v);
     if (it == log_toc_.end()) return done(Error{Errc::kInvalidArgument, "crazyflie: no log variable '" + v + "'"});
     size += crtp::log_size(it->second.type);
-    if (size > 26) return done(Error{Errc::kInvalidArgument, "crazyflie: log block " + std::to_string(id) + " exceeds 26 bytes at '" + v + "'"});
+    if (size > 26)
+      return done(Error{Errc::kInvalidArgument,
+                        "crazyflie: log block " + std::to_string(id) + " exceeds 26 bytes at '" + v + "'"});
     create += static_cast<char>(it->second.type | it->second.type << 4);
     create += u16(it->second.id);
     ops.emplace_back(v, it->second.type);
   }
   auto ctl = [id](uint8_t cmd) {
     return [id, cmd](const Packet& r) {
-      return r.port == 5 && r.channel == 1 && r.data.size() >= 3 && static_cast<uint8_t>(r.data[0]) == cmd && static_cast<uint8_t>(r.data[1]) == id;
+      return r.port == 5 && r.channel == 1 && r.data.size() >= 3 && static_cast<uint8_t>(r.data[0]) == cmd &&
+             static_cast<uint8_t>(r.data[1]) == id;
     };
   };
   request(pk(5, 1, create), ctl(0x06), [this, id, period_ms, ops, sink, done, ctl](Result<Packet> r) mutable {
     if (!r) return done(r.error());
     const auto err = static_cast<uint8_t>(r->data[2]);
     if (err != 0 && err != crtp::errno_::kExist) {
-      return done(Error{Errc::kRejected, "crazyflie: creating log block " + std::to_string(id) + " failed with errno " + std::to_string(err)});
+      return done(Error{Errc::kRejected, "crazyflie: creating log block " + std::to_string(id) + " failed with errno " +
+                                             std::to_string(err)});
     }
     blocks_[id] = {ops, std::move(sink)};
-    request(pk(5, 1, std::string{'\x03', static_cast<char>(id), static_cast<char>(period_ms / 10)}), ctl(0x03), [done, id](Result<Packet> s) {
-      if (!s) return done(s.error());
-      if (s->data[2] != 0) return done(Error{Errc::kRejected, "crazyflie: starting log block " + std::to_string(id) + " failed"});
-      done(ok_status());
-    });
+    request(pk(5, 1, std::string{'\x03', static_cast<char>(id), static_cast<char>(period_ms / 10)}), ctl(0x03),
+            [done, id](Result<Packet> s) {
+              if (!s) return done(s.error());
+              if (s->data[2] != 0)
+                return done(Error{Errc::kRejected, "crazyflie: starting log block " + std::to_string(id) + " failed"});
+              done(ok_status());
+            });
   });
 }
 
 void CrtpDrone::stop_log(uint8_t id, Done done) {
-  request(pk(5, 1, std::string{'\x02', static_cast<char>(id)}),
-          [id](const Packet& r) { return r.port == 5 && r.channel == 1 && r.data.size() >= 2 && r.data[0] == 2 && static_cast<uint8_t>(r.data[1]) == id; },
-          [this, id, done = std::move(done)](Result<Packet> r) {
-            blocks_.erase(id);
-            done(r ? ok_status() : Status(r.error()));
-          });
+  request(
+      pk(5, 1, std::string{'\x02', static_cast<char>(id)}),
+      [id](const Packet& r) {
+        return r.port == 5 && r.channel == 1 && r.data.size() >= 2 && r.data[0] == 2 &&
+               static_cast<uint8_t>(r.data[1]) == id;
+      },
+      [this, id, done = std::move(done)](Result<Packet> r) {
+        blocks_.erase(id);
+        done(r ? ok_status() : Status(r.error()));
+      });
 }
 
 void CrtpDrone::spin(double thrust) {
@@ -264,14 +289,18 @@ void CrtpDrone::estop() {
 }
 
 void CrtpDrone::supervisor_state(std::function<void(Result<uint16_t>)> done) {
-  request(pk(9, 0, std::string(1, '\x0C')), [](const Packet& r) { return r.port == 9 && r.channel == 0 && !r.data.empty() && static_cast<uint8_t>(r.data[0]) == 0x8C; },
-          [done = std::move(done)](Result<Packet> r) {
-            if (!r) return done(r.error());
-            if (r->data.size() < 3) return done(Error{Errc::kTransient, "crazyflie: short supervisor reply"});
-            uint16_t bits = 0;
-            std::memcpy(&bits, r->data.data() + 1, 2);
-            done(bits);
-          });
+  request(
+      pk(9, 0, std::string(1, '\x0C')),
+      [](const Packet& r) {
+        return r.port == 9 && r.channel == 0 && !r.data.empty() && static_cast<uint8_t>(r.data[0]) == 0x8C;
+      },
+      [done = std::move(done)](Result<Packet> r) {
+        if (!r) return done(r.error());
+        if (r->data.size() < 3) return done(Error{Errc::kTransient, "crazyflie: short supervisor reply"});
+        uint16_t bits = 0;
+        std::memcpy(&bits, r->data.data() + 1, 2);
+        done(bits);
+      });
 }
 
 void CrtpDrone::close() {

@@ -2,17 +2,21 @@
 
 #include <chrono>
 
-#include "rig/core/time.hpp"
 #include <cmath>
 #include <cstdio>
+#include "rig/core/time.hpp"
 
 namespace rig::devices {
 namespace g = protocols::grbl;
 using namespace std::chrono;
 
 namespace {
-double now_s() { return duration<double>(steady_clock::now().time_since_epoch()).count(); }
-std::string num(double v) { return g::format_number(v, 3); }
+double now_s() {
+  return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
+std::string num(double v) {
+  return g::format_number(v, 3);
+}
 }  // namespace
 
 GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg)
@@ -110,7 +114,8 @@ void GrblLinearStage::on_line(std::string_view line) {
 
 void GrblLinearStage::command(std::string line, Done done, double timeout_s) {
   if (!link_.is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
-  if (line.size() >= g::kLineBuffer) return done(Error{Errc::kInvalidArgument, "stand: line longer than 79 characters"});
+  if (line.size() >= g::kLineBuffer)
+    return done(Error{Errc::kInvalidArgument, "stand: line longer than 79 characters"});
   queue_.push_back({std::move(line), std::move(done), timeout_s > 0 ? timeout_s : cfg_.command_timeout_s});
   send_next();
 }
@@ -123,8 +128,8 @@ void GrblLinearStage::send_next() {
   timeout_.expires_after(rig::seconds(p.timeout_s));
   timeout_.async_wait([this, alive = alive_](boost::system::error_code ec) {
     if (ec || !*alive || !in_flight_) return;
-    health_ = {HealthLevel::kDegraded, "stand: no reply to '" + queue_.front().line + "' within " +
-                                           num(queue_.front().timeout_s) + " s"};
+    health_ = {HealthLevel::kDegraded,
+               "stand: no reply to '" + queue_.front().line + "' within " + num(queue_.front().timeout_s) + " s"};
     complete_head(Error{Errc::kTimeout, health_.reason});
   });
 }
@@ -157,13 +162,16 @@ void GrblLinearStage::poll() {
 }
 
 void GrblLinearStage::home(Done done) {
-  command("$H", [this, done = std::move(done)](Status s) {
-    if (s) {
-      lifecycle_ = Lifecycle::kActive;
-      health_ = {};
-    }
-    done(std::move(s));
-  }, cfg_.homing_timeout_s);
+  command(
+      "$H",
+      [this, done = std::move(done)](Status s) {
+        if (s) {
+          lifecycle_ = Lifecycle::kActive;
+          health_ = {};
+        }
+        done(std::move(s));
+      },
+      cfg_.homing_timeout_s);
 }
 
 void GrblLinearStage::unlock(Done done) {
@@ -190,8 +198,8 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
                                                          : "stand: this stand has no Z axis"});
   }
   if (!(feed > 0 && feed <= L.max_feed_mm_min)) {
-    return done(Error{Errc::kInvalidArgument, "stand: feed " + num(feed) + " mm/min is outside (0, " +
-                                                  num(L.max_feed_mm_min) + "]"});
+    return done(Error{Errc::kInvalidArgument,
+                      "stand: feed " + num(feed) + " mm/min is outside (0, " + num(L.max_feed_mm_min) + "]"});
   }
   const double dist = std::hypot(x - state_.x_mm, z ? *z - state_.z_mm : 0.0);
   const double motion_timeout = dist / feed * 60 * 1.5 + 5.0;
@@ -199,7 +207,8 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
   auto shared = std::make_shared<Done>(std::move(done));
   command(line, [this, shared, motion_timeout](Status s) {
     if (!s) return (*shared)(std::move(s));
-    command("G4 P0.01", [shared](Status b) { (*shared)(std::move(b)); }, motion_timeout);  // motion-done barrier
+    command(
+        "G4 P0.01", [shared](Status b) { (*shared)(std::move(b)); }, motion_timeout);  // motion-done barrier
   });
 }
 

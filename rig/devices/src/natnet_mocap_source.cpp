@@ -43,17 +43,19 @@ void NatNetMocapSource::connect(Done done) {
   timer_.expires_after(seconds(2.0));
   timer_.async_wait([this, alive = alive_](boost::system::error_code e) {
     if (e || !*alive || !pending_) return;
-    std::exchange(pending_, nullptr)(Error{Errc::kTimeout, "mocap: no server info from " + server_.address().to_string() +
-                                                               ":" + std::to_string(server_.port()) + " within 2 s"});
+    std::exchange(pending_,
+                  nullptr)(Error{Errc::kTimeout, "mocap: no server info from " + server_.address().to_string() + ":" +
+                                                     std::to_string(server_.port()) + " within 2 s"});
   });
 }
 
 void NatNetMocapSource::receive() {
-  sock_.async_receive_from(boost::asio::buffer(buf_), from_, [this, alive = alive_](boost::system::error_code ec, std::size_t n) {
-    if (!*alive || ec == boost::asio::error::operation_aborted) return;
-    if (!ec) on_datagram(std::string_view(buf_.data(), n));
-    receive();
-  });
+  sock_.async_receive_from(boost::asio::buffer(buf_), from_,
+                           [this, alive = alive_](boost::system::error_code ec, std::size_t n) {
+                             if (!*alive || ec == boost::asio::error::operation_aborted) return;
+                             if (!ec) on_datagram(std::string_view(buf_.data(), n));
+                             receive();
+                           });
 }
 
 void NatNetMocapSource::on_datagram(std::string_view d) {
@@ -80,9 +82,9 @@ void NatNetMocapSource::on_datagram(std::string_view d) {
     if (body_name_.empty()) {
       std::string ids;
       for (const auto& b : *defs) ids += (ids.empty() ? "" : ", ") + std::to_string(b.id) + " '" + b.name + "'";
-      return std::exchange(pending_, nullptr)(Error{Errc::kPermanent, "mocap: no rigid body with id " +
-                                                                          std::to_string(body_id_) + " (server has " +
-                                                                          (ids.empty() ? "none" : ids) + ")"});
+      return std::exchange(pending_,
+                           nullptr)(Error{Errc::kPermanent, "mocap: no rigid body with id " + std::to_string(body_id_) +
+                                                                " (server has " + (ids.empty() ? "none" : ids) + ")"});
     }
     lifecycle_ = Lifecycle::kActive;
     last_frame_s_ = steady_now_s();
@@ -99,7 +101,8 @@ void NatNetMocapSource::on_datagram(std::string_view d) {
       if (rb.id != body_id_) continue;
       MocapSample s;
       s.frame = f->frame_number;
-      s.t_exposure_s = static_cast<double>(f->mid_exposure_ticks) / static_cast<double>(info_.clock_hz ? info_.clock_hz : 1);
+      s.t_exposure_s =
+          static_cast<double>(f->mid_exposure_ticks) / static_cast<double>(info_.clock_hz ? info_.clock_hz : 1);
       s.host_time_s = steady_now_s();
       s.tracked = rb.tracked;
       // Motive Y-up → rig frame: x = X, y = −Z, z = Y.

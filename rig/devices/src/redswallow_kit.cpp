@@ -2,8 +2,8 @@
 
 #include <chrono>
 
-#include "rig/core/time.hpp"
 #include <cmath>
+#include "rig/core/time.hpp"
 
 namespace rig::devices {
 namespace ek = protocols::evalkit;
@@ -11,7 +11,9 @@ using namespace std::chrono;
 
 namespace {
 constexpr double kCommandTimeoutS = 2.0;
-double now_s() { return duration<double>(steady_clock::now().time_since_epoch()).count(); }
+double now_s() {
+  return duration<double>(steady_clock::now().time_since_epoch()).count();
+}
 }  // namespace
 
 RedSwallowKit::RedSwallowKit(boost::asio::io_context& io, std::string path, unsigned baud)
@@ -103,7 +105,8 @@ void RedSwallowKit::on_text(const std::string& line) {
     if (!r) {
       p.done(Error{Errc::kTransient, "evalkit: unparsable reply '" + line + "'"});
     } else if (auto* e = std::get_if<ek::ErrReply>(&*r)) {
-      p.done(Error{Errc::kRejected, "evalkit: '" + p.line + "': err " + std::to_string(static_cast<int>(e->code)) + " " + e->text});
+      p.done(Error{Errc::kRejected,
+                   "evalkit: '" + p.line + "': err " + std::to_string(static_cast<int>(e->code)) + " " + e->text});
     } else {
       p.done(*r);
     }

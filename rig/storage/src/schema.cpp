@@ -96,8 +96,8 @@ Status migrate(Db& db) {
   int version = 0;
   db.query("PRAGMA user_version", [&](const auto& r) { version = r[0] ? std::stoi(*r[0]) : 0; });
   if (version > kSchemaVersion) {
-    return Error{Errc::kPermanent, "database schema version " + std::to_string(version) +
-                                       " is newer than this rigd (" + std::to_string(kSchemaVersion) + ")"};
+    return Error{Errc::kPermanent, "database schema version " + std::to_string(version) + " is newer than this rigd (" +
+                                       std::to_string(kSchemaVersion) + ")"};
   }
   if (version < 1) {
     if (auto s = db.exec(std::string("BEGIN;") + kV1 + "PRAGMA user_version = 1; COMMIT;"); !s) {

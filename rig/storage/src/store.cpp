@@ -15,12 +15,15 @@ Result<std::unique_ptr<Db>> Db::open(const std::string& path, bool read_only) {
   sqlite3_busy_timeout(h, 5000);
   auto db = std::unique_ptr<Db>(new Db(h));
   if (!read_only) {
-    if (auto s = db->exec("PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL; PRAGMA foreign_keys=ON;"); !s) return s.error();
+    if (auto s = db->exec("PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL; PRAGMA foreign_keys=ON;"); !s)
+      return s.error();
   }
   return db;
 }
 
-Db::~Db() { sqlite3_close_v2(db_); }  // v2: cached statements may still be open
+Db::~Db() {
+  sqlite3_close_v2(db_);
+}  // v2: cached statements may still be open
 
 Status Db::exec(const std::string& sql) {
   char* err = nullptr;
@@ -32,7 +35,8 @@ Status Db::exec(const std::string& sql) {
   return ok_status();
 }
 
-Status Db::query(const std::string& sql, const std::function<void(const std::vector<std::optional<std::string>>&)>& row) {
+Status Db::query(const std::string& sql,
+                 const std::function<void(const std::vector<std::optional<std::string>>&)>& row) {
   sqlite3_stmt* st = nullptr;
   if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
     return Error{Errc::kInvalidArgument, std::string("sqlite: ") + sqlite3_errmsg(db_)};
@@ -42,7 +46,8 @@ Status Db::query(const std::string& sql, const std::function<void(const std::vec
   while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
     cols.assign(static_cast<std::size_t>(sqlite3_column_count(st)), std::nullopt);
     for (int i = 0; i < sqlite3_column_count(st); ++i) {
-      if (sqlite3_column_type(st, i) != SQLITE_NULL) cols[static_cast<std::size_t>(i)] = reinterpret_cast<const char*>(sqlite3_column_text(st, i));
+      if (sqlite3_column_type(st, i) != SQLITE_NULL)
+        cols[static_cast<std::size_t>(i)] = reinterpret_cast<const char*>(sqlite3_column_text(st, i));
     }
     row(cols);
   }
@@ -51,7 +56,9 @@ Status Db::query(const std::string& sql, const std::function<void(const std::vec
   return ok_status();
 }
 
-int64_t Db::last_insert_id() const { return sqlite3_last_insert_rowid(db_); }
+int64_t Db::last_insert_id() const {
+  return sqlite3_last_insert_rowid(db_);
+}
 
 Result<std::unique_ptr<Writer>> Writer::open(const std::string& path) {
   auto db = Db::open(path, false);

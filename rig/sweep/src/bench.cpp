@@ -8,7 +8,8 @@ using protocols::JsonReader;
 namespace {
 
 transport::PortSpec port_spec(const JsonReader& dev, const std::string& key) {
-  if (!dev.has(key)) dev.fail(key, "is required: a path (\"/dev/ttyACM0\") or {\"vid\":\"0483\",\"pid\":\"5740\",\"serial\":\"…\"}");
+  if (!dev.has(key))
+    dev.fail(key, "is required: a path (\"/dev/ttyACM0\") or {\"vid\":\"0483\",\"pid\":\"5740\",\"serial\":\"…\"}");
   const auto& v = dev.raw().at(key);
   transport::PortSpec s;
   if (v.is_string()) {
@@ -92,13 +93,16 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   auto c = r.object("crazyflie");
   c->only({"link", "max_thrust"});
   b.drone.link = c->string("link", b.drone.link);
-  if (b.drone.link.rfind("udp://", 0) != 0 && b.drone.link.rfind("serial://", 0) != 0 && b.drone.link.rfind("sim:", 0) != 0) {
+  if (b.drone.link.rfind("udp://", 0) != 0 && b.drone.link.rfind("serial://", 0) != 0 &&
+      b.drone.link.rfind("sim:", 0) != 0) {
     c->fail("link", "must be udp://host:port, serial://<port> or sim:<key>");
   }
   b.drone.max_thrust = c->number("max_thrust", b.drone.max_thrust, 0, 1);
   return b;
 }
 
-Bench load_bench(const std::string& path) { return bench_from_json(protocols::read_json_file(path), path); }
+Bench load_bench(const std::string& path) {
+  return bench_from_json(protocols::read_json_file(path), path);
+}
 
 }  // namespace rig::sweep

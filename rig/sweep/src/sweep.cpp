@@ -30,8 +30,8 @@ Limit read_limit(const JsonReader& r, const std::string& key) {
 }  // namespace
 
 nlohmann::json PointSpec::to_json() const {
-  return {{"index", index}, {"surface", surface}, {"height_m", height_m}, {"speed_mps", speed_mps},
-          {"thrust", thrust}, {"repeat", repeat}};
+  return {{"index", index},         {"surface", surface}, {"height_m", height_m},
+          {"speed_mps", speed_mps}, {"thrust", thrust},   {"repeat", repeat}};
 }
 
 Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
@@ -51,7 +51,8 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
     const auto speeds = a->numbers("speed_mps", 0.01, 5);
     const auto thrusts = a->has("thrust") ? a->numbers("thrust", 0, 1) : std::vector<double>{0.0};
     const int repeat = static_cast<int>(a->number("repeat", 1, 1, 1000));
-    if (surfaces.empty() || heights.empty() || speeds.empty() || thrusts.empty()) a->fail("", "every axis needs at least one value");
+    if (surfaces.empty() || heights.empty() || speeds.empty() || thrusts.empty())
+      a->fail("", "every axis needs at least one value");
     int idx = 0;
     for (const auto& su : surfaces)
       for (double h : heights)
@@ -65,8 +66,12 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
       JsonReader p(pts[i], origin, "points[" + std::to_string(i) + "]");
       p.only({"surface", "height_m", "speed_mps", "thrust", "repeat"});
       const int rep = static_cast<int>(p.number("repeat", 1, 1, 1000));
-      const PointSpec base{0, p.string("surface"), p.number("height_m", 0.05, 5), p.number("speed_mps", 0.01, 5),
-                           p.number("thrust", 0, 0, 1), 0};
+      const PointSpec base{0,
+                           p.string("surface"),
+                           p.number("height_m", 0.05, 5),
+                           p.number("speed_mps", 0.01, 5),
+                           p.number("thrust", 0, 0, 1),
+                           0};
       for (int k = 0; k < rep; ++k) {
         PointSpec q = base;
         q.index = static_cast<int>(s.points.size());
@@ -80,7 +85,8 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
     p->only({"x_from_mm", "x_to_mm", "legs", "settle_s", "static_s"});
     s.profile.x_from_mm = p->number("x_from_mm", -10000, 0);
     s.profile.x_to_mm = p->number("x_to_mm", -10000, 0);
-    if (std::abs(s.profile.x_to_mm - s.profile.x_from_mm) < 20) p->fail("x_to_mm", "must be at least 20 mm from x_from_mm");
+    if (std::abs(s.profile.x_to_mm - s.profile.x_from_mm) < 20)
+      p->fail("x_to_mm", "must be at least 20 mm from x_from_mm");
     s.profile.legs = static_cast<int>(p->number("legs", s.profile.legs, 1, 1000));
     s.profile.settle_s = p->number("settle_s", s.profile.settle_s, 0, 600);
     s.profile.static_s = p->number("static_s", s.profile.static_s, 0.2, 600);
@@ -132,7 +138,9 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
   return s;
 }
 
-Sweep load_sweep(const std::string& path) { return sweep_from_json(protocols::read_json_file(path), path); }
+Sweep load_sweep(const std::string& path) {
+  return sweep_from_json(protocols::read_json_file(path), path);
+}
 
 double leg_duration(double d, double v, double a) {
   if (d <= 0) return 0;
@@ -180,12 +188,15 @@ Plan plan(const Sweep& s, const Bench& b, const std::string& start_surface, doub
     height = q.height_m;
     const std::string where = "point " + std::to_string(q.index) + " (" + q.surface + ", " + fmt(q.height_m) + " m, " +
                               fmt(q.speed_mps) + " m/s, thrust " + fmt(q.thrust) + ")";
-    if (q.speed_mps > st.max_speed_mps) p.problems.push_back(where + ": speed above the stand's " + fmt(st.max_speed_mps) + " m/s");
-    if (q.thrust > b.drone.max_thrust) p.problems.push_back(where + ": thrust above the bench limit " + fmt(b.drone.max_thrust));
+    if (q.speed_mps > st.max_speed_mps)
+      p.problems.push_back(where + ": speed above the stand's " + fmt(st.max_speed_mps) + " m/s");
+    if (q.thrust > b.drone.max_thrust)
+      p.problems.push_back(where + ": thrust above the bench limit " + fmt(b.drone.max_thrust));
     if (st.has_z) {
       const double z = st.z_min_mm + (q.height_m - st.height_at_z_min_m) * st.z_mm_per_m;
       if (z < st.z_min_mm - 1e-6 || z > st.z_max_mm + 1e-6) {
-        p.problems.push_back(where + ": height needs Z " + fmt(z, 1) + " mm, outside [" + fmt(st.z_min_mm, 1) + ", " + fmt(st.z_max_mm, 1) + "]");
+        p.problems.push_back(where + ": height needs Z " + fmt(z, 1) + " mm, outside [" + fmt(st.z_min_mm, 1) + ", " +
+                             fmt(st.z_max_mm, 1) + "]");
       }
     }
     const double legs = s.profile.legs * leg_duration(dist_m, q.speed_mps, st.accel_mps2);
@@ -193,8 +204,8 @@ Plan plan(const Sweep& s, const Bench& b, const std::string& start_surface, doub
   }
   for (double x : {s.profile.x_from_mm, s.profile.x_to_mm}) {
     if (x < st.x_min_mm || x > st.x_max_mm) {
-      p.problems.push_back("profile: X " + fmt(x, 1) + " mm is outside the bench's soft limits [" + fmt(st.x_min_mm, 1) +
-                           ", " + fmt(st.x_max_mm, 1) + "]");
+      p.problems.push_back("profile: X " + fmt(x, 1) + " mm is outside the bench's soft limits [" +
+                           fmt(st.x_min_mm, 1) + ", " + fmt(st.x_max_mm, 1) + "]");
     }
   }
   for (double d : p.point_duration_s) p.duration_s += d;
@@ -220,9 +231,12 @@ nlohmann::json Plan::to_json() const {
 
 const char* to_string(Verdict v) {
   switch (v) {
-    case Verdict::kPass: return "pass";
-    case Verdict::kMarginal: return "marginal";
-    case Verdict::kFail: return "fail";
+    case Verdict::kPass:
+      return "pass";
+    case Verdict::kMarginal:
+      return "marginal";
+    case Verdict::kFail:
+      return "fail";
   }
   return "?";
 }

@@ -53,7 +53,8 @@ Result<std::string> resolve_port(const PortSpec& s, const std::vector<PortInfo>&
     std::snprintf(v, sizeof v, "%04x:%04x", p.vid < 0 ? 0 : p.vid, p.pid < 0 ? 0 : p.pid);
     seen += (seen.empty() ? "" : ", ") + p.path + " (" + v + (p.serial.empty() ? "" : " " + p.serial) + ")";
   }
-  if (hits.empty()) return Error{Errc::kPermanent, "no " + what + " connected; found: " + (seen.empty() ? "none" : seen)};
+  if (hits.empty())
+    return Error{Errc::kPermanent, "no " + what + " connected; found: " + (seen.empty() ? "none" : seen)};
   return Error{Errc::kPermanent, what + " matches " + std::to_string(hits.size()) + " ports (" + seen +
                                      "): add the serial number to the bench file"};
 }

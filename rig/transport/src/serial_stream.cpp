@@ -55,13 +55,14 @@ void SerialStream::write(std::string bytes) {
 void SerialStream::pump() {
   if (writing_ || out_.empty() || !is_open()) return;
   writing_ = true;
-  asio::async_write(*port_, asio::buffer(out_.front()), [this, alive = alive_](boost::system::error_code ec, std::size_t) {
-    if (!*alive) return;
-    writing_ = false;
-    if (ec) return fail("write", ec);
-    out_.pop_front();
-    pump();
-  });
+  asio::async_write(*port_, asio::buffer(out_.front()),
+                    [this, alive = alive_](boost::system::error_code ec, std::size_t) {
+                      if (!*alive) return;
+                      writing_ = false;
+                      if (ec) return fail("write", ec);
+                      out_.pop_front();
+                      pump();
+                    });
 }
 
 void SerialStream::fail(const std::string& what, const boost::system::error_code& ec) {

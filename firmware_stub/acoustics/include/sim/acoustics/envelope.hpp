@@ -16,7 +16,7 @@ struct EnvelopeSpec {
   double f_rx_hz = 175e3;  ///< RX PMUT resonance
   double q_m = 15.0;
   int tx_cycles = 40;
-  int odr_div = 2;         ///< output rate f_op / odr_div (boxcar of 16·odr_div fine samples)
+  int odr_div = 2;  ///< output rate f_op / odr_div (boxcar of 16·odr_div fine samples)
 };
 
 class Envelope {

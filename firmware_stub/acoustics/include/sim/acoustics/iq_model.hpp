@@ -16,8 +16,8 @@
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <string>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "protocols/redswallow.hpp"
@@ -36,20 +36,20 @@ using protocols::IqSample;
 /// Kit and transducer parameters. Values marked "assumption, to calibrate" in physics.md §2.5 are
 /// the defaults; scenario files override them (and record why).
 struct AcousticParams {
-  double fop_hz = 175000;        ///< nominal operating frequency of the group
-  double fn_spread_hz = 1000;    ///< PMUT resonance spread, f_n = f_op + N(0, spread)
+  double fop_hz = 175000;      ///< nominal operating frequency of the group
+  double fn_spread_hz = 1000;  ///< PMUT resonance spread, f_n = f_op + N(0, spread)
   double q_m = 15;
-  int tx_cycles = 40;            ///< 640 SMCLK
-  double beam_exponent = 1.0;    ///< D(θ) = cos^n θ for the specular path
-  double a_ref_lsb = 3000;       ///< table echo peak at path length l_ref
+  int tx_cycles = 40;          ///< 640 SMCLK
+  double beam_exponent = 1.0;  ///< D(θ) = cos^n θ for the specular path
+  double a_ref_lsb = 3000;     ///< table echo peak at path length l_ref
   double l_ref_m = 1.12;
   double thermal_noise_lsb = 8;
   double ringdown_lsb = 20000, ringdown_tau_s = 130e-6, ringdown_freq_hz = 800;
-  double direct_path_db = -15;   ///< X_air
-  double structure_lsb = 300;    ///< A_pcb
+  double direct_path_db = -15;      ///< X_air
+  double structure_lsb = 300;       ///< A_pcb
   double drone_reflectivity = 0.5;  ///< second bounce (floor → drone → floor), below 0.3 m
-  bool shared_clock = true;      ///< MUTCLK shared: no trigger skew, no frequency mismatch
-  double delta_f_hz = 10;        ///< independent clocks: f_op mismatch between neighbours
+  bool shared_clock = true;         ///< MUTCLK shared: no trigger skew, no frequency mismatch
+  double delta_f_hz = 10;           ///< independent clocks: f_op mismatch between neighbours
   double saturation_lsb = 25000;
 };
 
@@ -68,22 +68,21 @@ struct SensorSpec {
 /// One device as drawn at start-up.
 struct SensorDevice {
   SensorSpec spec;
-  double fop_hz = 0;    ///< what the kit measures and reports ("Sensors FOP")
-  double fn_hz = 0;     ///< PMUT resonance
+  double fop_hz = 0;  ///< what the kit measures and reports ("Sensors FOP")
+  double fn_hz = 0;   ///< PMUT resonance
   double phi_tx = 0, phi_lo = 0, phi_ring = 0;
 };
 
 struct SynthRecord {
   std::vector<IqSample> iq;
-  float peak_lsb = 0;     ///< magnitude of the strongest sample after the ringdown
-  double range_m = 0;     ///< one-way range the kit reports (SonicLib's 343 m/s), 0 if none
+  float peak_lsb = 0;  ///< magnitude of the strongest sample after the ringdown
+  double range_m = 0;  ///< one-way range the kit reports (SonicLib's 343 m/s), 0 if none
   bool detected = false;
 };
 
 class IqModel {
  public:
-  IqModel(const AcousticParams& params, std::vector<SensorSpec> sensors, const Surface& surface,
-          uint64_t seed);
+  IqModel(const AcousticParams& params, std::vector<SensorSpec> sensors, const Surface& surface, uint64_t seed);
   ~IqModel();
   IqModel(IqModel&&) noexcept;
 
@@ -97,8 +96,8 @@ class IqModel {
 
   /// Synthesises one record. odr_div ∈ {2, 4, 8}; 1 ≤ n_samples ≤ 340. Throws
   /// std::invalid_argument for unknown sensor ids or out-of-range settings.
-  void synthesize(const Motion& motion, const PulseConditions& cond, int tx, int rx,
-                  double t_trig, int odr_div, int n_samples, SynthRecord& out);
+  void synthesize(const Motion& motion, const PulseConditions& cond, int tx, int rx, double t_trig, int odr_div,
+                  int n_samples, SynthRecord& out);
 
   /// Number of scatterers evaluated by the last diffuse record (for benchmarks and tests).
   std::size_t last_scatterers() const { return last_scatterers_; }

@@ -46,8 +46,8 @@ SensorTrack sensor_track(const BodyState& b, const Vec3& offset, double t0);
 
 /// Specular (image-method) path length for a signal received at t_r: iterate
 /// L = |X_rx(t_r) − mirror(X_tx(t_r − L/c))| six times, with exact Motion queries.
-double specular_path(const Motion& m, const Vec3& tx_offset, const Vec3& rx_offset, double t_r,
-                     double c, int iterations = 6);
+double specular_path(const Motion& m, const Vec3& tx_offset, const Vec3& rx_offset, double t_r, double c,
+                     int iterations = 6);
 
 /// Path tx → floor point s → rx for a signal received at t_r (three iterations on the tx leg).
 /// Also returns the two legs (for obliquity and spreading).
@@ -55,7 +55,6 @@ struct ScatterPath {
   double r1 = 0, r2 = 0;
   double z_tx = 0, z_rx = 0;
 };
-ScatterPath scatter_path(const SensorTrack& tx, const SensorTrack& rx, const Vec3& s, double t_r,
-                         double c);
+ScatterPath scatter_path(const SensorTrack& tx, const SensorTrack& rx, const Vec3& s, double t_r, double c);
 
 }  // namespace rig::sim

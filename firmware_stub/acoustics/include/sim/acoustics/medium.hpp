@@ -13,11 +13,11 @@
 namespace rig::sim {
 
 struct TurbulenceParams {
-  double sigma_u_mps = 0.0;   ///< RMS of the flow components along the ray
-  double sigma_t_k = 0.0;     ///< RMS temperature fluctuation
-  double draft_mps = 0.0;     ///< mean horizontal air velocity along +x (a pure bias of −w)
-  double length_m = 0.03;     ///< ℓ
-  double tau_c_s = 0.02;      ///< correlation time
+  double sigma_u_mps = 0.0;  ///< RMS of the flow components along the ray
+  double sigma_t_k = 0.0;    ///< RMS temperature fluctuation
+  double draft_mps = 0.0;    ///< mean horizontal air velocity along +x (a pure bias of −w)
+  double length_m = 0.03;    ///< ℓ
+  double tau_c_s = 0.02;     ///< correlation time
 };
 
 class Medium {

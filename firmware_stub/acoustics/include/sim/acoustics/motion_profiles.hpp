@@ -63,16 +63,16 @@ class JitterTrack {
 };
 
 struct StandGeometry {
-  double height_m = 0.56;        ///< sensors above the floor, stand at rest, motors off
+  double height_m = 0.56;  ///< sensors above the floor, stand at rest, motors off
   double sensor_below_com_m = 0.015;
-  double lift_m = 0.0;           ///< extra height while the motors spin (the stand lets it lift)
+  double lift_m = 0.0;  ///< extra height while the motors spin (the stand lets it lift)
 };
 
 /// Drone on the stand: carriage x, fixed height plus lift and vertical jitter, pitch jitter.
 class StandMotion final : public Motion {
  public:
-  StandMotion(std::shared_ptr<const CarriageProfile> carriage, StandGeometry geometry,
-              JitterTrack pitch, JitterTrack vertical);
+  StandMotion(std::shared_ptr<const CarriageProfile> carriage, StandGeometry geometry, JitterTrack pitch,
+              JitterTrack vertical);
   BodyState at(double t) const override;
   const StandGeometry& geometry() const { return g_; }
 

@@ -41,7 +41,7 @@ struct PlatformParams {
   double lift_at_hover_m = 0.004;
   double pitch_rate_rms_at_hover = 0.1;  ///< rad/s, ∝ thrust/hover
   double pitch_f0_hz = 6.0;
-  double vz_rms_at_hover_mps = 0.002;    ///< ∝ thrust/hover
+  double vz_rms_at_hover_mps = 0.002;  ///< ∝ thrust/hover
   double vz_f0_hz = 4.0;
 };
 
@@ -63,7 +63,7 @@ struct PulseParams {
                                          ///< pairs: A→B, B→A, then idle to the pair period
   int odr_div = 2;
   int samples = 340;
-  double interval_s = 0;     ///< between records; 0: record window + kit overhead
+  double interval_s = 0;  ///< between records; 0: record window + kit overhead
   double overhead_s = 1.0e-3;
   double pair_rate_hz = 50;  ///< pairs schedule only
 };
@@ -96,8 +96,8 @@ void read_imu(const JsonReader& r, ImuParams& m);
 /// Parses a scenario; `origin` names it in errors. "surface": "<name>" resolves to
 /// <surfaces_dir>/<name>.json (default <base_dir>/../surfaces); a value containing '/' or ending
 /// in .json is a path relative to base_dir.
-Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin,
-                            const std::string& base_dir, const std::string& surfaces_dir = "");
+Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin, const std::string& base_dir,
+                            const std::string& surfaces_dir = "");
 Scenario load_scenario(const std::string& path);
 
 /// Writes the recording. Returns the number of records written.

@@ -90,7 +90,9 @@ class Crazyflie {
   void update_motors(double now);
   uint32_t toc_crc(bool log) const;
   int find_param(const std::string& g, const std::string& n) const;
-  double param(const std::string& g, const std::string& n) const { return params_[static_cast<std::size_t>(find_param(g, n))].value; }
+  double param(const std::string& g, const std::string& n) const {
+    return params_[static_cast<std::size_t>(find_param(g, n))].value;
+  }
 
   boost::asio::io_context& io_;
   World& world_;

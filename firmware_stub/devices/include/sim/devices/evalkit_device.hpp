@@ -39,16 +39,16 @@ class SimTime {
 };
 
 struct EvalKitFaults {
-  int no_echo_sensor = -1;     ///< this receiver hears nothing but noise
-  int saturate_sensor = -1;    ///< this receiver clips at full scale
+  int no_echo_sensor = -1;   ///< this receiver hears nothing but noise
+  int saturate_sensor = -1;  ///< this receiver clips at full scale
 };
 
 class EvalKitDevice {
  public:
   static constexpr std::size_t kUartBuffer = 16 * 1024;
 
-  EvalKitDevice(boost::asio::io_context& io, World& world, const SimTime& time, IqWorker& worker,
-                std::string link, double baud);
+  EvalKitDevice(boost::asio::io_context& io, World& world, const SimTime& time, IqWorker& worker, std::string link,
+                double baud);
 
   PtyEndpoint& endpoint() { return pty_; }
   EvalKitFaults& faults() { return faults_; }

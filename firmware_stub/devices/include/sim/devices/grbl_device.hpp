@@ -102,11 +102,11 @@ class GrblDevice {
 
   State state_ = State::Idle;
   int hold_sub_ = 0;
-  bool critical_ = false;          // ALARM:1/2: nothing but 0x18 is served
-  bool line_waiting_ok_ = false;   // a line's ok is held (planner full, dwell, sync)
-  bool wait_full_ = false;         // ... because the planner was full
+  bool critical_ = false;             // ALARM:1/2: nothing but 0x18 is served
+  bool line_waiting_ok_ = false;      // a line's ok is held (planner full, dwell, sync)
+  bool wait_full_ = false;            // ... because the planner was full
   std::function<void()> on_drained_;  // runs when the planner has emptied (G4)
-  bool status_deferred_ = false;   // '?' during homing: answered at the end
+  bool status_deferred_ = false;      // '?' during homing: answered at the end
   int wco_counter_ = 0, ov_counter_ = 0;
   double offset_x_ = 0, offset_z_ = 0;  // MPos = p − offset
   std::deque<Block> queue_;
@@ -115,7 +115,7 @@ class GrblDevice {
   uint64_t gen_ = 0;
   // Parser modal state.
   bool absolute_ = true, inches_ = false, rapid_ = true;
-  double feed_ = 0;  // mm/min, 0 = undefined
+  double feed_ = 0;         // mm/min, 0 = undefined
   double px_ = 0, pz_ = 0;  // parser position (machine mm)
   bool homing_fails_ = false;
   std::string pin_fault_;  // axes whose switch is forced closed

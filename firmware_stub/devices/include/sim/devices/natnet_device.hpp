@@ -29,9 +29,9 @@ struct NatNetConfig {
   std::string rigid_body_name = "batdeck";
   std::array<double, 3> marker_offset_m{0, 0, 0.03};  ///< pivot above the CoM, body frame
   double position_noise_m = 0.0002;
-  double latency_s = 0.004;           ///< mid-exposure → transmit
+  double latency_s = 0.004;  ///< mid-exposure → transmit
   double untracked_probability = 0.002;
-  double client_timeout_s = 30;       ///< unicast clients silent this long are dropped
+  double client_timeout_s = 30;  ///< unicast clients silent this long are dropped
 };
 
 class NatNetDevice {

@@ -19,7 +19,10 @@ struct Axes2 {
 struct Piece {
   double t0 = 0, t1 = 0;  ///< valid on [t0, t1)
   Axes2 p0, v0, a;        ///< state at t0 and constant acceleration
-  Axes2 pos(double t) const { const double d = t - t0; return p0 + v0 * d + a * (0.5 * d * d); }
+  Axes2 pos(double t) const {
+    const double d = t - t0;
+    return p0 + v0 * d + a * (0.5 * d * d);
+  }
   Axes2 vel(double t) const { return v0 + a * (t - t0); }
 };
 

@@ -45,21 +45,20 @@ struct SurfaceSpan {
 };
 
 struct WorldConfig {
-  double height_m = 0.56;          ///< sensor height with z = 0 and motors off
-  bool has_z = false;              ///< the Z axis moves the drone up (height = height_m + z)
-  std::string surface = "table";   ///< default surface
+  double height_m = 0.56;         ///< sensor height with z = 0 and motors off
+  bool has_z = false;             ///< the Z axis moves the drone up (height = height_m + z)
+  std::string surface = "table";  ///< default surface
   std::vector<SurfaceSpan> layout;
-  std::string surfaces_dir;        ///< where <name>.json live
+  std::string surfaces_dir;  ///< where <name>.json live
   AirState air;
   AcousticParams acoustics;
   AirflowParams airflow;
   PlatformParams platform;
-  double lift_tau_s = 0.3;         ///< lift follows thrust with this time constant
+  double lift_tau_s = 0.3;                          ///< lift follows thrust with this time constant
   std::map<std::string, DeviceClockParams> clocks;  ///< "stand", "evalkit", "crazyflie", "natnet"
 };
 /// Parses the "world" object of the simulator config; errors name origin and field.
-WorldConfig world_config_from_json(const nlohmann::json& j, const std::string& origin,
-                                   const std::string& base_dir);
+WorldConfig world_config_from_json(const nlohmann::json& j, const std::string& origin, const std::string& base_dir);
 
 /// What really happened at t (for the control channel's "truth" and for tests).
 struct Truth {
@@ -103,7 +102,7 @@ class World {
  private:
   struct Jitter {
     double x = 0, v = 0, t = 0;
-    double gain = 0;  // noise drive, ∝ thrust
+    double gain = 0;                                // noise drive, ∝ thrust
     std::deque<std::pair<double, double>> samples;  // (value, rate) every 1 ms from t_first
     double t_first = 0;
   };

@@ -32,8 +32,8 @@ using cf = std::complex<float>;
 
 enum class Reject : uint8_t {
   kNone = 0,
-  kNoEcho,         ///< no echo above threshold in both records after the gate
-  kSaturated,      ///< a sample in the echo window at full scale
+  kNoEcho,     ///< no echo above threshold in both records after the gate
+  kSaturated,  ///< a sample in the echo window at full scale
   kLowSnr,
   kLowCoherence,
   kIndexMismatch,  ///< magnitude peaks of the two records too far apart
@@ -45,46 +45,46 @@ enum class Reject : uint8_t {
 const char* to_string(Reject r);
 
 struct EchoConfig {
-  double gate_s = 1.0e-3;          ///< skip ringdown, crosstalk and direct path
-  double min_height_m = 0.10;      ///< also gate at 2·h_min/c
+  double gate_s = 1.0e-3;      ///< skip ringdown, crosstalk and direct path
+  double min_height_m = 0.10;  ///< also gate at 2·h_min/c
   double max_height_m = 5.0;
-  double detect_fraction = 0.3;    ///< first local max of |z_AB||z_BA| ≥ this × the record max
-  double window_fraction = 0.25;   ///< W: |z_AB||z_BA| ≥ this × peak
-  double min_snr_db = 10.0;        ///< echo power over the median (noise) power, mean of A and B
-  double max_index_mismatch = 3;   ///< samples between the two records' energy centroids
+  double detect_fraction = 0.3;   ///< first local max of |z_AB||z_BA| ≥ this × the record max
+  double window_fraction = 0.25;  ///< W: |z_AB||z_BA| ≥ this × peak
+  double min_snr_db = 10.0;       ///< echo power over the median (noise) power, mean of A and B
+  double max_index_mismatch = 3;  ///< samples between the two records' energy centroids
   double saturation_lsb = 24500;
 };
 
 struct EstimatorConfig {
   int sensor_a = 0, sensor_b = 1;
   double baseline_m = 0.038;
-  double phase_sign = +1.0;        ///< s in physics.md §1.1; +1 matches batrig's simulator
+  double phase_sign = +1.0;           ///< s in physics.md §1.1; +1 matches batrig's simulator
   double fop_a_hz = 0, fop_b_hz = 0;  ///< 0: from the log header
-  int odr_div = 0;                 ///< 0: from the header's range labels, else 2
+  int odr_div = 0;                    ///< 0: from the header's range labels, else 2
   double temperature_c = 20.0, humidity_pct = 50.0;
   double echo_peak_delay_s = 0.235e-3;  ///< echo peak after arrival (burst + filter), for TOF
   EchoConfig echo;
   double max_speed_mps = 2.0;
   double min_coherence = 0.8;
   bool interleave = true;
-  bool exact_inversion = true;     ///< else the linear formula
-  double calib_static_s = 1.0;     ///< leading static segment for φ0; 0 disables
+  bool exact_inversion = true;                            ///< else the linear formula
+  double calib_static_s = 1.0;                            ///< leading static segment for φ0; 0 disables
   std::optional<double> phi0_batrig_rad, phi0_paper_rad;  ///< fixed calibration instead
   bool gyro_compensation = true;
   double com_above_sensors_m = 0.015;  ///< lever arm: h_CoM = h_echo + this
 };
 
 struct Estimate {
-  uint64_t index = 0;        ///< ordinal of the B→A record in the stream
-  double t_s = 0;            ///< epoch, kit clock
-  double tof_s = 0;          ///< A→B time of flight from the echo peak
-  double height_m = 0;       ///< sensor height from the echo
+  uint64_t index = 0;   ///< ordinal of the B→A record in the stream
+  double t_s = 0;       ///< epoch, kit clock
+  double tof_s = 0;     ///< A→B time of flight from the echo peak
+  double height_m = 0;  ///< sensor height from the echo
   double snr_db = 0;
-  double coherence = 0;      ///< ρ, batrig's quality score (0..1)
-  double v_paper = NAN;      ///< paper method
+  double coherence = 0;  ///< ρ, batrig's quality score (0..1)
+  double v_paper = NAN;  ///< paper method
   Reject paper_reject = Reject::kNone;
-  double v_raw = NAN;        ///< batrig per pair (calibrated, inverted, gyro-compensated)
-  double v = NAN;            ///< batrig after smoothing/fusion (= v_raw until filter.hpp runs)
+  double v_raw = NAN;  ///< batrig per pair (calibrated, inverted, gyro-compensated)
+  double v = NAN;      ///< batrig after smoothing/fusion (= v_raw until filter.hpp runs)
   Reject reject = Reject::kNone;
   bool interleaved = false;
   bool accepted() const { return reject == Reject::kNone; }
@@ -162,8 +162,8 @@ struct EchoWindow {
 };
 /// `first` is the record's first sample index in the full record (windowed readout); the
 /// returned indices are positions in the given vectors.
-EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c,
-                     const EchoConfig& cfg, std::vector<float>& scratch, int first = 0);
+EchoWindow find_echo(const std::vector<cf>& ab, const std::vector<cf>& ba, double fs, double c, const EchoConfig& cfg,
+                     std::vector<float>& scratch, int first = 0);
 
 /// C = Σ_{k∈[lo,hi]} a[k]·conj(b[k]); returns arg C and ρ.
 struct CoherentPhase {

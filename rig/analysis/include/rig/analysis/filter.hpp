@@ -17,11 +17,11 @@ namespace rig::analysis {
 struct FilterConfig {
   bool median3 = false;
   bool kalman = true;
-  double vel_walk_imu = 0.05;     ///< m/s/√s, velocity process noise with the accelerometer
-  double vel_walk_no_imu = 0.6;   ///< m/s/√s, without it (stand accelerations of a few m/s²)
-  double bias_walk = 0.02;        ///< m/s²/√s
-  double meas_floor_mps = 0.02;   ///< measurement σ floor (turbulence, residual calibration)
-  double dv_dphi = 1.41;          ///< (m/s)/rad: c²/(4π·a·f), set from the estimator
+  double vel_walk_imu = 0.05;    ///< m/s/√s, velocity process noise with the accelerometer
+  double vel_walk_no_imu = 0.6;  ///< m/s/√s, without it (stand accelerations of a few m/s²)
+  double bias_walk = 0.02;       ///< m/s²/√s
+  double meas_floor_mps = 0.02;  ///< measurement σ floor (turbulence, residual calibration)
+  double dv_dphi = 1.41;         ///< (m/s)/rad: c²/(4π·a·f), set from the estimator
   double gate_sigma = 4.0;
   int max_consecutive_rejects = 10;
 };

@@ -31,7 +31,7 @@ struct Sample {
 /// there are left out of the metrics.
 Metrics metrics(const std::vector<Sample>& s, const Series& truth, double shift, bool accepted_only,
                 double max_gap_s = 0.1);
-Score score(const std::vector<Sample>& s, const Series& truth, double max_shift_s = 0.05,
-            double step_s = 0.001, double max_gap_s = 0.1);
+Score score(const std::vector<Sample>& s, const Series& truth, double max_shift_s = 0.05, double step_s = 0.001,
+            double max_gap_s = 0.1);
 
 }  // namespace rig::analysis

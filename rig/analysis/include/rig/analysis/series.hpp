@@ -39,8 +39,7 @@ CsvTable read_csv(const std::string& path);
 CsvTable read_csv(std::istream& in, const std::string& origin);
 
 /// Series of `value_column` against `time_column` from a CSV file (rows must be time-ordered).
-Series load_series(const std::string& path, const std::string& time_column,
-                   const std::string& value_column);
+Series load_series(const std::string& path, const std::string& time_column, const std::string& value_column);
 Series series_from(const CsvTable& t, const std::string& origin, const std::string& time_column,
                    const std::string& value_column);
 

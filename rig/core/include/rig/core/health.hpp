@@ -16,18 +16,25 @@ struct Health {
 
 inline const char* to_string(Lifecycle l) {
   switch (l) {
-    case Lifecycle::kUnconfigured: return "unconfigured";
-    case Lifecycle::kInactive: return "inactive";
-    case Lifecycle::kActive: return "active";
-    case Lifecycle::kFinalized: return "finalized";
+    case Lifecycle::kUnconfigured:
+      return "unconfigured";
+    case Lifecycle::kInactive:
+      return "inactive";
+    case Lifecycle::kActive:
+      return "active";
+    case Lifecycle::kFinalized:
+      return "finalized";
   }
   return "?";
 }
 inline const char* to_string(HealthLevel h) {
   switch (h) {
-    case HealthLevel::kOk: return "ok";
-    case HealthLevel::kDegraded: return "degraded";
-    case HealthLevel::kFaulted: return "faulted";
+    case HealthLevel::kOk:
+      return "ok";
+    case HealthLevel::kDegraded:
+      return "degraded";
+    case HealthLevel::kFaulted:
+      return "faulted";
   }
   return "?";
 }

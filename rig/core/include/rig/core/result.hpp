@@ -23,13 +23,20 @@ enum class Errc { kTimeout, kTransient, kRejected, kPermanent, kDisconnected, kI
 
 inline const char* to_string(Errc e) {
   switch (e) {
-    case Errc::kTimeout: return "timeout";
-    case Errc::kTransient: return "transient";
-    case Errc::kRejected: return "rejected";
-    case Errc::kPermanent: return "permanent";
-    case Errc::kDisconnected: return "disconnected";
-    case Errc::kInvalidArgument: return "invalid_argument";
-    case Errc::kCancelled: return "cancelled";
+    case Errc::kTimeout:
+      return "timeout";
+    case Errc::kTransient:
+      return "transient";
+    case Errc::kRejected:
+      return "rejected";
+    case Errc::kPermanent:
+      return "permanent";
+    case Errc::kDisconnected:
+      return "disconnected";
+    case Errc::kInvalidArgument:
+      return "invalid_argument";
+    case Errc::kCancelled:
+      return "cancelled";
   }
   return "?";
 }
@@ -43,8 +50,8 @@ struct Error {
 template <class T>
 class Result {
  public:
-  Result(T v) : v_(std::move(v)) {}           // NOLINT(google-explicit-constructor)
-  Result(Error e) : v_(std::move(e)) {}       // NOLINT(google-explicit-constructor)
+  Result(T v) : v_(std::move(v)) {}      // NOLINT(google-explicit-constructor)
+  Result(Error e) : v_(std::move(e)) {}  // NOLINT(google-explicit-constructor)
   bool ok() const { return v_.index() == 0; }
   explicit operator bool() const { return ok(); }
   const T& value() const& {
@@ -68,6 +75,8 @@ class Result {
 
 struct Done {};  ///< the value of a successful operation that returns nothing
 using Status = Result<Done>;
-inline Status ok_status() { return Done{}; }
+inline Status ok_status() {
+  return Done{};
+}
 
 }  // namespace rig

@@ -7,8 +7,8 @@
 // created within the firmware's 26-byte limit and stream into a sink with the drone's 24-bit ms
 // timestamp unwrapped. Motor safety: from connect on, RPYT setpoints (thrust 0 until spin())
 // and the firmware's e-stop watchdog go out at 20 Hz, so the link and its log blocks stay alive
-// and if this process dies the drone locks within 1 s; estop() locks it at once. Requests are matched by port/channel/command, have
-// a timeout, and idempotent ones are retried (UDP drops). Threading: I/O thread only.
+// and if this process dies the drone locks within 1 s; estop() locks it at once. Requests are matched by
+// port/channel/command, have a timeout, and idempotent ones are retried (UDP drops). Threading: I/O thread only.
 
 #include <deque>
 #include <functional>
@@ -30,7 +30,7 @@ namespace rig::devices {
 
 struct TelemetrySample {
   uint8_t block = 0;
-  double t_drone_s = 0;   ///< drone clock, 24-bit ms timestamp unwrapped
+  double t_drone_s = 0;  ///< drone clock, 24-bit ms timestamp unwrapped
   double host_time_s = 0;
   std::vector<std::pair<std::string, double>> values;  ///< "group.name" → value
 };

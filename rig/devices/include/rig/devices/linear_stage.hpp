@@ -17,12 +17,12 @@
 namespace rig::devices {
 
 struct StageState {
-  std::string state;        ///< Idle, Run, Hold, Jog, Alarm, Home, Check, Door, Sleep, or "" before the first report
+  std::string state;  ///< Idle, Run, Hold, Jog, Alarm, Home, Check, Door, Sleep, or "" before the first report
   int substate = -1;
   double x_mm = 0, z_mm = 0;
   double feed_mm_min = 0;
-  std::string pins;         ///< limit switches seen closed
-  double stamp_s = 0;       ///< host time of the report (steady clock seconds)
+  std::string pins;    ///< limit switches seen closed
+  double stamp_s = 0;  ///< host time of the report (steady clock seconds)
 };
 
 struct StageLimits {

@@ -25,8 +25,8 @@ namespace rig::devices {
 
 struct MocapSample {
   int32_t frame = 0;
-  double t_exposure_s = 0;   ///< server clock: mid-exposure ticks / clock rate
-  double host_time_s = 0;    ///< steady-clock arrival on the host
+  double t_exposure_s = 0;  ///< server clock: mid-exposure ticks / clock rate
+  double host_time_s = 0;   ///< steady-clock arrival on the host
   bool tracked = false;
   std::array<double, 3> pos{};   ///< rig frame [m]
   std::array<double, 4> quat{};  ///< Motive qx, qy, qz, qw

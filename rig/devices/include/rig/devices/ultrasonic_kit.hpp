@@ -26,9 +26,9 @@ namespace rig::devices {
 
 struct KitRecord {
   protocols::RsRecord record;
-  int first_sample = 0;     ///< index of record.iq[0] in the full record (readout window)
-  uint64_t time_us = 0;     ///< exact kit time in binary mode; from the float32 field in text mode
-  double host_time_s = 0;   ///< steady-clock arrival time on the host
+  int first_sample = 0;    ///< index of record.iq[0] in the full record (readout window)
+  uint64_t time_us = 0;    ///< exact kit time in binary mode; from the float32 field in text mode
+  double host_time_s = 0;  ///< steady-clock arrival time on the host
 };
 
 struct KitSettings {

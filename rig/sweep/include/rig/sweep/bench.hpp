@@ -18,14 +18,14 @@ namespace rig::sweep {
 struct StandBench {
   transport::PortSpec port;
   unsigned baud = 115200;
-  double x_min_mm = -800, x_max_mm = 0;   ///< soft limits rigd enforces (inside Grbl's own)
+  double x_min_mm = -800, x_max_mm = 0;  ///< soft limits rigd enforces (inside Grbl's own)
   bool has_z = false;
   double z_min_mm = -400, z_max_mm = 0;
-  double z_mm_per_m = 1000;               ///< Z axis: machine mm per metre of height
-  double height_at_z_min_m = 0.56;        ///< sensor height at z_min (with Z), or the fixed height
+  double z_mm_per_m = 1000;         ///< Z axis: machine mm per metre of height
+  double height_at_z_min_m = 0.56;  ///< sensor height at z_min (with Z), or the fixed height
   double max_speed_mps = 1.5, accel_mps2 = 2.0;
-  double rail_centre_mm = -400;           ///< machine X of the rail centre (world x = 0)
-  std::string home = "home";              ///< home | unlock (stands without switches)
+  double rail_centre_mm = -400;  ///< machine X of the rail centre (world x = 0)
+  std::string home = "home";     ///< home | unlock (stands without switches)
 };
 
 struct KitBench {
@@ -50,7 +50,7 @@ struct DroneBench {
 struct Bench {
   std::string id, description, origin;
   bool simulated = false;
-  std::string sim_config;   ///< rig-sim config when simulated (the simulated operator's control socket comes from READY)
+  std::string sim_config;  ///< rig-sim config when simulated (the simulated operator's control socket comes from READY)
   std::string database = "batrig.sqlite";
   StandBench stand;
   KitBench kit;

@@ -29,9 +29,9 @@ struct PointSpec {
 
 struct Profile {
   double x_from_mm = -600, x_to_mm = -200;  ///< machine X of the two ends
-  int legs = 4;                              ///< one leg = one pass from end to end
-  double settle_s = 1.0;                     ///< motors spun up, before recording
-  double static_s = 1.0;                     ///< recorded at rest first (zero-velocity calibration)
+  int legs = 4;                             ///< one leg = one pass from end to end
+  double settle_s = 1.0;                    ///< motors spun up, before recording
+  double static_s = 1.0;                    ///< recorded at rest first (zero-velocity calibration)
 };
 
 struct PulseSpec {

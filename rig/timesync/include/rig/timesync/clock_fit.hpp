@@ -14,8 +14,8 @@
 namespace rig::timesync {
 
 struct ClockFit {
-  double offset_s = 0;     ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
-  double drift = 0;        ///< fractional rate error (ppm × 1e-6)
+  double offset_s = 0;  ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
+  double drift = 0;     ///< fractional rate error (ppm × 1e-6)
   double residual_rms_s = 0, residual_max_s = 0;
   std::size_t n = 0;
   bool poor = true;
