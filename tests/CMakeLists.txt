@@ -17,7 +17,9 @@ function(rig_add_test name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
-  catch_discover_tests(${name} PROPERTIES TIMEOUT 60 LABELS "${ARG_LABELS}")
+  # --warn NoTests: a ctest entry whose filter matches no test case fails instead of passing
+  # silently (a ';' in a test name once split four cases into filters that ran nothing).
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 60 LABELS "${ARG_LABELS}")
 endfunction()
 
 rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocols)
@@ -33,7 +35,7 @@ rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
 
 # Integration: rig-sim as a process, devices over their real transports.
-add_library(rig_test_sim STATIC support/sim_process.cpp)
+add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp)
 target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings)
 target_compile_definitions(rig_test_sim PRIVATE RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 function(rig_add_integration_test name)

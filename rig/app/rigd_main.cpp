@@ -87,6 +87,23 @@ std::pair<std::string, uint16_t> host_port(const std::string& s) {
   return {h, static_cast<uint16_t>(std::stoi(s.substr(p + 1)))};
 }
 
+// Reconnect policy for a device that dropped out: retry with backoff (0.25 s doubling to 2 s) for
+// up to kReconnectWindowS, so a replug or a device reboot between points costs one point, not
+// the rest of the sweep. An abort or e-stop ends the wait.
+constexpr double kReconnectWindowS = 10;
+template <class Connect>
+asio::awaitable<Status> reconnect(Rig& r, const char* device, Connect connect) {
+  double waited = 0;
+  for (double step = 0.25;; step = std::min(2.0, step * 2)) {
+    const Status k = co_await app::await_status(connect);
+    if (k || r.abort || waited >= kReconnectWindowS) co_return k;
+    if (waited == 0)
+      std::fprintf(stderr, "  %s: %s; retrying for %.0f s\n", device, k.error().what().c_str(), kReconnectWindowS);
+    co_await app::sleep_for(step);
+    waited += step;
+  }
+}
+
 asio::awaitable<Status> changeover(Rig& r, const sweep::Changeover& c, const sweep::PointSpec& p) {
   for (const auto& a : c.actions) std::printf("  changeover: %s\n", a.c_str());
   if (r.bench.simulated) {
@@ -310,14 +327,14 @@ asio::awaitable<void> run_sweep(Rig& r) {
       }
       // Reconnect what dropped out since the last point (reconnect policy: once per point).
       if (r.kit->lifecycle() == Lifecycle::kUnconfigured) {
-        const Status k = co_await app::await_status([&](auto d) { r.kit->connect(d); });
+        const Status k = co_await reconnect(r, "evalkit", [&](auto d) { r.kit->connect(d); });
         app::log_event(*r.writer, r.run.id, "fault", "rigd",
                        {{"device", "evalkit"}, {"reconnect", k ? "ok" : k.error().what()}});
       }
       if (r.stand->lifecycle() != Lifecycle::kActive) {
         Status k = ok_status();
         if (r.stand->lifecycle() == Lifecycle::kUnconfigured)
-          k = co_await app::await_status([&](auto d) { r.stand->connect(d); });
+          k = co_await reconnect(r, "stand", [&](auto d) { r.stand->connect(d); });
         if (k)
           k = co_await app::await_status(
               [&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); });

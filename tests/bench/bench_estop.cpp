@@ -4,51 +4,23 @@
 // (control round trips of well under a millisecond) for: motors at zero thrust, the stand in feed
 // hold (GRBL's "Hold" state: deceleration has begun), and the carriage at rest. The stop is timed
 // from just before the request is written; the figures include rigd's reply path.
-#include <poll.h>
-#include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "child_process.hpp"
 #include "sim_process.hpp"
 
 namespace {
 using Clock = std::chrono::steady_clock;
-
-struct Rigd {
-  int pid = -1, fd = -1;
-  std::string text;
-  bool read_until(const std::string& needle, double timeout_s) {
-    const auto until =
-        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout_s));
-    char buf[4096];
-    while (text.find(needle) == std::string::npos) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
-      if (left <= 0) return false;
-      pollfd f{fd, POLLIN, 0};
-      if (::poll(&f, 1, static_cast<int>(left)) <= 0) continue;
-      const ssize_t n = ::read(fd, buf, sizeof buf);
-      if (n <= 0) return false;
-      text.append(buf, static_cast<std::size_t>(n));
-    }
-    return true;
-  }
-  ~Rigd() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      ::waitpid(pid, nullptr, 0);
-    }
-    if (fd >= 0) ::close(fd);
-  }
-};
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -64,21 +36,9 @@ std::optional<Trial> trial(const std::string& dir, int k) {
   // rig-sim runs on its own (rigd attaches): rigd exits after an e-stop, the carriage keeps
   // decelerating, and the simulator must stay up to show it.
   rig::test::SimProcess simp(src + "/fixtures/sim.json", static_cast<uint64_t>(k + 1));
-  int p[2];
-  if (::pipe(p) != 0) return std::nullopt;
-  Rigd d;
-  d.pid = ::fork();
-  if (d.pid == 0) {
-    ::dup2(p[1], 1);
-    ::dup2(p[1], 2);
-    ::execl((bin + "/rigd").c_str(), "rigd", "--bench", (src + "/fixtures/bench-sim.json").c_str(), "--run",
-            (src + "/fixtures/sweeps/demo.json").c_str(), "--db", (dir + "/e" + std::to_string(k) + ".sqlite").c_str(),
-            "--control", sock.c_str(), "--attach", (simp.path("run_dir") + "/ready.json").c_str(),
-            static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  ::close(p[1]);
-  d.fd = p[0];
+  rig::test::ChildProcess d({bin + "/rigd", "--bench", src + "/fixtures/bench-sim.json", "--run",
+                             src + "/fixtures/sweeps/demo.json", "--db", dir + "/e" + std::to_string(k) + ".sqlite",
+                             "--control", sock, "--attach", simp.path("run_dir") + "/ready.json"});
   if (!d.read_until("point 1/", 60)) return std::nullopt;
   const std::string sim = simp.path("control");
   auto truth = [&] { return rig::test::control(sim, {{"cmd", "truth"}}); };

@@ -89,7 +89,7 @@ TEST_CASE("Grbl driver: an alarm mid-move fails it and faults the device") {
   CHECK(stand.lifecycle() == Lifecycle::kInactive);
 }
 
-TEST_CASE("Grbl driver: a stalled controller times out; a vanished port is Disconnected") {
+TEST_CASE("Grbl driver: a stalled controller times out, a vanished port is Disconnected") {
   test::SimProcess sim(kConfig);
   Harness h;
   auto cfg = config(sim);

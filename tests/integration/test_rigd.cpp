@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "child_process.hpp"
 #include "rig/storage/store.hpp"
 #include "sim_process.hpp"
 
@@ -19,54 +20,7 @@ namespace {
 
 const std::string kSrc = RIG_SOURCE_DIR;
 
-struct Proc {
-  int pid = -1, out = -1;
-  std::string text;
-  Proc(std::vector<std::string> args) {
-    int p[2];
-    REQUIRE(::pipe(p) == 0);
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(p[1], 1);
-      ::dup2(p[1], 2);
-      ::close(p[0]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    ::close(p[1]);
-    out = p[0];
-  }
-  ~Proc() {
-    if (pid > 0) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, nullptr, 0);
-    }
-    ::close(out);
-  }
-  /// Reads output until `needle` appears (or the process ends); returns whether it appeared.
-  bool read_until(const std::string& needle, int deadline_s = 120) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(deadline_s);
-    char buf[4096];
-    while (text.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
-      pollfd f{out, POLLIN, 0};
-      if (::poll(&f, 1, 200) <= 0) continue;
-      const ssize_t n = ::read(out, buf, sizeof buf);
-      if (n <= 0) break;
-      text.append(buf, static_cast<std::size_t>(n));
-    }
-    return text.find(needle) != std::string::npos;
-  }
-  int wait() {
-    read_until("\x01never\x01");
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    pid = -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  }
-};
+using Proc = rig::test::ChildProcess;
 
 std::string temp_db() {
   char t[] = "/tmp/rigd-test-XXXXXX";
@@ -98,7 +52,7 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   const std::string db = temp_db();
   Proc p(rigd("--run", db));
   const int code = p.wait();
-  INFO(p.text);
+  INFO(p.text());
   CHECK(code == 0);
   CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 4);
   for (const char* t : {"pulses", "estimates", "mocap", "telemetry", "metrics", "alignment", "events"}) {
@@ -121,7 +75,7 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   CHECK(mse("batrig", "table") < mse("flow", "table"));
   CHECK(mse("flow", "carpet") < mse("flow", "table"));
   CHECK(mse("paper", "carpet") > mse("paper", "table"));
-  CHECK_THAT(p.text, Catch::Contains("MSE (m/s)^2 per method and surface"));
+  CHECK_THAT(p.text(), Catch::Contains("MSE (m/s)^2 per method and surface"));
   // Time alignment against known truth: the simulated kit clock runs 40 ppm fast, so host time
   // per kit second is 40 ppm short. The tracker accumulates over the run: by the last point the
   // fit spans ~15 s of kit time.
@@ -145,13 +99,13 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
     }
     REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
     committed_pulses = count(db, "SELECT COUNT(*) FROM pulses");
-    ::kill(p.pid, SIGKILL);
+    ::kill(p.pid(), SIGKILL);
   }
   Proc r(rigd("--resume", db));
   const int code = r.wait();
-  INFO(r.text);
+  INFO(r.text());
   CHECK(code == 0);
-  CHECK_THAT(r.text, Catch::Contains("resumed: 1 points already committed"));
+  CHECK_THAT(r.text(), Catch::Contains("resumed: 1 points already committed"));
   CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 4);
   CHECK(count(db, "SELECT resumed FROM runs") == 1);
   CHECK(count(db, "SELECT COUNT(*) FROM pulses WHERE point_id = (SELECT MIN(id) FROM points)") <= committed_pulses);
@@ -175,7 +129,7 @@ TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops 
   while (std::chrono::steady_clock::now() < until && thrust() < 0.5) {  // control round trips
   }
   REQUIRE(thrust() > 0.5);
-  ::kill(p.pid, SIGKILL);
+  ::kill(p.pid(), SIGKILL);
   const auto t_kill = std::chrono::steady_clock::now();
   until = t_kill + std::chrono::seconds(5);
   while (std::chrono::steady_clock::now() < until && thrust() > 0) {

@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "child_process.hpp"
 #include "rig/storage/store.hpp"
 #include "sim_process.hpp"
 
@@ -30,68 +31,25 @@ std::pair<int, std::string> run(const std::string& cmd) {
 }
 
 struct Rigd {
-  int pid = -1, out = -1;
-  std::string text, sock;
+  std::string sock;
+  std::unique_ptr<rig::test::ChildProcess> proc;
+  const std::string& text() const { return proc->text(); }
   explicit Rigd(const std::string& db) {
     char t[] = "/tmp/rigd-ctl-XXXXXX";
     REQUIRE(::mkdtemp(t));
     sock = std::string(t) + "/rigd.sock";
-    int p[2];
-    REQUIRE(::pipe(p) == 0);
-    pid = ::fork();
-    if (pid == 0) {
-      ::dup2(p[1], 1);
-      ::dup2(p[1], 2);
-      std::vector<std::string> a = {RIG_BIN_DIR "/rigd",
-                                    "--bench",
-                                    kSrc + "/fixtures/bench-sim.json",
-                                    "--run",
-                                    kSrc + "/fixtures/sweeps/demo.json",
-                                    "--db",
-                                    db,
-                                    "--control",
-                                    sock};
-      std::vector<char*> argv;
-      for (auto& x : a) argv.push_back(x.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    ::close(p[1]);
-    out = p[0];
+    proc = std::make_unique<rig::test::ChildProcess>(
+        std::vector<std::string>{RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
+                                 kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--control", sock});
   }
-  ~Rigd() {
-    if (pid > 0) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, nullptr, 0);
-    }
-    ::close(out);
-  }
-  bool read_until(const std::string& needle, int deadline_s = 60) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(deadline_s);
-    char buf[4096];
-    while (text.find(needle) == std::string::npos && std::chrono::steady_clock::now() < end) {
-      pollfd f{out, POLLIN, 0};
-      if (::poll(&f, 1, 200) <= 0) continue;
-      const ssize_t n = ::read(out, buf, sizeof buf);
-      if (n <= 0) break;
-      text.append(buf, static_cast<std::size_t>(n));
-    }
-    return text.find(needle) != std::string::npos;
-  }
+  bool read_until(const std::string& needle, int deadline_s = 60) { return proc->read_until(needle, deadline_s); }
   nlohmann::json ctl(const std::string& cmd) {
     const auto [code, o] = run(std::string(RIG_BIN_DIR) + "/rigctl --socket " + sock + " " + cmd);
     auto j = nlohmann::json::parse(o, nullptr, false);
     if (j.is_discarded()) j = {{"ok", false}, {"raw", o}, {"code", code}};
     return j;
   }
-  int wait() {
-    read_until("\x01never\x01", 120);
-    int st = 0;
-    ::waitpid(pid, &st, 0);
-    pid = -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  }
+  int wait() { return proc->wait(120); }
 };
 
 std::string tmpdb() {
@@ -102,7 +60,7 @@ std::string tmpdb() {
 
 }  // namespace
 
-TEST_CASE("rigctl status, pause between points, resume; bad commands refused") {
+TEST_CASE("rigctl status, pause between points, resume, bad commands refused") {
   Rigd d(tmpdb());
   REQUIRE(d.read_until("point 1/4"));
   auto st = d.ctl("status");
@@ -120,15 +78,15 @@ TEST_CASE("rigctl status, pause between points, resume; bad commands refused") {
   CHECK_FALSE(d.ctl("fly")["ok"]);
   CHECK_FALSE(d.ctl("confirm bob")["ok"]);  // nothing is waiting for a confirmation
   CHECK(d.wait() == 0);
-  CHECK_THAT(d.text, Catch::Contains("point 4/4"));
+  CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
 }
 
 TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it resumable") {
   Rigd d(tmpdb());
   REQUIRE(d.read_until("point 1/4"));
-  const auto p = d.text.find("control ");
+  const auto p = d.text().find("control ");
   REQUIRE(p != std::string::npos);
-  const std::string sim_ctl = d.text.substr(p + 8, d.text.find(')', p) - p - 8);
+  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
   // Wait until the motors run (thrust reaches the point's 0.6), then e-stop.
   auto thrust = [&] { return rig::test::control(sim_ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
   auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
@@ -145,20 +103,20 @@ TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it re
   CHECK(d.wait() != 0);
 }
 
-TEST_CASE("a device that vanishes mid-point fails that point with the reason; the sweep goes on") {
+TEST_CASE("a device that vanishes mid-point fails that point with the reason, the sweep goes on") {
   const std::string db = tmpdb();
   Rigd d(db);
   REQUIRE(d.read_until("point 2/4"));
-  const auto p = d.text.find("control ");
-  const std::string sim_ctl = d.text.substr(p + 8, d.text.find(')', p) - p - 8);
+  const auto p = d.text().find("control ");
+  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "drop"}})["ok"]);
   REQUIRE(d.read_until("point failed"));
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "reconnect"}})["ok"]);
   const int code = d.wait();
-  INFO(d.text);
+  INFO(d.text());
   CHECK(code == 1);  // some point failed (demo policy: skip)
-  CHECK_THAT(d.text, Catch::Contains("evalkit"));
-  CHECK_THAT(d.text, Catch::Contains("point 4/4"));
+  CHECK_THAT(d.text(), Catch::Contains("evalkit"));
+  CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
   auto conn = rig::storage::Db::open(db, true);
   REQUIRE(conn);
   int failed = 0, done = 0;

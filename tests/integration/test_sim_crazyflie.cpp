@@ -143,7 +143,7 @@ TEST_CASE("cflib's connect sequence: scan, TOCs, every param read with exact val
   CHECK(hex(l.request(bytes({0x2C, 0x02, 0xFF, 0x7F}), 0x20)) == "20 02");
 }
 
-TEST_CASE("motorPowerSet drives the world's thrust; read-only params get no reply") {
+TEST_CASE("motorPowerSet drives the world's thrust, read-only params get no reply") {
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
   auto [log, param] = connect(l);
@@ -223,7 +223,7 @@ TEST_CASE("optical flow quality follows the surface: poor on the table, good on 
   CHECK(carpet > 100);
 }
 
-TEST_CASE("link loss deletes log blocks; the e-stop watchdog locks but motorPowerSet bypasses it") {
+TEST_CASE("link loss deletes log blocks, the e-stop watchdog locks but motorPowerSet bypasses it") {
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
   auto [log, param] = connect(l);

@@ -82,7 +82,7 @@ TEST_CASE("kit saturation and a manual height change are seen in the records") {
   CHECK_FALSE(control(sim.path("control"), {{"cmd", "height"}})["ok"]);
 }
 
-TEST_CASE("mocap goes silent and resumes; the Crazyflie serial link drops") {
+TEST_CASE("mocap goes silent and resumes, the Crazyflie serial link drops") {
   rig::test::SimProcess sim(kConfig);
   const std::string hp = sim.path("natnet");
   const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);

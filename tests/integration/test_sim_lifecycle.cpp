@@ -52,7 +52,7 @@ TEST_CASE("READY lists every endpoint, ready.json matches, SIGTERM shuts down cl
   CHECK(sim.stop() == 0);
 }
 
-TEST_CASE("the same seed gives the same records; another seed does not") {
+TEST_CASE("the same seed gives the same records, another seed does not") {
   std::vector<ek::BinaryRecord> a, b, c;
   {
     rig::test::SimProcess s(kConfig, 5);

@@ -142,7 +142,7 @@ TEST_CASE("LF-only and CRLF line ends are both accepted") {
   CHECK(parse_all(lf).records == parse_all(raw).records);
 }
 
-TEST_CASE("malformed lines give an error with line number and reason; good lines are kept") {
+TEST_CASE("malformed lines give an error with line number and reason, good lines are kept") {
   std::string raw = slurp("redswallow_tdk.rslog");
   const auto first_chlog = raw.find("chlog");
   std::string bad = raw.substr(0, first_chlog);

@@ -66,7 +66,7 @@ TEST_CASE("the schema is created at the current version and a newer one is refus
   std::filesystem::remove(path);
 }
 
-TEST_CASE("readers see committed points while the writer works; a killed writer loses only its open point") {
+TEST_CASE("readers see committed points while the writer works, a killed writer loses only its open point") {
   const TempDb tmp;
   const std::string& path = tmp.path;
   {
