@@ -204,6 +204,8 @@ int main(int argc, char** argv) {
                 const std::string axis = req.contains("axis") ? str_field(req, "axis") : "X";
                 if (axis != "X" && axis != "Z") throw std::runtime_error("field 'axis' must be X or Z");
                 stand.trip_limit(axis[0]);
+              } else if (kind == "limit-clear") {
+                stand.clear_limits();
               } else if (kind == "homing-fail") {
                 stand.fail_next_homing();
               } else if (kind == "stall") {

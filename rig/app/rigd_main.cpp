@@ -333,8 +333,12 @@ asio::awaitable<void> run_sweep(Rig& r) {
       }
       if (r.stand->lifecycle() != Lifecycle::kActive) {
         Status k = ok_status();
+        // A critical alarm (hard or soft limit) ignores everything until a soft reset; connect
+        // resets too. Then home or unlock as the bench says.
         if (r.stand->lifecycle() == Lifecycle::kUnconfigured)
           k = co_await reconnect(r, "stand", [&](auto d) { r.stand->connect(d); });
+        else
+          k = co_await app::await_status([&](auto d) { r.stand->reset(d); });
         if (k)
           k = co_await app::await_status(
               [&](auto d) { r.bench.stand.home == "home" ? r.stand->home(d) : r.stand->unlock(d); });
@@ -353,6 +357,14 @@ asio::awaitable<void> run_sweep(Rig& r) {
         app::log_event(*r.writer, r.run.id, "fault", "rigd", {{"point", p.index}, {"error", s.error().what()}});
         r.exit_code = std::max(r.exit_code, 1);
         if (r.sweep.on_fault == sweep::FaultPolicy::kAbort) break;
+        if (r.sweep.on_fault == sweep::FaultPolicy::kPause) {
+          if (!r.use_control) {  // nobody could resume this process: stop; the run stays resumable
+            std::fprintf(stderr, "  paused after the fault (on_fault: pause): rigd --resume continues the run\n");
+            break;
+          }
+          std::fprintf(stderr, "  paused after the fault (on_fault: pause): rigctl resume continues, abort ends\n");
+          r.paused = true;
+        }
         continue;
       }
       const app::PointAnalysis a = app::analyse(rec, r.sweep, r.bench);

@@ -8,6 +8,8 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 #include <thread>
 
@@ -34,13 +36,13 @@ struct Rigd {
   std::string sock;
   std::unique_ptr<rig::test::ChildProcess> proc;
   const std::string& text() const { return proc->text(); }
-  explicit Rigd(const std::string& db) {
+  explicit Rigd(const std::string& db, const std::string& sweep = kSrc + "/fixtures/sweeps/demo.json") {
     char t[] = "/tmp/rigd-ctl-XXXXXX";
     REQUIRE(::mkdtemp(t));
     sock = std::string(t) + "/rigd.sock";
     proc = std::make_unique<rig::test::ChildProcess>(
-        std::vector<std::string>{RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
-                                 kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--control", sock});
+        std::vector<std::string>{RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run", sweep,
+                                 "--db", db, "--control", sock});
   }
   bool read_until(const std::string& needle, int deadline_s = 60) { return proc->read_until(needle, deadline_s); }
   nlohmann::json ctl(const std::string& cmd) {
@@ -131,4 +133,45 @@ TEST_CASE("a device that vanishes mid-point fails that point with the reason, th
   CHECK(failed >= 1);
   CHECK(done >= 2);  // points before and after the failure were recorded
   CHECK_THAT(reason, Catch::Contains("evalkit"));
+}
+
+TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resume, then recovers the stand") {
+  // The demo sweep with the pause policy.
+  nlohmann::json sw;
+  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+  sw["on_fault"] = "pause";
+  const std::string db = tmpdb();
+  const std::string sweep = std::filesystem::path(db).parent_path() / "pause.json";
+  std::ofstream(sweep) << sw.dump();
+  Rigd d(db, sweep);
+  REQUIRE(d.read_until("point 2/4"));
+  const auto p = d.text().find("control ");
+  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}})["ok"]);
+  REQUIRE(d.read_until("paused after the fault"));
+  CHECK(d.ctl("status")["state"] == "paused");  // it waits: no motion, no next point
+  CHECK(d.text().find("point 3/4") == std::string::npos);
+  // The technician frees the switch and resumes; rigd resets and re-homes the stand.
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit-clear"}})["ok"]);
+  CHECK(d.ctl("resume")["ok"]);
+  const bool finished = d.read_until("results in", 45);
+  INFO(d.text());
+  REQUIRE(finished);
+  const int code = d.wait();
+  CHECK(code == 1);
+  CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
+  auto conn = rig::storage::Db::open(db, true);
+  REQUIRE(conn);
+  std::string reason;
+  int done = 0;
+  (*conn)->query("SELECT status, reason FROM points ORDER BY id", [&](const auto& r) {
+    if (*r[0] == "failed") reason = r[1].value_or("");
+    if (*r[0] == "done") ++done;
+  });
+  CHECK_THAT(reason, Catch::Contains("ALARM:1") || Catch::Contains("limit"));
+  CHECK(done == 3);
+  int paused = 0;
+  (*conn)->query("SELECT COUNT(*) FROM events WHERE detail_json LIKE '%\"paused\"%'",
+                 [&](const auto& r) { paused = std::stoi(*r[0]); });
+  CHECK(paused == 1);
 }

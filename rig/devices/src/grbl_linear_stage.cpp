@@ -187,7 +187,8 @@ void GrblLinearStage::unlock(Done done) {
 void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Done done) {
   const auto& L = cfg_.limits;
   if (lifecycle_ != Lifecycle::kActive) {
-    return done(Error{Errc::kInvalidArgument, "stand: not active (home or unlock first)"});
+    return done(Error{Errc::kInvalidArgument, health_.reason.empty() ? "stand: not active (home or unlock first)"
+                                                                     : "stand: not active: " + health_.reason});
   }
   if (!(x >= L.x_min_mm && x <= L.x_max_mm)) {
     return done(Error{Errc::kInvalidArgument, "stand: X " + num(x) + " mm is outside the soft limits [" +

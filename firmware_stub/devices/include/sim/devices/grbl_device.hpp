@@ -48,6 +48,8 @@ class GrblDevice {
   PtyEndpoint& endpoint() { return pty_; }
   /// Fault: a limit switch closes (axis 'X' or 'Z'); with $21=1 that is ALARM:1.
   void trip_limit(char axis);
+  /// Releases switches stuck by trip_limit (the technician freed the carriage or the wiring).
+  void clear_limits() { pin_fault_.clear(); }
   /// Fault: the next homing cycle does not find its switch (ALARM:9).
   void fail_next_homing() { homing_fails_ = true; }
   /// Fault: garbage bytes on the line.
