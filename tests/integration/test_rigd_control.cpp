@@ -105,19 +105,20 @@ TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it re
   CHECK(d.wait() != 0);
 }
 
-TEST_CASE("a device that vanishes mid-point fails that point with the reason, the sweep goes on") {
+// Injects `fault` on `device` once point 2 runs, undoes it with `recover` once that point has
+// failed; the demo policy (skip) goes on. Returns the failed point's stored reason.
+std::string fault_mid_point(const std::string& device, const std::string& fault, const std::string& recover) {
   const std::string db = tmpdb();
   Rigd d(db);
   REQUIRE(d.read_until("point 2/4"));
   const auto p = d.text().find("control ");
   const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
-  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "drop"}})["ok"]);
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", fault}})["ok"]);
   REQUIRE(d.read_until("point failed"));
-  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "reconnect"}})["ok"]);
+  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", recover}})["ok"]);
   const int code = d.wait();
   INFO(d.text());
   CHECK(code == 1);  // some point failed (demo policy: skip)
-  CHECK_THAT(d.text(), Catch::Contains("evalkit"));
   CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
   auto conn = rig::storage::Db::open(db, true);
   REQUIRE(conn);
@@ -132,7 +133,15 @@ TEST_CASE("a device that vanishes mid-point fails that point with the reason, th
   });
   CHECK(failed >= 1);
   CHECK(done >= 2);  // points before and after the failure were recorded
-  CHECK_THAT(reason, Catch::Contains("evalkit"));
+  return reason;
+}
+
+TEST_CASE("a kit that vanishes mid-point fails that point with the reason, the sweep goes on") {
+  CHECK_THAT(fault_mid_point("evalkit", "drop", "reconnect"), Catch::Contains("evalkit"));
+}
+
+TEST_CASE("mocap that goes silent fails the point (no ground truth), the sweep goes on when it returns") {
+  CHECK_THAT(fault_mid_point("natnet", "silent", "resume"), Catch::Contains("mocap"));
 }
 
 TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resume, then recovers the stand") {

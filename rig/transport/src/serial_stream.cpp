@@ -38,12 +38,13 @@ void SerialStream::start(OnData on_data, OnError on_error) {
 
 void SerialStream::read_loop() {
   if (!is_open()) return;
-  port_->async_read_some(asio::buffer(buf_), [this, alive = alive_](boost::system::error_code ec, std::size_t n) {
-    if (!*alive) return;
-    if (ec) return fail("read", ec);
-    if (on_data_) on_data_(std::string_view(buf_.data(), n));
-    read_loop();
-  });
+  port_->async_read_some(asio::buffer(buf_),
+                         [this, alive = alive_, gen = gen_](boost::system::error_code ec, std::size_t n) {
+                           if (!*alive || gen != gen_) return;  // the port was closed (or reopened) meanwhile
+                           if (ec) return fail("read", ec);
+                           if (on_data_) on_data_(std::string_view(buf_.data(), n));
+                           read_loop();
+                         });
 }
 
 void SerialStream::write(std::string bytes) {
@@ -56,8 +57,9 @@ void SerialStream::pump() {
   if (writing_ || out_.empty() || !is_open()) return;
   writing_ = true;
   asio::async_write(*port_, asio::buffer(out_.front()),
-                    [this, alive = alive_](boost::system::error_code ec, std::size_t) {
-                      if (!*alive) return;
+                    [this, alive = alive_, gen = gen_](boost::system::error_code ec, std::size_t) {
+                      // A write to a port since closed must not touch the new port's queue.
+                      if (!*alive || gen != gen_) return;
                       writing_ = false;
                       if (ec) return fail("write", ec);
                       out_.pop_front();
@@ -78,6 +80,7 @@ void SerialStream::close() {
   }
   out_.clear();
   writing_ = false;
+  ++gen_;
 }
 
 }  // namespace rig::transport

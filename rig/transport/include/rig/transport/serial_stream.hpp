@@ -5,6 +5,7 @@
 // Threading: I/O thread only. Errors: open() returns them; read/write failures go to on_error
 // once, and the stream closes itself (Disconnected).
 
+#include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
@@ -44,6 +45,7 @@ class SerialStream {
   OnError on_error_;
   std::deque<std::string> out_;
   bool writing_ = false;
+  uint64_t gen_ = 0;  // bumped on close: completions of a closed port's operations are ignored
   std::array<char, 4096> buf_{};
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
 };
