@@ -49,28 +49,9 @@ MethodResult grade(const analysis::Score& sc, const sweep::Sweep& sw, const std:
 
 PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
   PointAnalysis a;
-  // Device clocks → host clock.
-  std::vector<double> d, h;
-  for (const auto& p : r.pulses) {
-    d.push_back(static_cast<double>(p.time_us) * 1e-6);
-    h.push_back(p.host_time_s);
-  }
-  a.kit = r.kit_clock ? r.kit_clock->fit() : timesync::fit_min_delay(d, h);
-  d.clear();
-  h.clear();
-  for (const auto& m : r.mocap) {
-    d.push_back(m.t_exposure_s);
-    h.push_back(m.host_time_s);
-  }
-  a.mocap = r.mocap_clock ? r.mocap_clock->fit() : timesync::fit_min_delay(d, h);
-  d.clear();
-  h.clear();
-  for (const auto& s : r.telemetry) {
-    if (s.block != 1) continue;
-    d.push_back(s.t_drone_s);
-    h.push_back(s.host_time_s);
-  }
-  a.drone = r.drone_clock ? r.drone_clock->fit() : timesync::fit_min_delay(d, h);
+  a.kit = r.kit_clock;
+  a.mocap = r.mocap_clock;
+  a.drone = r.drone_clock;
   for (auto [name, f] :
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
     if (f->poor)
@@ -109,7 +90,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   ec.echo.min_height_m = std::max(0.05, r.height_m - 0.25);
   ec.echo.max_height_m = r.height_m + 0.25;
   const double kit_t0 = r.pulses.empty() ? 0 : static_cast<double>(r.pulses.front().time_us) * 1e-6;
-  const double g = r.kit_clock ? r.kit_ready_s : 0.0;
+  const double g = r.kit_ready_s;
   const auto fit = a.kit;
   auto kit_to_host = [fit, g](double t) { return fit.to_host(t + g) - g; };
   // The at-rest segment, on the kit's clock: zero-velocity calibration.

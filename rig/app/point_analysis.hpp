@@ -26,10 +26,9 @@ struct PointRecording {
   double height_m = 0.56, temperature_c = 20, humidity_pct = 50;
   protocols::RsHeader header;  ///< sensors as the kit reported them, with the readout window
   double kit_ready_s = 0;  ///< trigger → record complete (the kit's minimum gap): the tracker fits data-ready times
-  /// Clock trackers fed with every sample since the run started (this point included).
-  const timesync::ClockTracker* kit_clock = nullptr;
-  const timesync::ClockTracker* mocap_clock = nullptr;
-  const timesync::ClockTracker* drone_clock = nullptr;
+  /// Device clocks on the host clock: the run's continuous trackers (timesync::ClockTracker), fitted
+  /// when the point ended. The kit's is fitted at its data-ready instant (trigger + kit_ready_s).
+  timesync::ClockFit kit_clock, mocap_clock, drone_clock;
 };
 
 struct MethodResult {

@@ -314,9 +314,6 @@ asio::awaitable<void> run_sweep(Rig& r) {
                   p.surface.c_str(), p.height_m, p.speed_mps, p.thrust);
       std::fflush(stdout);
       app::PointRecording rec;
-      rec.kit_clock = &r.kit_clock;
-      rec.mocap_clock = &r.mocap_clock;
-      rec.drone_clock = &r.drone_clock;
       rec.header = r.kit->header();
       rec.header.sensors.clear();
       for (const auto& [id, f] : r.kit->identity().sensors) {
@@ -367,6 +364,9 @@ asio::awaitable<void> run_sweep(Rig& r) {
         }
         continue;
       }
+      rec.kit_clock = r.kit_clock.fit();
+      rec.mocap_clock = r.mocap_clock.fit();
+      rec.drone_clock = r.drone_clock.fit();
       const app::PointAnalysis a = app::analyse(rec, r.sweep, r.bench);
       app::commit_point(*r.writer, r.run.id, p, "done", "", &a);
       const double overhead_ms = (steady_now_s() - t_point - r.waited_s) * 1e3;

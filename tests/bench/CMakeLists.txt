@@ -23,6 +23,7 @@ add_dependencies(bench_sim_load rig-sim)
 
 add_executable(bench_rigd bench_rigd.cpp)
 target_link_libraries(bench_rigd PRIVATE rig::warnings nlohmann_json::nlohmann_json)
+target_include_directories(bench_rigd PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(bench_rigd PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 set_target_properties(bench_rigd PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 add_dependencies(bench_rigd rigd rig-sim)

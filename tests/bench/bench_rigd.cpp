@@ -20,17 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace {
-
-long rss_kb(int pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return 0;
-}
-
-}  // namespace
+#include "proc_stats.hpp"
 
 int main() {
   const std::string src = RIG_SOURCE_DIR, bin = RIG_BIN_DIR;
@@ -79,7 +69,7 @@ int main() {
       if (n <= 0) break;
       out.append(buf, static_cast<std::size_t>(n));
     }
-    peak = std::max(peak, rss_kb(pid));
+    peak = std::max(peak, rig::test::rss_kb(pid));
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   // CPU of the whole run (rigd only; rig-sim is its child but is not waited for by us).

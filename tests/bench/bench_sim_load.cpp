@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "proc_stats.hpp"
 #include "sim_process.hpp"
 
 namespace {
@@ -61,13 +62,6 @@ double cpu_seconds(int pid) {
     if (i == 15) st = std::stol(x);
   }
   return static_cast<double>(ut + st) / static_cast<double>(::sysconf(_SC_CLK_TCK));
-}
-long rss_kb(int pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
-  return 0;
 }
 
 void run(const std::string& config, const std::string& surface, double seconds) {
@@ -118,7 +112,7 @@ void run(const std::string& config, const std::string& surface, double seconds) 
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
   const double cpu = cpu_seconds(sim.pid()) - cpu0;
-  const long rss = rss_kb(sim.pid());
+  const long rss = rig::test::rss_kb(sim.pid());
   std::printf(
       "  %-7s %5.1f s: rig-sim CPU %5.1f %% of one core, RSS %5.1f MB | kit %5.0f pairs/s (%.0f kB/s), mocap %4.0f Hz, "
       "CF logs %4.0f packets/s\n",

@@ -6,6 +6,7 @@
 
 #include <boost/asio/io_context.hpp>
 
+#include "io_harness.hpp"
 #include "rig/devices/grbl_linear_stage.hpp"
 #include "sim_process.hpp"
 
@@ -14,25 +15,7 @@ using namespace rig;
 namespace {
 const std::string kConfig = std::string(RIG_SOURCE_DIR) + "/fixtures/sim.json";
 
-struct Harness {
-  boost::asio::io_context io;
-  // Runs the io_context until `done` was called (bounded, so a hang fails instead of blocking).
-  Status wait(const std::function<void(devices::LinearStage::Done)>& op, double limit_s = 30) {
-    std::optional<Status> result;
-    op([&](Status s) { result = std::move(s); });
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
-    while (!result && std::chrono::steady_clock::now() < end) {
-      io.restart();
-      io.run_for(std::chrono::milliseconds(20));
-    }
-    REQUIRE(result);
-    return *result;
-  }
-  void run_for(int ms) {
-    io.restart();
-    io.run_for(std::chrono::milliseconds(ms));
-  }
-};
+using Harness = rig::test::IoHarness;
 
 devices::GrblConfig config(const test::SimProcess& sim) {
   devices::GrblConfig c;
@@ -55,9 +38,8 @@ TEST_CASE("Grbl driver: connect, home, move, and the state follows") {
   REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
   CHECK(stand.lifecycle() == Lifecycle::kActive);
   REQUIRE(h.wait([&](auto d) { stand.move_to(-250, std::nullopt, 30000, d); }));
-  h.run_for(400);  // two status polls
-  CHECK(stand.state().state == "Idle");
-  CHECK(stand.state().x_mm == Approx(-250.0));
+  // The driver's status polls report the end of the motion.
+  h.until([&] { return stand.state().state == "Idle" && stand.state().x_mm == Approx(-250.0); });
   const auto t = test::control(sim.path("control"), {{"cmd", "truth"}});
   CHECK(t["x_m"].get<double>() == Approx(0.150).margin(1e-6));
   // Soft limits checked before sending; error:N comes back as Rejected with Grbl's reason.
@@ -77,10 +59,9 @@ TEST_CASE("Grbl driver: an alarm mid-move fails it and faults the device") {
   REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
   std::optional<Status> move;
   stand.move_to(-700, std::nullopt, 6000, [&](Status s) { move = std::move(s); });
-  h.run_for(300);
+  h.until([&] { return stand.state().state == "Run"; });  // the move is under way
   REQUIRE(test::control(sim.path("control"), {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}})["ok"]);
-  for (int i = 0; i < 250 && !move; ++i) h.run_for(20);
-  REQUIRE(move);
+  h.until([&] { return move.has_value(); });
   CHECK(move->error().code == Errc::kRejected);
   CHECK_THAT(move->error().message, Catch::Contains("ALARM:1"));
   CHECK(stand.health().level == HealthLevel::kFaulted);
@@ -105,6 +86,5 @@ TEST_CASE("Grbl driver: a stalled controller times out, a vanished port is Disco
   const Status d = h.wait([&](auto done) { stand.command("$I", done); });
   REQUIRE_FALSE(d);
   CHECK((d.error().code == Errc::kDisconnected || d.error().code == Errc::kTimeout));
-  h.run_for(100);
-  CHECK(stand.health().level == HealthLevel::kFaulted);
+  h.until([&] { return stand.health().level == HealthLevel::kFaulted; });
 }

@@ -5,6 +5,7 @@
 
 #include <boost/asio/io_context.hpp>
 
+#include "io_harness.hpp"
 #include "rig/devices/ultrasonic_kit.hpp"
 #include "sim_process.hpp"
 
@@ -13,23 +14,7 @@ using namespace rig;
 namespace {
 const std::string kConfig = std::string(RIG_SOURCE_DIR) + "/fixtures/sim.json";
 
-struct Harness {
-  boost::asio::io_context io;
-  void until(const std::function<bool()>& pred, double limit_s = 20) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(limit_s);
-    while (!pred() && std::chrono::steady_clock::now() < end) {
-      io.restart();
-      io.run_for(std::chrono::milliseconds(20));
-    }
-    REQUIRE(pred());
-  }
-  Status wait(const std::function<void(std::function<void(Status)>)>& op) {
-    std::optional<Status> r;
-    op([&](Status s) { r = std::move(s); });
-    until([&] { return r.has_value(); });
-    return *r;
-  }
-};
+using Harness = rig::test::IoHarness;
 }  // namespace
 
 TEST_CASE("kit driver: identify, configure a binary window, stream records with both clocks") {

@@ -4,13 +4,11 @@
 #include <catch2/catch.hpp>
 
 #include <fcntl.h>
-#include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
-#include <thread>
 
 #include "child_process.hpp"
 #include "rig/storage/store.hpp"
@@ -94,8 +92,10 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
   {
     Proc p(rigd("--run", db));
     REQUIRE(p.read_until("point 2/4"));  // point 1 analysed and handed to the writer
-    for (int i = 0; i < 500 && count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1; ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));  // bounded wait for the commit (a row)
+    // The commit is the event: poll for the row (each query is a real read of the database).
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (std::chrono::steady_clock::now() < until &&
+           count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1) {
     }
     REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
     committed_pulses = count(db, "SELECT COUNT(*) FROM pulses");

@@ -2,7 +2,6 @@
 // between points and resume, e-stop that locks the drone and stops the stand, exit codes.
 #include <catch2/catch.hpp>
 
-#include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -11,7 +10,6 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 

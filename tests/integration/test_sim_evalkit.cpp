@@ -167,8 +167,7 @@ TEST_CASE("eval kit faults from the control channel: garbage, no echo, stall, dr
   CHECK_THAT(kit.read_line_with("#rig status"), Catch::Contains("state=idle"));
 
   REQUIRE(test::control(ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "drop"}})["ok"]);
-  kit.read_for(std::chrono::milliseconds(1000));
-  CHECK(kit.hung_up());
+  CHECK(kit.wait_hangup());
   // The link comes back behind the same name, like a replugged USB device.
   REQUIRE(test::control(ctl, {{"cmd", "fault"}, {"device", "evalkit"}, {"kind", "reconnect"}})["ok"]);
   auto again = std::make_unique<test::SerialClient>(sim.path("evalkit"));

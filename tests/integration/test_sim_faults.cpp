@@ -53,8 +53,7 @@ TEST_CASE("stand faults: garbage on the line, a stalled controller, a dropped an
   stand.write("?");
   CHECK_THAT(stand.read_line_with(">"), Catch::Contains("<Alarm|"));
   REQUIRE(fault(sim, {{"device", "stand"}, {"kind", "drop"}})["ok"]);
-  stand.read_for(std::chrono::milliseconds(1000));
-  CHECK(stand.hung_up());
+  CHECK(stand.wait_hangup());
   REQUIRE(fault(sim, {{"device", "stand"}, {"kind", "reconnect"}})["ok"]);
   rig::test::SerialClient again(sim.path("stand"));
   again.write("$I\n");
@@ -111,6 +110,5 @@ TEST_CASE("mocap goes silent and resumes, the Crazyflie serial link drops") {
 
   rig::test::SerialClient cf(sim.path("cf_serial"));
   REQUIRE(fault(sim, {{"device", "crazyflie"}, {"kind", "drop"}})["ok"]);
-  cf.read_for(std::chrono::milliseconds(1000));
-  CHECK(cf.hung_up());
+  CHECK(cf.wait_hangup());
 }

@@ -165,6 +165,11 @@ std::string SerialClient::read_for(std::chrono::milliseconds window) {
   return read_until([](const std::string&) { return false; }, window);
 }
 
+bool SerialClient::wait_hangup(std::chrono::milliseconds deadline) {
+  read_until([this](const std::string&) { return hung_up_; }, deadline);
+  return hung_up_;
+}
+
 nlohmann::json control(const std::string& path, const nlohmann::json& request) {
   const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
   sockaddr_un a{};

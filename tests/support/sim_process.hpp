@@ -48,6 +48,8 @@ class SerialClient {
                              std::chrono::milliseconds deadline = std::chrono::milliseconds(5000));
   /// Bytes arriving within `window` (for checks that something does *not* arrive).
   std::string read_for(std::chrono::milliseconds window);
+  /// Reads until the other end hangs up (returns true) or the deadline passes (false).
+  bool wait_hangup(std::chrono::milliseconds deadline = std::chrono::milliseconds(5000));
   bool hung_up() const { return hung_up_; }
 
  private:
