@@ -35,9 +35,10 @@ rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
 
 # Integration: rig-sim as a process, devices over their real transports.
-add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp)
-target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings)
-target_compile_definitions(rig_test_sim PRIVATE RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp support/rigd_process.cpp)
+target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings rig::http)
+target_compile_definitions(rig_test_sim PRIVATE RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin"
+                                                RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 function(rig_add_integration_test name)
   rig_add_test(${name} ${ARGN} LABELS integration)
   target_link_libraries(${name} PRIVATE rig_test_sim)
@@ -56,6 +57,8 @@ rig_add_integration_test(test_rigd SOURCES integration/test_rigd.cpp LIBS rig::s
 add_dependencies(test_rigd rigd)
 rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control.cpp LIBS rig::storage)
 add_dependencies(test_rigd_control rigd rigctl)
+rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::storage rig::http)
+add_dependencies(test_api rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.

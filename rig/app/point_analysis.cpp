@@ -75,6 +75,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     v.push_back((x[i + 2] - x[i - 2]) / dt);
   }
   const analysis::Series truth(tv, v);
+  for (std::size_t i = 0; i < tv.size(); ++i) a.series["truth"].push_back({tv[i], v[i]});
 
   // Ultrasonic: both methods from the same records.
   analysis::EstimatorConfig ec;
@@ -140,6 +141,8 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
       flow.push_back({th, (dx / (0.01 * kNpix / kThetaPix) + w) * zr, true});
     if (std::isfinite(vx)) onboard.push_back({th, vx, true});
   }
+  for (const auto& s : flow) a.series["flow"].push_back({s.t, s.v});
+  for (const auto& s : onboard) a.series["onboard"].push_back({s.t, s.v});
   a.methods["flow"] = grade(analysis::score(flow, truth), sw, "flow", false);
   a.methods["onboard"] = grade(analysis::score(onboard, truth), sw, "onboard", false);
   for (const auto& [name, m] : a.methods) {

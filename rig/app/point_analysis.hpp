@@ -41,6 +41,8 @@ struct PointAnalysis {
   timesync::ClockFit kit, mocap, drone;
   std::vector<analysis::Estimate> estimates;  ///< t_s converted to the host clock
   std::vector<double> truth_at_estimate;
+  /// The series scored against each other, host clock: "truth", "flow", "onboard" → (t, v).
+  std::map<std::string, std::vector<std::pair<double, double>>> series;
   std::map<std::string, MethodResult> methods;  ///< paper, batrig, batrig_raw, flow, onboard
   sweep::Verdict verdict = sweep::Verdict::kPass;
   std::vector<std::string> notes;  ///< e.g. poor alignment

@@ -55,9 +55,13 @@ Result<RunInfo> open_run(storage::Db& db, const sweep::Sweep& sw, const sweep::B
                          bool resume) {
   RunInfo info;
   if (resume) {
-    db.query("SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = '" + sw.name +
-                 "' AND bench_id = '" + bench.id + "' ORDER BY id DESC LIMIT 1",
-             [&](const auto& r) { info.id = std::stoll(*r[0]); });
+    {  // names come from submitted files: bound, never spliced into the SQL
+      Stmt q(db.handle(),
+             "SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = ? AND bench_id = ? "
+             "ORDER BY id DESC LIMIT 1");
+      q.bind(1, sw.name).bind(2, bench.id);
+      if (sqlite3_step(q.s) == SQLITE_ROW) info.id = sqlite3_column_int64(q.s, 0);
+    }
     if (info.id == 0)
       return Error{Errc::kInvalidArgument,
                    "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};
@@ -180,7 +184,9 @@ void commit_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p, co
         .bind(5, pid)
         .run();
     if (copy) {
-      Stmt e(db.handle(), "INSERT INTO estimates VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
+      Stmt e(db.handle(),
+             "INSERT INTO estimates(point_id, seq, t, v_paper, v_raw, v, coherence, snr_db, height_m, reject, "
+             "paper_reject, v_truth, phase_a, phase_b) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
       for (std::size_t i = 0; i < copy->estimates.size(); ++i) {
         const auto& x = copy->estimates[i];
         e.bind(1, pid)
@@ -194,8 +200,17 @@ void commit_point(storage::Writer& w, int64_t run, const sweep::PointSpec& p, co
             .bind(9, x.height_m)
             .bind(10, std::string(analysis::to_string(x.reject)))
             .bind(11, std::string(analysis::to_string(x.paper_reject)))
-            .bind(12, copy->truth_at_estimate[i]);
+            .bind(12, copy->truth_at_estimate[i])
+            .bind(13, x.phase_a)
+            .bind(14, x.phase_b);
         e.run();
+      }
+      Stmt se(db.handle(), "INSERT INTO series(point_id, kind, t, v) VALUES (?,?,?,?)");
+      for (const auto& [kind, pts] : copy->series) {
+        for (const auto& [t, v] : pts) {
+          se.bind(1, pid).bind(2, kind).bind(3, t).bind(4, v);
+          se.run();
+        }
       }
       Stmt m(db.handle(), "INSERT INTO metrics VALUES (?,?,?,?,?,?,?,?,?,?,?)");
       for (const auto& [name, r] : copy->methods) {

@@ -1,6 +1,6 @@
 // E-stop latency on the simulated rig (issue 4 target: motion and motors stopped within 100 ms).
 // Each trial starts rigd on the demo sweep, waits until the stand is moving with the motors at the
-// point's thrust, sends "estop" on rigd's control socket and polls the simulator's ground truth
+// point's thrust, sends POST /api/v1/estop to rigd and polls the simulator's ground truth
 // (control round trips of well under a millisecond) for: motors at zero thrust, the stand in feed
 // hold (GRBL's "Hold" state: deceleration has begun), and the carriage at rest. The stop is timed
 // from just before the request is written; the figures include rigd's reply path.
@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "child_process.hpp"
+#include "rigd_process.hpp"
 #include "sim_process.hpp"
 
 namespace {
@@ -32,13 +33,11 @@ struct Trial {
 
 std::optional<Trial> trial(const std::string& dir, int k) {
   const std::string src = RIG_SOURCE_DIR, bin = RIG_BIN_DIR;
-  const std::string sock = dir + "/rigd" + std::to_string(k) + ".sock";
   // rig-sim runs on its own (rigd attaches): rigd exits after an e-stop, the carriage keeps
   // decelerating, and the simulator must stay up to show it.
   rig::test::SimProcess simp(src + "/fixtures/sim.json", static_cast<uint64_t>(k + 1));
-  rig::test::ChildProcess d({bin + "/rigd", "--bench", src + "/fixtures/bench-sim.json", "--run",
-                             src + "/fixtures/sweeps/demo.json", "--db", dir + "/e" + std::to_string(k) + ".sqlite",
-                             "--control", sock, "--attach", simp.path("run_dir") + "/ready.json"});
+  rig::test::Rigd d({"--run", src + "/fixtures/sweeps/demo.json", "--db", dir + "/e" + std::to_string(k) + ".sqlite",
+                     "--attach", simp.path("run_dir") + "/ready.json"});
   if (!d.read_until("point 1/", 60)) return std::nullopt;
   const std::string sim = simp.path("control");
   auto truth = [&] { return rig::test::control(sim, {{"cmd", "truth"}}); };
@@ -52,7 +51,7 @@ std::optional<Trial> trial(const std::string& dir, int k) {
   Trial r;
   r.speed_mps = std::abs(t["vx_mps"].get<double>());
   const auto t0 = Clock::now();
-  rig::test::control(sock, {{"cmd", "estop"}, {"who", "bench"}});
+  d.api("POST", "/api/v1/estop", {{"who", "bench"}});
   while (ms_since(t0) < 3000 && (r.motors_ms < 0 || r.hold_ms < 0 || r.rest_ms < 0)) {
     t = truth();
     const double now = ms_since(t0);
@@ -75,7 +74,8 @@ int main(int argc, char** argv) {
   char t[] = "/tmp/batrig-bench-estop-XXXXXX";
   const std::string dir = ::mkdtemp(t);
   std::vector<double> motors, hold, rest;
-  std::printf("e-stop through rigd's control socket while the stand cruises with motors on (%d trials)\n", n);
+  std::printf(
+      "e-stop through rigd's REST API (POST /api/v1/estop) while the stand cruises with motors on (%d trials)\n", n);
   for (int k = 0; k < n; ++k) {
     const auto r = trial(dir, k);
     if (!r) {

@@ -54,7 +54,7 @@ int main() {
     ::dup2(p[1], 1);
     ::dup2(p[1], 2);
     ::execl((bin + "/rigd").c_str(), "rigd", "--bench", (dir + "/bench.json").c_str(), "--run",
-            (dir + "/sweep.json").c_str(), "--db", (dir + "/b.sqlite").c_str(), static_cast<char*>(nullptr));
+            (dir + "/sweep.json").c_str(), "--db", (dir + "/b.sqlite").c_str(), "--http", "127.0.0.1:0", static_cast<char*>(nullptr));
     ::_exit(127);
   }
   ::close(p[1]);

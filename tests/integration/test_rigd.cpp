@@ -41,7 +41,9 @@ std::vector<std::string> rigd(const std::string& mode, const std::string& db) {
           mode,
           kSrc + "/fixtures/sweeps/demo.json",
           "--db",
-          db};
+          db,
+          "--http",
+          "127.0.0.1:0"};
 }
 
 }  // namespace
@@ -121,7 +123,7 @@ TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops 
   rig::test::SimProcess sim(kSrc + "/fixtures/sim.json");
   const std::string db = temp_db();
   Proc p({RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
-          kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--attach", sim.path("run_dir") + "/ready.json"});
+          kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--attach", sim.path("run_dir") + "/ready.json", "--http", "127.0.0.1:0"});
   const std::string ctl = sim.path("control");
   auto thrust = [&] { return rig::test::control(ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
   REQUIRE(p.read_until("point 1/4"));

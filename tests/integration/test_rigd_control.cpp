@@ -1,5 +1,6 @@
-// rigd's control socket through rigctl while a sweep runs: status with device health, pause
-// between points and resume, e-stop that locks the drone and stops the stand, exit codes.
+// Steering a running sweep through rigd's API (and rigctl): status with device health, pause
+// between points and resume, e-stop that locks the drone and stops the stand, faults mid-point
+// with each on_fault policy, exit codes.
 #include <catch2/catch.hpp>
 
 #include <signal.h>
@@ -15,85 +16,59 @@
 
 #include "child_process.hpp"
 #include "rig/storage/store.hpp"
+#include "rigd_process.hpp"
 #include "sim_process.hpp"
 
 namespace {
 
 const std::string kSrc = RIG_SOURCE_DIR;
+using rig::test::Rigd;
+using rig::test::temp_db;
 
-std::pair<int, std::string> run(const std::string& cmd) {
-  std::string out;
-  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  const int st = ::pclose(f);
-  return {WEXITSTATUS(st), out};
-}
-
-struct Rigd {
-  std::string sock;
-  std::unique_ptr<rig::test::ChildProcess> proc;
-  const std::string& text() const { return proc->text(); }
-  explicit Rigd(const std::string& db, const std::string& sweep = kSrc + "/fixtures/sweeps/demo.json") {
-    char t[] = "/tmp/rigd-ctl-XXXXXX";
-    REQUIRE(::mkdtemp(t));
-    sock = std::string(t) + "/rigd.sock";
-    proc = std::make_unique<rig::test::ChildProcess>(
-        std::vector<std::string>{RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run", sweep,
-                                 "--db", db, "--control", sock});
-  }
-  bool read_until(const std::string& needle, int deadline_s = 60) { return proc->read_until(needle, deadline_s); }
-  nlohmann::json ctl(const std::string& cmd) {
-    const auto [code, o] = run(std::string(RIG_BIN_DIR) + "/rigctl --socket " + sock + " " + cmd);
-    auto j = nlohmann::json::parse(o, nullptr, false);
-    if (j.is_discarded()) j = {{"ok", false}, {"raw", o}, {"code", code}};
-    return j;
-  }
-  int wait() { return proc->wait(120); }
-};
-
-std::string tmpdb() {
-  char t[] = "/tmp/rigd-ctldb-XXXXXX";
-  REQUIRE(::mkdtemp(t));
-  return std::string(t) + "/b.sqlite";
+Rigd run_demo(const std::string& db, const std::string& sweep = kSrc + "/fixtures/sweeps/demo.json") {
+  return Rigd({"--run", sweep, "--db", db});
 }
 
 }  // namespace
 
 TEST_CASE("rigctl status, pause between points, resume, bad commands refused") {
-  Rigd d(tmpdb());
+  auto d = run_demo(temp_db());
   REQUIRE(d.read_until("point 1/4"));
-  auto st = d.ctl("status");
-  REQUIRE(st.value("ok", false));
-  CHECK(st["devices"]["stand"]["lifecycle"] == "active");
-  CHECK(st["devices"]["crazyflie"]["health"] == "ok");
-  CHECK(d.ctl("pause")["ok"]);
+  auto st = d.api("GET", "/api/v1/status");
+  REQUIRE(st.status == 200);
+  CHECK(st.body["devices"]["stand"]["lifecycle"] == "active");
+  CHECK(st.body["devices"]["crazyflie"]["health"] == "ok");
+  const auto [code, out] = d.rigctl("status");
+  CHECK(code == 0);
+  CHECK_THAT(out, Catch::Contains("stand") && Catch::Contains("run "));
+  CHECK(d.rigctl("pause").first == 0);
   REQUIRE(d.read_until("-> "));  // the running point finishes first (its result line)
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  while (std::chrono::steady_clock::now() < until && d.ctl("status")["state"] != "paused") {
+  while (std::chrono::steady_clock::now() < until && d.api("GET", "/api/v1/status").body["state"] != "paused") {
   }
-  CHECK(d.ctl("status")["state"] == "paused");
-  CHECK(d.ctl("status")["current"] == 1);
-  CHECK(d.ctl("resume")["ok"]);
-  CHECK_FALSE(d.ctl("fly")["ok"]);
-  CHECK_FALSE(d.ctl("confirm bob")["ok"]);  // nothing is waiting for a confirmation
+  st = d.api("GET", "/api/v1/status");
+  CHECK(st.body["state"] == "paused");
+  CHECK(st.body["run"]["current"] == 1);
+  CHECK(d.rigctl("resume").first == 0);
+  CHECK(d.api("POST", "/api/v1/fly", nlohmann::json::object()).status == 404);
+  const auto [ccode, cout] = d.rigctl("confirm bob");  // nothing is waiting for a confirmation
+  CHECK(ccode == 2);
+  CHECK_THAT(cout, Catch::Contains("no changeover is waiting"));
   CHECK(d.wait() == 0);
   CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
 }
 
 TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it resumable") {
-  Rigd d(tmpdb());
+  auto d = run_demo(temp_db());
   REQUIRE(d.read_until("point 1/4"));
-  const auto p = d.text().find("control ");
-  REQUIRE(p != std::string::npos);
-  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
+  const std::string sim_ctl = d.sim_control();
   // Wait until the motors run (thrust reaches the point's 0.6), then e-stop.
   auto thrust = [&] { return rig::test::control(sim_ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
   auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (std::chrono::steady_clock::now() < until && thrust() < 0.5) {  // each call is a control round trip
   }
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "truth"}})["thrust"].get<double>() > 0.5);
-  CHECK(d.ctl("estop")["ok"]);
+  CHECK(d.rigctl("estop").first == 0);
   until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
   while (std::chrono::steady_clock::now() < until && thrust() > 0) {
   }
@@ -106,11 +81,10 @@ TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it re
 // Injects `fault` on `device` once point 2 runs, undoes it with `recover` once that point has
 // failed; the demo policy (skip) goes on. Returns the failed point's stored reason.
 std::string fault_mid_point(const std::string& device, const std::string& fault, const std::string& recover) {
-  const std::string db = tmpdb();
-  Rigd d(db);
+  const std::string db = temp_db();
+  auto d = run_demo(db);
   REQUIRE(d.read_until("point 2/4"));
-  const auto p = d.text().find("control ");
-  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
+  const std::string sim_ctl = d.sim_control();
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", fault}})["ok"]);
   REQUIRE(d.read_until("point failed"));
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", recover}})["ok"]);
@@ -147,20 +121,19 @@ TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resu
   nlohmann::json sw;
   std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
   sw["on_fault"] = "pause";
-  const std::string db = tmpdb();
+  const std::string db = temp_db();
   const std::string sweep = std::filesystem::path(db).parent_path() / "pause.json";
   std::ofstream(sweep) << sw.dump();
-  Rigd d(db, sweep);
+  auto d = run_demo(db, sweep);
   REQUIRE(d.read_until("point 2/4"));
-  const auto p = d.text().find("control ");
-  const std::string sim_ctl = d.text().substr(p + 8, d.text().find(')', p) - p - 8);
+  const std::string sim_ctl = d.sim_control();
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}})["ok"]);
   REQUIRE(d.read_until("paused after the fault"));
-  CHECK(d.ctl("status")["state"] == "paused");  // it waits: no motion, no next point
+  CHECK(d.api("GET", "/api/v1/status").body["state"] == "paused");  // it waits: no motion, no next point
   CHECK(d.text().find("point 3/4") == std::string::npos);
   // The technician frees the switch and resumes; rigd resets and re-homes the stand.
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit-clear"}})["ok"]);
-  CHECK(d.ctl("resume")["ok"]);
+  CHECK(d.api("POST", "/api/v1/sweep/resume", nlohmann::json::object()).status == 200);
   const bool finished = d.read_until("results in", 45);
   INFO(d.text());
   REQUIRE(finished);

@@ -167,6 +167,7 @@ struct VelocityEstimator::Measured {
   EchoWindow w;
   CoherentPhase coh;
   double dphi_paper = 0;
+  double phase_a = 0, phase_b = 0;
 };
 
 VelocityEstimator::Measured VelocityEstimator::measure(const Rec& ab, const Rec& ba) const {
@@ -174,8 +175,11 @@ VelocityEstimator::Measured VelocityEstimator::measure(const Rec& ab, const Rec&
   m.w = find_echo(ab.z, ba.z, fs_, c_, cfg_.echo, power_, ab.first);
   if (!m.w.found) return m;
   m.coh = coherent_phase(ab.z, ba.z, m.w.k_lo, m.w.k_hi);
-  m.dphi_paper = std::arg(std::complex<double>(ab.z[static_cast<std::size_t>(m.w.k_peak_a)] *
-                                               std::conj(ba.z[static_cast<std::size_t>(m.w.k_peak_b)])));
+  const auto za = std::complex<double>(ab.z[static_cast<std::size_t>(m.w.k_peak_a)]);
+  const auto zb = std::complex<double>(ba.z[static_cast<std::size_t>(m.w.k_peak_b)]);
+  m.phase_a = std::arg(za);
+  m.phase_b = std::arg(zb);
+  m.dphi_paper = std::arg(za * std::conj(zb));
   return m;
 }
 
@@ -234,6 +238,8 @@ void VelocityEstimator::on_ba(std::vector<Estimate>& out, bool have_next) {
   double dphi_b = m.coh.dphi;
   e.coherence = m.coh.coherence;
   if (m.w.found) {
+    e.phase_a = m.phase_a;
+    e.phase_b = m.phase_b;
     e.tof_s = (m.w.k_peak_a + ab.first + 1) / fs_ - cfg_.echo_peak_delay_s;
     const double half = 0.5 * c_ * e.tof_s, a2 = 0.5 * cfg_.baseline_m;
     e.height_m = half > a2 ? std::sqrt(half * half - a2 * a2) : 0.0;

@@ -90,6 +90,21 @@ CREATE TABLE events (
 CREATE INDEX events_run ON events(run_id, id);
 )SQL";
 
+// Version 2: the peak phases behind the paper's method (its phase plot), and the velocity series
+// each method was scored on (ground truth, optical flow, onboard estimate) on the host clock, so
+// the API plots exactly what was scored.
+const char* kV2 = R"SQL(
+ALTER TABLE estimates ADD COLUMN phase_a REAL;
+ALTER TABLE estimates ADD COLUMN phase_b REAL;
+CREATE TABLE series (
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  kind TEXT NOT NULL,              -- truth, flow, onboard
+  t REAL NOT NULL, v REAL
+);
+CREATE INDEX series_point ON series(point_id, kind, t);
+CREATE INDEX runs_created ON runs(created_at, id);
+)SQL";
+
 }  // namespace
 
 Status migrate(Db& db) {
@@ -105,7 +120,12 @@ Status migrate(Db& db) {
       return s;
     }
   }
-  // Later versions: if (version < 2) { ALTER … ; PRAGMA user_version = 2; } in one transaction.
+  if (version < 2) {
+    if (auto s = db.exec(std::string("BEGIN;") + kV2 + "PRAGMA user_version = 2; COMMIT;"); !s) {
+      db.exec("ROLLBACK");
+      return s;
+    }
+  }
   return ok_status();
 }
 

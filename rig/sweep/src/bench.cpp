@@ -38,7 +38,7 @@ transport::PortSpec port_spec(const JsonReader& dev, const std::string& key) {
 
 Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   JsonReader r(j, origin);
-  r.only({"id", "description", "simulated", "sim_config", "database", "stand", "evalkit", "mocap", "crazyflie"});
+  r.only({"id", "description", "simulated", "sim_config", "database", "stand", "evalkit", "mocap", "crazyflie", "api"});
   Bench b;
   b.origin = origin;
   b.id = r.string("id");
@@ -98,6 +98,19 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
     c->fail("link", "must be udp://host:port, serial://<port> or sim:<key>");
   }
   b.drone.max_thrust = c->number("max_thrust", b.drone.max_thrust, 0, 1);
+
+  if (r.has("api")) {
+    auto a = r.object("api");
+    a->only({"listen", "token", "token_file", "protect_reads", "cors_origin"});
+    b.api.listen = a->string("listen", b.api.listen);
+    if (b.api.listen.rfind(':') == std::string::npos) a->fail("listen", "must be address:port, e.g. 127.0.0.1:8080");
+    b.api.token = a->string("token", "");
+    b.api.token_file = a->string("token_file", "");
+    if (!b.api.token.empty() && !b.api.token_file.empty()) a->fail("token", "give token or token_file, not both");
+    if (!b.api.token.empty() && b.api.token.size() < 16) a->fail("token", "must be at least 16 characters");
+    b.api.protect_reads = a->boolean("protect_reads", false);
+    b.api.cors_origin = a->string("cors_origin", "");
+  }
   return b;
 }
 

@@ -81,7 +81,8 @@ struct Estimate {
   double height_m = 0;  ///< sensor height from the echo
   double snr_db = 0;
   double coherence = 0;  ///< ρ, batrig's quality score (0..1)
-  double v_paper = NAN;  ///< paper method
+  double phase_a = NAN, phase_b = NAN;  ///< received phase at the echo peak, A→B and B→A [rad] (the paper's Φ)
+  double v_paper = NAN;                 ///< paper method
   Reject paper_reject = Reject::kNone;
   double v_raw = NAN;  ///< batrig per pair (calibrated, inverted, gyro-compensated)
   double v = NAN;      ///< batrig after smoothing/fusion (= v_raw until filter.hpp runs)

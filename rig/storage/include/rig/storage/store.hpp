@@ -23,7 +23,7 @@ struct sqlite3;
 
 namespace rig::storage {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 /// A connection for reading (or for the writer thread's own use). Not thread-safe: one per thread.
 class Db {

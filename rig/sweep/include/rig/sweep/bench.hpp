@@ -47,6 +47,15 @@ struct DroneBench {
   double max_thrust = 0.8;                     ///< motor commands above this are refused
 };
 
+/// rigd's REST API. The token guards every route that moves hardware or changes data.
+struct ApiBench {
+  std::string listen = "127.0.0.1:8080";
+  std::string token;       ///< inline (development benches); prefer token_file
+  std::string token_file;  ///< relative to the bench file; its first line is the token
+  bool protect_reads = false;
+  std::string cors_origin;  ///< empty: no CORS
+};
+
 struct Bench {
   std::string id, description, origin;
   bool simulated = false;
@@ -56,6 +65,7 @@ struct Bench {
   KitBench kit;
   MocapBench mocap;
   DroneBench drone;
+  ApiBench api;
 };
 
 Bench bench_from_json(const nlohmann::json& j, const std::string& origin);

@@ -1,0 +1,90 @@
+#pragma once
+// The HTTP layer's plain types, free of Beast so that route handlers and their tests don't pull
+// Beast into every translation unit (server.cpp is the only one that includes it).
+//
+// A Handler gets the request and an Exchange, and replies exactly once through it, now or later
+// (handlers that query SQLite reply from the I/O thread after a reader thread is done). A handler
+// may instead open a Stream (Server-Sent Events) and keep sending until the client goes away.
+// Threading: everything here is used on the I/O thread only.
+
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace rig::http {
+
+struct Request {
+  std::string method, target, path;                           ///< path: decoded, without the query
+  std::map<std::string, std::string> query, params, headers;  ///< header names lower-case
+  std::string body, remote;
+  std::optional<std::string> q(const std::string& name) const;
+  std::string header(const std::string& lower_name) const;
+};
+
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+  static Response json(int status, const nlohmann::json& body);
+  /// {"error": {"status": N, "message": "…", "field": "…"}}: the API's one error shape.
+  static Response error(int status, const std::string& message, const std::string& field = "");
+};
+
+class Stream {
+ public:
+  virtual ~Stream() = default;
+  /// Queues bytes for the client (an SSE event: "id: …\nevent: …\ndata: …\n\n"). A client that
+  /// falls too far behind is disconnected.
+  virtual void send(std::string data) = 0;
+  virtual bool closed() const = 0;
+  /// Called once when the client disconnects or the server stops.
+  virtual void on_close(std::function<void()> f) = 0;
+};
+
+class Exchange {
+ public:
+  virtual ~Exchange() = default;
+  virtual void reply(Response r) = 0;
+  virtual std::shared_ptr<Stream> stream(const std::string& content_type) = 0;
+};
+
+/// Who may call a route: kRead is open unless the config protects reads; kWrite (moves hardware
+/// or changes data) always needs the bearer token.
+enum class Access { kRead, kWrite };
+
+using Handler = std::function<void(Request&, std::shared_ptr<Exchange>)>;
+
+struct Route {
+  std::string method, pattern;  ///< pattern segments "{name}" capture one path segment
+  Access access = Access::kRead;
+  Handler handler;
+};
+
+class Router {
+ public:
+  void add(std::string method, std::string pattern, Access access, Handler h);
+  struct Match {
+    const Route* route = nullptr;
+    std::map<std::string, std::string> params;
+    bool path_known = false;  ///< some route has this path (another method): 405, not 404
+  };
+  Match match(const std::string& method, const std::string& path) const;
+  const std::vector<Route>& routes() const { return routes_; }
+
+ private:
+  std::vector<Route> routes_;
+};
+
+/// Percent-decoding; nullopt for malformed escapes. `plus_space`: '+' means ' ' (query strings).
+std::optional<std::string> url_decode(std::string_view s, bool plus_space);
+/// "a=1&b=x%20y" → {a:1, b:"x y"}; nullopt for malformed escapes.
+std::optional<std::map<std::string, std::string>> parse_query(std::string_view q);
+
+}  // namespace rig::http

@@ -1,0 +1,453 @@
+// The only translation unit of rigd that includes Beast (compile time: see the design card).
+#include "rig/http/server.hpp"
+
+#include <chrono>
+#include <cstdio>
+#include <deque>
+#include <fstream>
+#include <sstream>
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+
+#include "rig/core/time.hpp"
+
+namespace rig::http {
+namespace asio = boost::asio;
+namespace beast = boost::beast;
+namespace bh = boost::beast::http;
+using tcp = asio::ip::tcp;
+namespace fs = std::filesystem;
+
+void LatencyStats::add(double s) {
+  std::size_t i = 0;
+  while (i < kBuckets.size() && s > kBuckets[i]) ++i;
+  ++counts[i];
+  sum_s += s;
+  ++n;
+}
+
+namespace {
+
+const char* mime(const fs::path& p) {
+  const std::string e = p.extension().string();
+  if (e == ".html") return "text/html; charset=utf-8";
+  if (e == ".js" || e == ".mjs") return "text/javascript; charset=utf-8";
+  if (e == ".css") return "text/css; charset=utf-8";
+  if (e == ".json") return "application/json";
+  if (e == ".svg") return "image/svg+xml";
+  if (e == ".png") return "image/png";
+  if (e == ".ico") return "image/x-icon";
+  return "application/octet-stream";
+}
+
+bool token_equal(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return false;
+  unsigned char d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) d |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return d == 0;
+}
+
+}  // namespace
+
+class SessionBase {
+ public:
+  virtual ~SessionBase() = default;
+  virtual void close() = 0;
+};
+
+struct Server::Impl : std::enable_shared_from_this<Server::Impl> {
+  Impl(asio::io_context& ioc, ServerConfig c, Router& r) : io(ioc), cfg(std::move(c)), router(r), acceptor(ioc) {}
+  asio::io_context& io;
+  ServerConfig cfg;
+  Router& router;
+  tcp::acceptor acceptor;
+  bool stopped = false;
+  std::map<std::string, LatencyStats> latency;  // "GET /api/v1/runs/{id}", "static", "unmatched"
+  std::map<int, uint64_t> by_status;
+  std::size_t streams = 0;
+  std::vector<std::weak_ptr<SessionBase>> sessions;
+
+  void accept();
+  std::optional<Response> serve_static(const Request& rq) const;
+};
+
+namespace {
+
+class Session;
+
+class SseStream final : public Stream {
+ public:
+  explicit SseStream(std::shared_ptr<Session> s) : s_(std::move(s)) {}
+  void send(std::string data) override;
+  bool closed() const override { return closed_; }
+  void on_close(std::function<void()> f) override { on_close_ = std::move(f); }
+  void closed_now() {
+    if (closed_) return;
+    closed_ = true;
+    s_.reset();
+    if (on_close_) std::exchange(on_close_, nullptr)();
+  }
+
+ private:
+  std::shared_ptr<Session> s_;
+  bool closed_ = false;
+  std::function<void()> on_close_;
+};
+
+class Session final : public SessionBase, public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket s, std::shared_ptr<Server::Impl> srv) : stream_(std::move(s)), srv_(std::move(srv)) {
+    boost::system::error_code ec;
+    auto ep = stream_.socket().remote_endpoint(ec);
+    if (!ec) remote_ = ep.address().to_string() + ":" + std::to_string(ep.port());
+  }
+  void start() { read(); }
+  void close() override {
+    boost::system::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+
+  void reply(Response r, const std::string& route, double t0, bool keep_alive, bool head) {
+    auto res = std::make_shared<bh::response<bh::string_body>>();
+    res->version(11);
+    res->result(static_cast<bh::status>(r.status));
+    res->set(bh::field::server, "rigd");
+    res->set(bh::field::content_type, r.content_type);
+    res->set(bh::field::cache_control, "no-store");
+    res->set("X-Content-Type-Options", "nosniff");
+    if (!srv_->cfg.cors_origin.empty()) res->set(bh::field::access_control_allow_origin, srv_->cfg.cors_origin);
+    for (const auto& [k, v] : r.headers) res->set(k, v);
+    res->keep_alive(keep_alive);
+    const std::size_t n = r.body.size();
+    if (!head) res->body() = std::move(r.body);
+    res->content_length(n);
+    ++srv_->by_status[r.status];
+    auto self = shared_from_this();
+    bh::async_write(stream_, *res, [self, res, route, t0, keep_alive](beast::error_code ec, std::size_t) {
+      self->srv_->latency[route].add(steady_now_s() - t0);
+      if (ec || !keep_alive) return self->close();
+      self->read();
+    });
+  }
+
+  std::shared_ptr<Stream> open_stream(const std::string& content_type) {
+    stream_.expires_never();
+    std::string h = "HTTP/1.1 200 OK\r\nServer: rigd\r\nContent-Type: " + content_type +
+                    "\r\nCache-Control: no-store\r\nConnection: close\r\nX-Accel-Buffering: no\r\n";
+    if (!srv_->cfg.cors_origin.empty()) h += "Access-Control-Allow-Origin: " + srv_->cfg.cors_origin + "\r\n";
+    h += "\r\n";
+    auto st = std::make_shared<SseStream>(shared_from_this());
+    sse_ = st;
+    ++srv_->streams;
+    push(std::move(h));
+    watch_close();
+    return st;
+  }
+
+  // SSE writes, in order; a client more than kMaxQueued events behind is dropped.
+  void push(std::string data) {
+    if (dead_) return;
+    if (out_.size() > kMaxQueued) return stream_gone();
+    out_.push_back(std::move(data));
+    if (out_.size() == 1) write_next();
+  }
+
+ private:
+  static constexpr std::size_t kMaxQueued = 1024;
+
+  void write_next() {
+    auto self = shared_from_this();
+    asio::async_write(stream_.socket(), asio::buffer(out_.front()), [self](beast::error_code ec, std::size_t) {
+      if (ec) return self->stream_gone();
+      self->out_.pop_front();
+      if (!self->out_.empty()) self->write_next();
+    });
+  }
+  // The client sends nothing on an event stream; a read completes only when it goes away.
+  void watch_close() {
+    auto self = shared_from_this();
+    stream_.socket().async_read_some(asio::buffer(sink_), [self](beast::error_code ec, std::size_t) {
+      if (ec) return self->stream_gone();
+      self->watch_close();
+    });
+  }
+  void stream_gone() {
+    if (dead_) return;
+    dead_ = true;
+    --srv_->streams;
+    close();
+    if (auto s = sse_.lock()) s->closed_now();
+  }
+
+  void read() {
+    parser_.emplace();
+    parser_->body_limit(srv_->cfg.body_limit);
+    parser_->header_limit(static_cast<std::uint32_t>(srv_->cfg.header_limit));
+    stream_.expires_after(std::chrono::milliseconds(static_cast<int64_t>(srv_->cfg.request_timeout_s * 1000)));
+    auto self = shared_from_this();
+    bh::async_read(stream_, buf_, *parser_, [self](beast::error_code ec, std::size_t) { self->on_read(ec); });
+  }
+
+  void on_read(beast::error_code ec) {
+    const double t0 = steady_now_s();
+    if (ec == bh::error::end_of_stream || ec == asio::error::operation_aborted || ec == beast::error::timeout ||
+        ec == asio::error::connection_reset || ec == asio::error::eof) {
+      return close();
+    }
+    if (ec == bh::error::body_limit) {
+      return reply(Response::error(413, "request body larger than " + std::to_string(srv_->cfg.body_limit) + " bytes"),
+                   "rejected", t0, false, false);
+    }
+    if (ec == bh::error::header_limit) {
+      return reply(
+          Response::error(431, "request headers larger than " + std::to_string(srv_->cfg.header_limit) + " bytes"),
+          "rejected", t0, false, false);
+    }
+    if (ec) return reply(Response::error(400, "malformed HTTP request: " + ec.message()), "rejected", t0, false, false);
+    handle(parser_->release(), t0);
+  }
+
+  void handle(bh::request<bh::string_body> raw, double t0);
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buf_;
+  std::optional<bh::request_parser<bh::string_body>> parser_;
+  std::shared_ptr<Server::Impl> srv_;
+  std::string remote_;
+  std::deque<std::string> out_;
+  std::array<char, 256> sink_{};
+  std::weak_ptr<SseStream> sse_;
+  bool dead_ = false;
+};
+
+void SseStream::send(std::string data) {
+  if (!closed_ && s_) s_->push(std::move(data));
+}
+
+class HttpExchange final : public Exchange {
+ public:
+  HttpExchange(std::shared_ptr<Session> s, std::string route, double t0, bool keep_alive, bool head)
+      : s_(std::move(s)), route_(std::move(route)), t0_(t0), keep_alive_(keep_alive), head_(head) {}
+  ~HttpExchange() override {
+    // A handler that dropped its exchange without replying is a server bug; the client still
+    // gets an answer.
+    if (s_) s_->reply(Response::error(500, "the handler did not reply"), route_, t0_, false, head_);
+  }
+  void reply(Response r) override {
+    if (!s_) return;
+    std::exchange(s_, nullptr)->reply(std::move(r), route_, t0_, keep_alive_, head_);
+  }
+  std::shared_ptr<Stream> stream(const std::string& content_type) override {
+    if (!s_) return nullptr;
+    return std::exchange(s_, nullptr)->open_stream(content_type);
+  }
+
+ private:
+  std::shared_ptr<Session> s_;
+  std::string route_;
+  double t0_;
+  bool keep_alive_, head_;
+};
+
+void Session::handle(bh::request<bh::string_body> raw, double t0) {
+  Request rq;
+  rq.method = std::string(raw.method_string());
+  rq.target = std::string(raw.target());
+  rq.remote = remote_;
+  for (const auto& f : raw) {
+    std::string k(f.name_string());
+    for (char& c : k) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    rq.headers[k] = std::string(f.value());
+  }
+  rq.body = std::move(raw.body());
+  const bool keep = raw.keep_alive(), head = rq.method == "HEAD";
+  const std::size_t qpos = rq.target.find('?');
+  auto path = url_decode(std::string_view(rq.target).substr(0, qpos), false);
+  auto query =
+      parse_query(qpos == std::string::npos ? std::string_view() : std::string_view(rq.target).substr(qpos + 1));
+  if (!path || !query || path->empty() || (*path)[0] != '/' || path->find('\0') != std::string::npos) {
+    return reply(Response::error(400, "malformed request target (bad percent-encoding or not an absolute path)"),
+                 "rejected", t0, keep, head);
+  }
+  rq.path = *path;
+  rq.query = std::move(*query);
+  const ServerConfig& cfg = srv_->cfg;
+  if (rq.method == "OPTIONS" && !cfg.cors_origin.empty()) {
+    Response r;
+    r.status = 204;
+    r.headers = {{"Access-Control-Allow-Methods", "GET, POST, DELETE, OPTIONS"},
+                 {"Access-Control-Allow-Headers", "Authorization, Content-Type"},
+                 {"Access-Control-Max-Age", "600"}};
+    return reply(std::move(r), "preflight", t0, keep, head);
+  }
+  auto m = srv_->router.match(rq.method, rq.path);
+  if (!m.route) {
+    if (m.path_known) {
+      return reply(Response::error(405, "method " + rq.method + " not allowed on " + rq.path), "unmatched", t0, keep,
+                   head);
+    }
+    if ((rq.method == "GET" || rq.method == "HEAD") && rq.path.rfind("/api/", 0) != 0) {
+      if (auto r = srv_->serve_static(rq)) return reply(std::move(*r), "static", t0, keep, head);
+    }
+    return reply(Response::error(404, "no such resource: " + rq.path), "unmatched", t0, keep, head);
+  }
+  const std::string route = m.route->method + " " + m.route->pattern;
+  if (m.route->access == Access::kWrite || cfg.protect_reads) {
+    const std::string auth = rq.header("authorization");
+    const std::string prefix = "Bearer ";
+    if (auth.rfind(prefix, 0) != 0) {
+      Response r = Response::error(401, "this route needs 'Authorization: Bearer <token>'");
+      r.headers.push_back({"WWW-Authenticate", "Bearer realm=\"rigd\""});
+      return reply(std::move(r), route, t0, keep, head);
+    }
+    if (cfg.token.empty() || !token_equal(auth.substr(prefix.size()), cfg.token)) {
+      return reply(Response::error(403, cfg.token.empty() ? "no API token is configured: write routes are disabled"
+                                                          : "wrong token"),
+                   route, t0, keep, head);
+    }
+  }
+  rq.params = std::move(m.params);
+  auto ex = std::make_shared<HttpExchange>(shared_from_this(), route, t0, keep, head);
+  try {
+    m.route->handler(rq, ex);
+  } catch (const std::exception& e) {
+    ex->reply(Response::error(500, std::string("internal error: ") + e.what()));
+  }
+}
+
+}  // namespace
+
+void Server::Impl::accept() {
+  auto self = shared_from_this();
+  acceptor.async_accept([self](beast::error_code ec, tcp::socket s) {
+    if (self->stopped) return;
+    if (!ec) {
+      auto sess = std::make_shared<Session>(std::move(s), self);
+      std::erase_if(self->sessions, [](const auto& w) { return w.expired(); });
+      self->sessions.push_back(sess);
+      sess->start();
+    }
+    self->accept();
+  });
+}
+
+std::optional<Response> Server::Impl::serve_static(const Request& rq) const {
+  const std::string* best = nullptr;
+  const fs::path* root = nullptr;
+  for (const auto& [prefix, dir] : cfg.static_roots) {
+    if (rq.path.rfind(prefix, 0) == 0 && (!best || prefix.size() > best->size())) {
+      best = &prefix;
+      root = &dir;
+    }
+  }
+  if (!best) return std::nullopt;
+  std::string rel = rq.path.substr(best->size());
+  // No "..", no hidden files, no backslashes: the path must name a file under the root.
+  std::size_t i = 0;
+  while (i <= rel.size()) {
+    const std::size_t j = std::min(rel.find('/', i), rel.size());
+    const std::string seg = rel.substr(i, j - i);
+    if (!seg.empty() && (seg[0] == '.' || seg.find('\\') != std::string::npos)) {
+      return Response::error(404, "no such resource: " + rq.path);
+    }
+    i = j + 1;
+  }
+  if (rel.empty() || rel.back() == '/') rel += "index.html";
+  std::error_code ec;
+  const fs::path base = fs::canonical(*root, ec);
+  if (ec) return Response::error(404, "no such resource: " + rq.path);
+  const fs::path full = fs::canonical(base / rel, ec);
+  const std::string b = base.string() + "/";
+  if (ec || full.string().rfind(b, 0) != 0 || !fs::is_regular_file(full)) {
+    return Response::error(404, "no such resource: " + rq.path);
+  }
+  std::ifstream in(full, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  Response r;
+  r.content_type = mime(full);
+  r.body = ss.str();
+  return r;
+}
+
+Server::Server(asio::io_context& io, ServerConfig cfg, Router& router)
+    : impl_(std::make_shared<Impl>(io, std::move(cfg), router)) {}
+
+Server::~Server() {
+  stop();
+}
+
+Status Server::start() {
+  beast::error_code ec;
+  const auto addr = asio::ip::make_address(impl_->cfg.address, ec);
+  if (ec) return Error{Errc::kInvalidArgument, "http: bad listen address '" + impl_->cfg.address + "'"};
+  const tcp::endpoint ep(addr, impl_->cfg.port);
+  const std::string where = impl_->cfg.address + ":" + std::to_string(impl_->cfg.port);
+  impl_->acceptor.open(ep.protocol(), ec);
+  if (!ec) impl_->acceptor.set_option(asio::socket_base::reuse_address(true), ec);
+  if (!ec) impl_->acceptor.bind(ep, ec);
+  if (!ec) impl_->acceptor.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) return Error{Errc::kPermanent, "http: cannot listen on " + where + ": " + ec.message()};
+  impl_->accept();
+  return ok_status();
+}
+
+void Server::stop() {
+  if (!impl_ || impl_->stopped) return;
+  impl_->stopped = true;
+  beast::error_code ec;
+  impl_->acceptor.close(ec);
+  for (auto& w : impl_->sessions) {
+    if (auto s = w.lock()) s->close();
+  }
+}
+
+uint16_t Server::port() const {
+  beast::error_code ec;
+  return impl_->acceptor.local_endpoint(ec).port();
+}
+
+std::size_t Server::open_streams() const {
+  return impl_->streams;
+}
+
+std::string Server::prometheus() const {
+  std::string o;
+  char b[256];
+  o += "# HELP rigd_http_responses_total HTTP responses by status code.\n# TYPE rigd_http_responses_total counter\n";
+  for (const auto& [code, n] : impl_->by_status) {
+    std::snprintf(b, sizeof b, "rigd_http_responses_total{code=\"%d\"} %llu\n", code,
+                  static_cast<unsigned long long>(n));
+    o += b;
+  }
+  o += "# HELP rigd_http_request_seconds Request latency (read to response written) by route.\n"
+       "# TYPE rigd_http_request_seconds histogram\n";
+  for (const auto& [route, st] : impl_->latency) {
+    uint64_t cum = 0;
+    for (std::size_t i = 0; i <= LatencyStats::kBuckets.size(); ++i) {
+      cum += st.counts[i];
+      if (i < LatencyStats::kBuckets.size())
+        std::snprintf(b, sizeof b, "rigd_http_request_seconds_bucket{route=\"%s\",le=\"%g\"} %llu\n", route.c_str(),
+                      LatencyStats::kBuckets[i], static_cast<unsigned long long>(cum));
+      else
+        std::snprintf(b, sizeof b, "rigd_http_request_seconds_bucket{route=\"%s\",le=\"+Inf\"} %llu\n", route.c_str(),
+                      static_cast<unsigned long long>(cum));
+      o += b;
+    }
+    std::snprintf(
+        b, sizeof b,
+        "rigd_http_request_seconds_sum{route=\"%s\"} %.6f\nrigd_http_request_seconds_count{route=\"%s\"} %llu\n",
+        route.c_str(), st.sum_s, route.c_str(), static_cast<unsigned long long>(st.n));
+    o += b;
+  }
+  std::snprintf(b, sizeof b,
+                "# HELP rigd_sse_clients Open event streams.\n# TYPE rigd_sse_clients gauge\nrigd_sse_clients %zu\n",
+                impl_->streams);
+  o += b;
+  return o;
+}
+
+}  // namespace rig::http

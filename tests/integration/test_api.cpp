@@ -1,0 +1,272 @@
+// rigd's REST API over real HTTP against the simulated rig: bad input, auth, traversal and
+// oversize requests are refused with the API's error body; the manual lease checks soft limits;
+// a sweep submitted over the API prompts the operator, records the confirmation, streams its
+// events, and its results come back through the query, series, raw-record and export routes.
+#include <catch2/catch.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "rig/http/client.hpp"
+#include "rig/storage/store.hpp"
+#include "rigd_process.hpp"
+
+namespace {
+
+using nlohmann::json;
+using rig::test::Rigd;
+using rig::test::temp_db;
+const std::string kSrc = RIG_SOURCE_DIR;
+
+// Sends raw bytes and returns the status line's code (for requests the client would not build).
+int raw_status(int port, const std::string& bytes) {
+  // A request line the client library can't produce: write it through a socket by hand.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+  REQUIRE(::write(fd, bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size()));
+  std::string reply;
+  char buf[4096];
+  ssize_t n;
+  while ((n = ::read(fd, buf, sizeof buf)) > 0) {
+    reply.append(buf, static_cast<std::size_t>(n));
+    if (reply.find("\r\n\r\n") != std::string::npos) break;
+  }
+  ::close(fd);
+  return reply.size() > 12 ? std::stoi(reply.substr(9, 3)) : 0;
+}
+
+}  // namespace
+
+TEST_CASE("API: bad input, auth failures, traversal and oversize requests get clear errors") {
+  Rigd d({"--serve", "--db", temp_db()});
+  SECTION("reads are open, health and metrics are served") {
+    auto st = d.api("GET", "/api/v1/status", nullptr, false);
+    CHECK(st.status == 200);
+    CHECK(st.body["bench"] == "sim");
+    auto m = d.api("GET", "/metrics", nullptr, false);
+    CHECK(m.status == 200);
+    CHECK_THAT(m.raw, Catch::Contains("rigd_device_health{device=\"stand\"}") &&
+                          Catch::Contains("rigd_http_request_seconds_bucket"));
+  }
+  SECTION("writes need the token") {
+    auto r = d.api("POST", "/api/v1/sweep/pause", json::object(), false);
+    CHECK(r.status == 401);
+    CHECK(r.headers["www-authenticate"].find("Bearer") == 0);
+    rig::http::Url u;
+    u.port = static_cast<uint16_t>(d.port());
+    auto wrong = rig::http::request(u, "POST", "/api/v1/estop", "{}", {"Authorization: Bearer not-the-token-at-all"});
+    REQUIRE(wrong);
+    CHECK(wrong->status == 403);
+  }
+  SECTION("malformed bodies and parameters name the problem") {
+    rig::http::Url u;
+    u.port = static_cast<uint16_t>(d.port());
+    const std::vector<std::string> auth = {"Authorization: Bearer " + rig::test::kSimToken};
+    auto bad = rig::http::request(u, "POST", "/api/v1/runs", "{not json", auth);
+    REQUIRE(bad);
+    CHECK(bad->status == 400);
+    CHECK_THAT(bad->body, Catch::Contains("not valid JSON"));
+    CHECK(raw_status(d.port(), "POST /api/v1/runs HTTP/1.1\r\nHost: x\r\n" + auth[0] +
+                                   "\r\nContent-Type: text/plain\r\nContent-Length: 2\r\n\r\n{}") == 415);
+    auto unknown = d.api("POST", "/api/v1/runs", {{"file", "demo.json"}, {"colour", "red"}});
+    CHECK(unknown.status == 400);
+    CHECK(unknown.body["error"]["field"] == "colour");
+    auto inline_bad = d.api("POST", "/api/v1/runs",
+                            {{"sweep", {{"name", "x"}, {"axes", {{"surface", {"table"}}, {"height_m", "high"}}}}}});
+    CHECK(inline_bad.status == 400);
+    CHECK(inline_bad.body["error"]["field"] == "sweep");
+    CHECK_THAT(inline_bad.body["error"]["message"].get<std::string>(), Catch::Contains("height_m"));
+    auto q = d.api("GET", "/api/v1/runs?limit=0");
+    CHECK(q.status == 400);
+    CHECK(q.body["error"]["field"] == "limit");
+    CHECK(d.api("GET", "/api/v1/runs?from=yesterday").body["error"]["field"] == "from");
+    CHECK(d.api("GET", "/api/v1/runs?colour=red").body["error"]["field"] == "colour");
+    CHECK(d.api("GET", "/api/v1/runs/abc").status == 400);
+    CHECK(d.api("GET", "/api/v1/runs/999").status == 404);
+    CHECK(d.api("GET", "/api/v1/points/1/series?max_points=5").status == 400);
+    CHECK(d.api("DELETE", "/api/v1/status").status == 405);
+    CHECK(d.api("GET", "/api/v1/nothing").status == 404);
+    CHECK(raw_status(d.port(), "BROKEN\r\n\r\n") == 400);
+  }
+  SECTION("sweep files resolve inside the sweeps directory only; the static server stays inside web/") {
+    for (const char* f : {"../bench-sim.json", "/etc/passwd", ".hidden.json"}) {
+      INFO(f);
+      CHECK(d.api("POST", "/api/v1/sweeps/validate", {{"file", f}}).status == 400);
+    }
+    CHECK(d.api("POST", "/api/v1/sweeps/validate", {{"file", "missing.json"}}).status == 404);
+    for (const char* p : {"/../fixtures/bench-sim.json", "/%2e%2e/%2e%2e/etc/passwd", "/..%2f..%2fetc%2fpasswd",
+                          "/vendor/uplot/../../package.json", "/.gitignore", "/%00index.html"}) {
+      INFO(p);
+      const int code = raw_status(d.port(), std::string("GET ") + p + " HTTP/1.1\r\nHost: x\r\n\r\n");
+      CHECK((code == 404 || code == 400));
+    }
+    CHECK(raw_status(d.port(), "GET / HTTP/1.1\r\nHost: x\r\n\r\n") == 200);
+  }
+  SECTION("oversize bodies are refused with 413") {
+    rig::http::Url u;
+    u.port = static_cast<uint16_t>(d.port());
+    auto r = rig::http::request(u, "POST", "/api/v1/sweeps/validate", std::string(2 << 20, ' '),
+                                {"Authorization: Bearer " + rig::test::kSimToken});
+    REQUIRE(r);
+    CHECK(r->status == 413);
+  }
+  SECTION("validation and dry run: a sweep beyond the soft limits is reported, nothing moves") {
+    json sw;
+    std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+    auto ok = d.api("POST", "/api/v1/sweeps/validate", {{"sweep", sw}});
+    CHECK(ok.status == 200);
+    CHECK(ok.body["ok"] == true);
+    CHECK(ok.body["order"].size() == 4);
+    CHECK(ok.body["duration_s"].get<double>() > 0);
+    sw["profile"]["x_to_mm"] = -900;  // past x_min_mm = -790
+    auto bad = d.api("POST", "/api/v1/sweeps/validate", {{"sweep", sw}});
+    CHECK(bad.body["ok"] == false);
+    REQUIRE(!bad.body["problems"].empty());
+    auto submit = d.api("POST", "/api/v1/runs", {{"sweep", sw}});
+    CHECK(submit.status == 400);
+  }
+  SECTION("manual control under a lease: soft limits, thrust limit, one lease at a time") {
+    CHECK(d.api("POST", "/api/v1/jog", {{"lease", "nope"}, {"x_mm", -300}}).status == 409);
+    // The stand is homed at bring-up; wait for it (a status round trip per iteration).
+    auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (std::chrono::steady_clock::now() < until && d.api("GET", "/api/v1/status").body["devices_up"] != true) {
+    }
+    auto lease = d.api("POST", "/api/v1/lease", {{"who", "tech"}, {"seconds", 30}});
+    REQUIRE(lease.status == 201);
+    const std::string l = lease.body["lease"];
+    CHECK(d.api("POST", "/api/v1/lease", {{"who", "other"}}).status == 409);
+    auto far = d.api("POST", "/api/v1/jog", {{"lease", l}, {"x_mm", -2000}});
+    CHECK(far.status == 400);
+    CHECK_THAT(far.body["error"]["message"].get<std::string>(), Catch::Contains("soft limits"));
+    CHECK(d.api("POST", "/api/v1/jog", {{"lease", l}, {"x_mm", -100}, {"feed_mm_min", 6000}}).status == 200);
+    // The reported position follows Grbl's status reports; wait for the report of the end point.
+    until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    auto x = [&] { return d.api("GET", "/api/v1/status").body["devices"]["stand"]["x_mm"].get<double>(); };
+    while (std::chrono::steady_clock::now() < until && std::abs(x() + 100) > 0.5) {
+    }
+    CHECK(std::abs(x() + 100) <= 0.5);
+    CHECK(d.api("POST", "/api/v1/motor-test", {{"lease", l}, {"thrust", 0.95}}).status == 400);
+    CHECK(d.api("POST", "/api/v1/motor-test", {{"lease", l}, {"thrust", 0.3}, {"seconds", 1}}).status == 200);
+    CHECK(d.api("POST", "/api/v1/runs", {{"file", "demo.json"}}).status == 409);  // leased
+    CHECK(d.api("DELETE", "/api/v1/lease/" + l).status == 200);
+    CHECK(d.api("DELETE", "/api/v1/lease/" + l).status == 409);
+  }
+}
+
+TEST_CASE("API: a sweep submitted over HTTP prompts the operator, streams events and serves its results") {
+  const std::string db = temp_db();
+  Rigd d({"--serve", "--db", db});
+  auto sub = d.api("POST", "/api/v1/runs", {{"file", "demo.json"}, {"operator", "prompt"}, {"who", "nightly"}});
+  REQUIRE(sub.status == 201);
+  const int64_t run = sub.body["run"];
+  CHECK(d.api("POST", "/api/v1/runs", {{"file", "demo.json"}}).status == 409);  // one sweep at a time
+
+  // Follow the event stream: answer every prompt, collect point results, stop at the end.
+  rig::http::Url u;
+  u.port = static_cast<uint16_t>(d.port());
+  int prompts = 0, points = 0, exit_code = -1;
+  std::set<std::string> kinds;
+  auto r = rig::http::stream_events(
+      u, "/api/v1/events", {},
+      [&](const std::string& ev, const std::string& data) {
+        kinds.insert(ev);
+        const auto j = json::parse(data);
+        if (ev == "prompt") {
+          ++prompts;
+          CHECK(d.api("GET", "/api/v1/status").body["state"] == "waiting_for_operator");
+          CHECK(d.api("POST", "/api/v1/prompt/confirm", json::object()).status == 400);  // who is required
+          CHECK(d.api("POST", "/api/v1/prompt/confirm", {{"who", "alice"}}).status == 200);
+        }
+        if (ev == "point" && j["data"]["status"] == "done") ++points;
+        if (ev == "state" && j["data"].value("event", "") == "finished") {
+          exit_code = j["data"]["exit_code"];
+          return false;
+        }
+        return true;
+      },
+      120);
+  REQUIRE(r);
+  CHECK(prompts >= 1);
+  CHECK(points == 4);
+  CHECK(exit_code == 0);
+  CHECK(kinds.count("progress"));
+
+  // Queries.
+  auto runs = d.api("GET", "/api/v1/runs?surface=carpet&status=finished");
+  REQUIRE(runs.status == 200);
+  REQUIRE(runs.body["runs"].size() == 1);
+  CHECK(runs.body["runs"][0]["id"] == run);
+  CHECK(d.api("GET", "/api/v1/runs?surface=tile").body["runs"].empty());
+  CHECK(d.api("GET", "/api/v1/runs?q=demo").body["runs"].size() == 1);
+  CHECK(d.api("GET", "/api/v1/runs?q=%25").body["runs"].empty());  // LIKE wildcards are literal
+  auto one = d.api("GET", "/api/v1/runs/" + std::to_string(run));
+  REQUIRE(one.status == 200);
+  CHECK(one.body["points"].size() == 4);
+  const auto& table = one.body["summary"];
+  // The paper's pattern: ultrasonic (batrig) beats optical flow on the table.
+  CHECK(table["batrig"]["table"]["mse"].get<double>() < table["flow"]["table"]["mse"].get<double>());
+  const int64_t pid = one.body["points"][0]["id"];
+  auto series = d.api("GET", "/api/v1/points/" + std::to_string(pid) + "/series?max_points=200");
+  REQUIRE(series.status == 200);
+  for (const char* s : {"truth", "paper", "batrig", "flow", "onboard"}) {
+    INFO(s);
+    CHECK(series.body["series"][s]["t"].size() > 10);
+    CHECK(series.body["series"][s]["t"].size() <= 200);
+    CHECK(series.body["series"][s]["v"].size() == series.body["series"][s]["t"].size());
+  }
+  CHECK(series.body["phases"]["diff"].size() > 10);
+  auto pulse = d.api("GET", "/api/v1/points/" + std::to_string(pid) + "/pulses/0");
+  REQUIRE(pulse.status == 200);
+  CHECK(pulse.body["i"].size() > 10);
+  CHECK(pulse.body["magnitude"].size() == pulse.body["i"].size());
+  CHECK(d.api("GET", "/api/v1/points/" + std::to_string(pid) + "/pulses/999999").status == 404);
+
+  // Exports.
+  auto csv = d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/export?format=csv");
+  CHECK(csv.status == 200);
+  CHECK(csv.raw.rfind("run,point,surface", 0) == 0);
+  CHECK(std::count(csv.raw.begin(), csv.raw.end(), '\n') > 100);
+  auto js = d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/export?format=json");
+  CHECK(js.body["points"][0]["estimates"].size() > 10);
+  CHECK(d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/export?format=xls").status == 400);
+  const std::string log = std::filesystem::path(db).parent_path() / "run.rslog";
+  auto [code, out] = d.rigctl("export " + std::to_string(run) + " --format rslog -o " + log);
+  CHECK(code == 0);
+  auto [ecode, eout] = [&] {
+    std::string o;
+    FILE* f = ::popen((std::string(RIG_BIN_DIR) + "/rig-estimate " + log + " 2>&1").c_str(), "r");
+    char b[512];
+    while (std::fgets(b, sizeof b, f)) o += b;
+    return std::pair{WEXITSTATUS(::pclose(f)), o};
+  }();
+  INFO(eout);
+  CHECK(ecode == 0);  // the exported raw log is a Red Swallow log the offline tools read
+  CHECK_THAT(eout, Catch::Contains("pairs"));
+
+  // rigctl over the same API.
+  auto [rc, rout] = d.rigctl("runs --surface carpet");
+  CHECK(rc == 0);
+  CHECK_THAT(rout, Catch::Contains("demo"));
+  auto [rc2, rout2] = d.rigctl("run " + std::to_string(run));
+  CHECK(rc2 == 0);
+  CHECK_THAT(rout2, Catch::Contains("MSE (m/s)^2 per method and surface"));
+
+  // The confirmation is in the audit log with the operator's name.
+  auto ev = d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/events");
+  bool alice = false;
+  for (const auto& e : ev.body["events"]) alice = alice || (e["kind"] == "operator" && e["who"] == "alice");
+  CHECK(alice);
+}
