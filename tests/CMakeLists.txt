@@ -67,4 +67,16 @@ add_test(NAME cli.tools
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.tools PROPERTIES TIMEOUT 120 LABELS "cli")
 
+# The web page in headless Chromium (Debian's chromium; playwright-core from web/node_modules,
+# both installed by scripts/setup). Without node the test is still registered, and fails saying why.
+find_program(NODE_PROGRAM node)
+if(NODE_PROGRAM)
+  add_test(NAME browser.dashboard
+           COMMAND ${NODE_PROGRAM} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_dashboard.js ${PROJECT_BINARY_DIR}/bin
+                   ${PROJECT_SOURCE_DIR})
+else()
+  add_test(NAME browser.dashboard COMMAND sh -c "echo 'node is not installed: run scripts/setup' >&2; exit 1")
+endif()
+set_tests_properties(browser.dashboard PROPERTIES TIMEOUT 300 LABELS "browser")
+
 add_subdirectory(bench)

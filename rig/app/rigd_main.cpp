@@ -193,7 +193,7 @@ int main(int argc, char** argv) {
     hc.protect_reads = bench.api.protect_reads;
     hc.cors_origin = bench.api.cors_origin;
     const fs::path web = opt.count("--web") ? fs::path(opt["--web"]) : fs::path(RIG_SOURCE_DIR) / "web";
-    hc.static_roots = {{"/", web}, {"/vendor/uplot/", web / "node_modules" / "uplot" / "dist"}};
+    hc.static_roots = {{"/", web / "public"}, {"/vendor/uplot/", web / "node_modules" / "uplot" / "dist"}};
     app::add_api_routes(router, api);
     server = std::make_unique<http::Server>(io, hc, router);
     api.server = server.get();

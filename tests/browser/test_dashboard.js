@@ -1,0 +1,125 @@
+// Browser test of the web page in headless Chromium (Debian's chromium, driven by playwright-core
+// from web/node_modules): open the dashboard, start the demo sweep with operator prompts, answer
+// every prompt in the dialog, wait for the run to finish, open it and check that the paper's plots
+// rendered with data and the MSE table has numbers. Synchronises on page state, never on sleeps.
+//
+//   node tests/browser/test_dashboard.js BIN_DIR SOURCE_DIR
+"use strict";
+const { spawn } = require("child_process");
+const fs = require("fs");
+const os = require("os");
+const path = require("path");
+
+const [binDir, srcDir] = process.argv.slice(2);
+const { chromium } = require(path.join(srcDir, "web", "node_modules", "playwright-core"));
+const TOKEN = JSON.parse(fs.readFileSync(path.join(srcDir, "fixtures", "bench-sim.json"), "utf8")).api.token;
+
+function fail(msg) {
+  console.error("FAIL: " + msg);
+  process.exitCode = 1;
+  throw new Error(msg);
+}
+
+function startRigd() {
+  const dir = fs.mkdtempSync(path.join(os.tmpdir(), "batrig-browser-"));
+  const p = spawn(path.join(binDir, "rigd"), ["--bench", path.join(srcDir, "fixtures", "bench-sim.json"), "--serve",
+    "--http", "127.0.0.1:0", "--db", path.join(dir, "b.sqlite")], { stdio: ["ignore", "pipe", "pipe"] });
+  let out = "";
+  const url = new Promise((resolve, reject) => {
+    const onData = (b) => {
+      out += b.toString();
+      const m = out.match(/listening on (http:\/\/127\.0\.0\.1:\d+)\//);
+      if (m) resolve(m[1]);
+    };
+    p.stdout.on("data", onData);
+    p.stderr.on("data", onData);
+    p.on("exit", (code) => reject(new Error(`rigd exited (${code}) before listening:\n${out}`)));
+  });
+  return { p, url, log: () => out, dir };
+}
+
+(async () => {
+  const rigd = startRigd();
+  const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true,
+                                          args: ["--no-sandbox", "--disable-gpu"] });
+  try {
+    const url = await rigd.url;
+    const page = await browser.newPage({ viewport: { width: 1280, height: 1000 } });
+    const errors = [];
+    page.on("pageerror", (e) => errors.push(e.message));
+    await page.goto(url + "/");
+    await page.fill("#token", TOKEN);
+    await page.dispatchEvent("#token", "change");
+    // The dashboard shows the four devices and the sweep list.
+    await page.waitForFunction(() => document.querySelectorAll("#devices tbody tr").length === 4, null, { timeout: 30000 });
+    await page.waitForSelector('#sweep-file option[value="demo.json"]', { state: "attached" });
+    await page.selectOption("#sweep-file", "demo.json");
+    await page.selectOption("#operator", "prompt");
+    await page.click("#start");
+    await page.waitForFunction(() => document.querySelector("#start-msg").textContent === "" &&
+                               window.batrig.status && window.batrig.status.run && window.batrig.status.run.running,
+                               null, { timeout: 30000 });
+    // Answer prompts until the run finishes.
+    let prompts = 0;
+    const finished = () => page.evaluate(() => window.batrig.events.some((x) => x.kind === "state" && x.e.data.event === "finished"));
+    const deadline = Date.now() + 240000;
+    while (!(await finished())) {
+      if (Date.now() > deadline) fail("the demo sweep did not finish; rigd said:\n" + rigd.log());
+      const which = await Promise.race([
+        page.waitForSelector("dialog#prompt[open]", { timeout: 240000 }).then(() => "prompt"),
+        page.waitForFunction(() => window.batrig.events.some((x) => x.kind === "state" && x.e.data.event === "finished"),
+                             null, { timeout: 240000 }).then(() => "done"),
+      ]);
+      if (which === "prompt") {
+        const actions = await page.textContent("#prompt-actions");
+        if (!actions.trim()) fail("the prompt dialog shows no actions");
+        await page.fill("#prompt-who", "browser-test");
+        await page.click("#prompt-confirm");
+        await page.waitForSelector("dialog#prompt[open]", { state: "detached", timeout: 30000 })
+          .catch(() => page.waitForFunction(() => !document.querySelector("#prompt").open, null, { timeout: 30000 }));
+        prompts++;
+      }
+    }
+    if (prompts < 1) fail("no operator prompt was shown");
+    // Open the run and check the plots.
+    const runId = await page.evaluate(() => window.batrig.events.find((x) => x.kind === "state" && x.e.data.event === "finished").e.data.run);
+    await page.goto(`${url}/#runs/${runId}`);
+    await page.waitForFunction(() => {
+      const p = window.batrig.plots;
+      return p.velocity && p.phases && p.velocity.data[0].length > 50 && p.phases.data[0].length > 10;
+    }, null, { timeout: 30000 });
+    const check = await page.evaluate(() => {
+      const v = window.batrig.plots.velocity;
+      const labels = v.series.slice(1).map((s) => s.label);
+      const nonNull = v.data.slice(1).map((col) => col.filter((x) => x != null).length);
+      // Pixels drawn: non-transparent pixels of each chart's canvas.
+      const pixels = (sel) => {
+        const canvas = document.querySelector(sel + " canvas");
+        const img = canvas.getContext("2d").getImageData(0, 0, canvas.width, canvas.height).data;
+        let n = 0;
+        for (let i = 3; i < img.length; i += 4) if (img[i] > 0) n++;
+        return n;
+      };
+      const drawn = pixels("#plot-velocity"), drawnPhases = pixels("#plot-phases");
+      const summary = [...document.querySelectorAll("#rv-summary td.num")].map((td) => td.textContent);
+      return { labels, nonNull, drawn, drawnPhases, summary };
+    });
+    for (const l of ["truth", "paper", "batrig", "flow", "onboard"]) {
+      const i = check.labels.indexOf(l);
+      if (i < 0 || check.nonNull[i] < 20) fail(`velocity plot lacks data for ${l}: ${JSON.stringify(check)}`);
+    }
+    // The grid alone draws about 1500 pixels; lines add thousands.
+    if (check.drawn < 8000) fail(`the velocity chart canvas is nearly blank (${check.drawn} pixels drawn)`);
+    if (check.drawnPhases < 5000) fail(`the phase chart canvas is nearly blank (${check.drawnPhases} pixels drawn)`);
+    if (check.summary.filter((s) => /^\d/.test(s)).length < 8) fail(`the MSE table lacks numbers: ${check.summary}`);
+    await page.screenshot({ path: path.join(rigd.dir, "run.png"), fullPage: true });
+    if (errors.length) fail("page errors: " + errors.join("; "));
+    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), screenshot ${rigd.dir}/run.png`);
+  } catch (e) {
+    if (!process.exitCode) console.error("FAIL: " + e.message + "\nrigd said:\n" + rigd.log());
+    process.exitCode = 1;
+  } finally {
+    await browser.close();
+    rigd.p.kill("SIGTERM");
+  }
+})();
