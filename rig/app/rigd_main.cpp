@@ -182,12 +182,14 @@ int main(int argc, char** argv) {
   api.sweeps_dir = bench_dir / "sweeps";
   api.openapi = fs::path(RIG_SOURCE_DIR) / "protocols" / "openapi.json";
   std::unique_ptr<http::Server> server;
+  std::string listen_address;
   if (!opt.count("--no-http")) {
     http::ServerConfig hc;
     const std::string listen = opt.count("--http") ? opt["--http"] : bench.api.listen;
     const auto colon = listen.rfind(':');
     if (colon == std::string::npos) return fail("--http must be ADDR:PORT");
     hc.address = listen.substr(0, colon);
+    listen_address = hc.address;
     hc.port = static_cast<uint16_t>(std::stoi(listen.substr(colon + 1)));
     hc.token = token;
     hc.protect_reads = bench.api.protect_reads;
@@ -226,6 +228,10 @@ int main(int argc, char** argv) {
     if (e.kind == "state" && (e.data.value("event", "") == "finished" || e.data.value("event", "") == "aborted")) {
       print_table(e.data.value("table", nlohmann::json::object()));
       std::printf("results in %s (run %lld)\n", db_path.c_str(), static_cast<long long>(e.data.value("run", 0)));
+      if (serve && server) {
+        std::printf("still serving http://%s:%u/ : plots of this run, new sweeps from the page (Ctrl-C stops)\n",
+                    listen_address.c_str(), server->port());
+      }
       std::fflush(stdout);
     }
   });
