@@ -34,3 +34,9 @@ target_include_directories(bench_estop PRIVATE ${PROJECT_SOURCE_DIR}/tests/suppo
 target_compile_definitions(bench_estop PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 set_target_properties(bench_estop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 add_dependencies(bench_estop rigd rig-sim)
+
+add_executable(bench_api bench_api.cpp)
+target_link_libraries(bench_api PRIVATE rig::warnings rig_test_sim rig::http rig::storage PkgConfig::SQLITE3)
+target_include_directories(bench_api PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+set_target_properties(bench_api PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+add_dependencies(bench_api rigd rig-sim)

@@ -40,9 +40,10 @@ function startRigd() {
 
 (async () => {
   const rigd = startRigd();
-  const browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true,
-                                          args: ["--no-sandbox", "--disable-gpu"] });
+  let browser = null;
   try {
+    browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true,
+                                      args: ["--no-sandbox", "--disable-gpu"] });
     const url = await rigd.url;
     const page = await browser.newPage({ viewport: { width: 1280, height: 1000 } });
     const errors = [];
@@ -119,7 +120,7 @@ function startRigd() {
     if (!process.exitCode) console.error("FAIL: " + e.message + "\nrigd said:\n" + rigd.log());
     process.exitCode = 1;
   } finally {
-    await browser.close();
+    if (browser) await browser.close();
     rigd.p.kill("SIGTERM");
   }
 })();

@@ -64,7 +64,8 @@ expect 2 "unknown surface 'velvet'" -- "$bin/rig-sim" --config "$tmp/sim_bad2.js
 
 # rigd and rigctl: bad input refused before anything moves.
 expect 2 "--bench FILE is required" -- "$bin/rigd"
-expect 2 "give exactly one of --run, --resume, --dry-run" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json"
+expect 2 "give at most one of --run, --resume, --dry-run" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --run "$src/fixtures/sweeps/demo.json" --dry-run "$src/fixtures/sweeps/demo.json"
+expect 2 "unknown option '--control'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --control x
 sed 's/"baseline_m": 0.038/"baseline_m": 7/' "$src/fixtures/bench-sim.json" >"$tmp/bench_bad.json"
 expect 2 "field 'evalkit.baseline_m'" -- "$bin/rigd" --bench "$tmp/bench_bad.json" --dry-run "$src/fixtures/sweeps/demo.json"
 sed 's/"x_from_mm": -600/"x_from_mm": -795/' "$src/fixtures/sweeps/demo.json" >"$tmp/sweep_far.json"
@@ -73,7 +74,9 @@ echo '{"name": "x", "axes": {"surface": ["table"]}}' >"$tmp/sweep_bad.json"
 expect 2 "field 'axes.height_m'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --dry-run "$tmp/sweep_bad.json"
 expect 0 '"changeovers"' -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --dry-run "$src/fixtures/sweeps/paper.json"
 expect 2 "no unfinished run of sweep 'demo'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --resume "$src/fixtures/sweeps/demo.json" --db "$tmp/empty.sqlite"
-expect 2 "cannot reach rigd" -- "$bin/rigctl" --socket "$tmp/none.sock" status
+expect 2 "cannot reach rigd at http://127.0.0.1:1" -- "$bin/rigctl" --url http://127.0.0.1:1 status
+expect 2 "bad --url 'ftp://x'" -- "$bin/rigctl" --url ftp://x status
+expect 2 "usage: rigctl" -- "$bin/rigctl"
 
 [ "$failures" -eq 0 ] && echo "cli tools: all checks passed"
 exit "$failures"
