@@ -33,6 +33,7 @@ nlohmann::json device_json(Lifecycle l, const Health& h) {
 // up to kReconnectWindowS, so a replug or a device reboot between points costs one point, not
 // the rest of the sweep. An abort or e-stop ends the wait.
 constexpr double kReconnectWindowS = 10;
+constexpr uint16_t kSupervisorLocked = 1 << 6;  // supervisor info bit 6, protocols/docs/crazyflie-behaviour.md
 
 }  // namespace
 
@@ -189,10 +190,15 @@ asio::awaitable<void> Daemon::recover_devices(Run& run) {
   auto report = [&](const char* device, const Status& k) {
     emit("fault", {{"device", device}, {"recover", k ? "ok" : k.error().what()}, {"point", run.current}});
   };
+  // A kit that failed (dropped, stalled) starts over: connect stops any stream
+  // it may still be sending and says hello again.
+  if (kit_->lifecycle() != Lifecycle::kUnconfigured && kit_->needs_resync()) kit_->close();
   if (kit_->lifecycle() == Lifecycle::kUnconfigured) {
     report("evalkit", co_await retry("evalkit", [&](auto d) { kit_->connect(d); }));
   }
-  if (stand_->lifecycle() != Lifecycle::kActive) {
+  // A stand that timed out may have lost replies: resynchronise with a
+  // soft reset (Grbl answers with its banner) and home again, as after an alarm.
+  if (stand_->lifecycle() != Lifecycle::kActive || stand_->needs_resync()) {
     Status k = ok_status();
     // A critical alarm (hard or soft limit) ignores everything until a soft reset; connect
     // resets too. Then home or unlock as the bench says.
@@ -206,6 +212,11 @@ asio::awaitable<void> Daemon::recover_devices(Run& run) {
   }
   if (mocap_->lifecycle() == Lifecycle::kUnconfigured) {
     report("mocap", co_await retry("mocap", [&](auto d) { mocap_->connect(d); }));
+  }
+  if (drone_->lifecycle() != Lifecycle::kUnconfigured && drone_->health().level == HealthLevel::kFaulted) {
+    // The link was lost: the firmware drops log blocks after 1 s of silence, so start over.
+    emit("fault", {{"device", "crazyflie"}, {"error", drone_->health().reason}, {"point", run.current}});
+    drone_->close();
   }
   if (drone_->lifecycle() == Lifecycle::kUnconfigured) {
     // connect() + the telemetry block, as at bring-up.
@@ -531,6 +542,20 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
       !s)
     co_return s;
   waited_s_ += steady_now_s() - t0;
+  if (p.thrust > 0) {
+    // A locked supervisor (e-stop, or its watchdog after a lost link) ignores thrust until the
+    // drone reboots: the point would silently run with the motors off.
+    uint16_t bits = 0;
+    const Status sv = co_await await_status([&](auto d) {
+      drone_->supervisor_state([&bits, d](Result<uint16_t> r) mutable {
+        if (r) bits = *r;
+        d(r ? ok_status() : Status(r.error()));
+      });
+    });
+    if (!sv) co_return sv;
+    if (bits & kSupervisorLocked)
+      co_return Error{Errc::kPermanent, "crazyflie: locked by its supervisor (e-stop or watchdog): reboot the drone"};
+  }
   drone_->spin(p.thrust);
   co_await sleep_for(pr.settle_s);
   waited_s_ += pr.settle_s;
@@ -557,6 +582,8 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
     recording_ = nullptr;
     co_return s;
   }
+  const double rec_start = steady_now_s();
+  const uint64_t stand_garbled = stand_->garbled_lines(), kit_bad = kit_->stats().bad_frames + kit_->stats().bad_lines;
   co_await sleep_for(pr.static_s);
   waited_s_ += pr.static_s;
   rec.host_static_end = steady_now_s();
@@ -576,7 +603,7 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
          "rigd", false);
   }
   waited_s_ += steady_now_s() - t0;
-  co_await await_status([&](auto d) { kit_->stop(d); });
+  const Status kit_stopped = co_await await_status([&](auto d) { kit_->stop(d); });
   recording_ = nullptr;
   drone_->stop_motors();
   if (abort_) co_return Error{Errc::kCancelled, "aborted"};
@@ -587,6 +614,38 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
   // A device that failed during the recording fails the point, with its reason.
   for (const Health& h : {kit_->health(), stand_->health(), drone_->health()}) {
     if (h.level == HealthLevel::kFaulted) co_return Error{Errc::kDisconnected, h.reason};
+  }
+  if (!kit_stopped) co_return kit_stopped;
+  // Records that stopped coming (a stalled kit or link): a hole in the raw data.
+  double kit_gap = 0, kit_prev = rec_start;
+  for (const auto& k : rec.pulses) {
+    kit_gap = std::max(kit_gap, k.host_time_s - kit_prev);
+    kit_prev = k.host_time_s;
+  }
+  if (kit_gap > 0.25) {
+    co_return Error{Errc::kTimeout,
+                    "evalkit: records stopped for " + std::to_string(kit_gap).substr(0, 4) + " s during the point"};
+  }
+  // A Crazyflie link that dropped out and came back within the point: a hole in the telemetry
+  // (optical flow, the onboard estimate) longer than the 0.5 s that counts as a lost link.
+  double gap = 0, prev = rec_start;
+  for (const auto& s : rec.telemetry) {
+    gap = std::max(gap, s.host_time_s - prev);
+    prev = s.host_time_s;
+  }
+  gap = std::max(gap, steady_now_s() - prev);
+  if (gap > 0.5) {
+    co_return Error{Errc::kDisconnected, "crazyflie: link lost during the point (telemetry gap of " +
+                                             std::to_string(gap).substr(0, 4) + " s)"};
+  }
+  // Garbage on a link: the kit's raw data has holes; the stand's replies can't be trusted.
+  if (const uint64_t n = kit_->stats().bad_frames + kit_->stats().bad_lines - kit_bad; n > 0) {
+    co_return Error{Errc::kTransient,
+                    "evalkit: " + std::to_string(n) + " corrupt records during the point (bad CRC or garbled line)"};
+  }
+  if (const uint64_t n = stand_->garbled_lines() - stand_garbled; n > 0) {
+    co_return Error{Errc::kTransient,
+                    "stand: " + std::to_string(n) + " garbled lines from the controller during the point"};
   }
   if (mocap_->health().level != HealthLevel::kOk) co_return Error{Errc::kTransient, mocap_->health().reason};
   co_return motion;

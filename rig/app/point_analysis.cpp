@@ -120,7 +120,9 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     if (e.reject == analysis::Reject::kCalibrating) continue;
     paper.push_back({e.t_s, e.v_paper, e.paper_accepted()});
     raw.push_back({e.t_s, e.v_raw, e.accepted()});
-    batrig.push_back({e.t_s, e.v, std::isfinite(e.v)});
+    // Filtered batrig is scored on every output (all_best: the filter bridges rejected pairs),
+    // but its rejection rate is that of the pairs underneath, so a limit on it means something.
+    batrig.push_back({e.t_s, e.v, std::isfinite(e.v) && e.accepted()});
   }
   a.methods["paper"] = grade(analysis::score(paper, truth), sw, "paper", false);
   a.methods["batrig_raw"] = grade(analysis::score(raw, truth), sw, "batrig_raw", false);

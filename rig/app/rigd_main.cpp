@@ -12,6 +12,7 @@
 // left resumable. Exit status (--run without --serve): 0 all points pass, 1 some point marginal
 // or failed, 2 error or aborted.
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -71,6 +72,9 @@ const char* kUsage =
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A peer that goes away mid-write (an HTTP client, a serial device) is an error value, never a
+  // signal that kills the daemon with the motors on.
+  ::signal(SIGPIPE, SIG_IGN);
   std::map<std::string, std::string> opt;
   const std::set<std::string> valued = {"--bench", "--run", "--resume", "--dry-run",    "--db",      "--seed",
                                         "--http",  "--web", "--attach", "--token-file", "--operator"};

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <thread>
 #include <vector>
 
 namespace rig::app {
@@ -56,6 +57,17 @@ Status SimLauncher::start(const std::string& binary, const std::string& config, 
     }
     if (line.rfind("READY ", 0) == 0) {
       ready_ = nlohmann::json::parse(line.substr(6));
+      // From here on rig-sim's stdout goes to our stderr. Nobody reading the pipe would let it
+      // fill and block the simulator, or (once closed) kill it with SIGPIPE at its next line.
+      // The thread owns the descriptor and ends at rig-sim's EOF.
+      std::thread([fd = std::exchange(out_, -1)] {
+        char b[4096];
+        ssize_t n;
+        while ((n = ::read(fd, b, sizeof b)) > 0) {
+          if (::write(2, b, static_cast<std::size_t>(n)) < 0) break;
+        }
+        ::close(fd);
+      }).detach();
       return ok_status();
     }
     line.clear();

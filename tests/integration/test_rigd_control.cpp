@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 
 #include <nlohmann/json.hpp>
@@ -78,42 +79,110 @@ TEST_CASE("e-stop through rigctl locks the drone, stops the run and leaves it re
   CHECK(d.wait() != 0);
 }
 
-// Injects `fault` on `device` once point 2 runs, undoes it with `recover` once that point has
-// failed; the demo policy (skip) goes on. Returns the failed point's stored reason.
-std::string fault_mid_point(const std::string& device, const std::string& fault, const std::string& recover) {
+// One fault of the simulator's control channel, injected while point 2 records (after its
+// first leg), undone (if it can be) once that point has ended; the demo policy (skip) goes on.
+struct Fault {
+  std::string device, kind;
+  nlohmann::json extra;
+  std::string recover;
+  std::string expect;  ///< failed point: its stored reason contains this; "verdict:fail": done but graded fail
+};
+
+void run_fault(const Fault& f) {
   const std::string db = temp_db();
   auto d = run_demo(db);
-  REQUIRE(d.read_until("point 2/4"));
-  const std::string sim_ctl = d.sim_control();
-  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", fault}})["ok"]);
-  REQUIRE(d.read_until("point failed"));
-  REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", device}, {"kind", recover}})["ok"]);
+  REQUIRE(d.wait_event("progress",
+                       [](const nlohmann::json& e) { return e.value("position", -1) == 1 && e.contains("leg"); }));
+  nlohmann::json req = {{"cmd", "fault"}, {"device", f.device}, {"kind", f.kind}};
+  if (f.extra.is_object()) req.update(f.extra);
+  REQUIRE(rig::test::control(d.sim_control(), req)["ok"]);
+  REQUIRE(d.wait_event(
+      "point", [](const nlohmann::json& e) { return e.value("point", -1) == 1; }, 60));
+  if (!f.recover.empty()) {
+    REQUIRE(rig::test::control(d.sim_control(), {{"cmd", "fault"}, {"device", f.device}, {"kind", f.recover}})["ok"]);
+  }
   const int code = d.wait();
   INFO(d.text());
-  CHECK(code == 1);  // some point failed (demo policy: skip)
+  CHECK(code == 1);  // a point failed or was graded fail; the others ran
   CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
   auto conn = rig::storage::Db::open(db, true);
   REQUIRE(conn);
-  int failed = 0, done = 0;
-  std::string reason;
-  (*conn)->query("SELECT status, reason FROM points", [&](const auto& r) {
-    if (*r[0] == "failed") {
-      ++failed;
-      reason = r[1].value_or("");
-    }
-    if (*r[0] == "done") ++done;
+  std::map<int, std::pair<std::string, std::string>> points;  // idx → (status, reason or outcome)
+  (*conn)->query("SELECT idx, status, COALESCE(reason, ''), COALESCE(outcome, '') FROM points", [&](const auto& r) {
+    points[std::stoi(*r[0])] = {*r[1], *r[1] == "failed" ? *r[2] : *r[3]};
   });
-  CHECK(failed >= 1);
-  CHECK(done >= 2);  // points before and after the failure were recorded
-  return reason;
+  REQUIRE(points.size() == 4);                                              // nothing lost: every point committed
+  CHECK(points[0] == std::pair<std::string, std::string>{"done", "pass"});  // before the fault
+  if (f.expect == "verdict:fail") {
+    CHECK(points[1] == std::pair<std::string, std::string>{"done", "fail"});
+  } else {
+    CHECK(points[1].first == "failed");
+    CHECK_THAT(points[1].second, Catch::Contains(f.expect));
+  }
+  int after = 0;  // the points after it, once the device recovered
+  for (int idx : {2, 3}) after += points[idx].first == "done" ? 1 : 0;
+  CHECK(after == 2);
+  int fault_events = 0;
+  (*conn)->query("SELECT COUNT(*) FROM events WHERE kind = 'fault'",
+                 [&](const auto& r) { fault_events = std::stoi(*r[0]); });
+  if (f.expect != "verdict:fail") CHECK(fault_events >= 1);  // a data-quality failure is no device fault
 }
 
-TEST_CASE("a kit that vanishes mid-point fails that point with the reason, the sweep goes on") {
-  CHECK_THAT(fault_mid_point("evalkit", "drop", "reconnect"), Catch::Contains("evalkit"));
+TEST_CASE("a kit that vanishes mid-point fails that point with the reason") {
+  run_fault({"evalkit", "drop", nlohmann::json::object(), "reconnect", "evalkit"});
+}
+
+TEST_CASE("a kit that stalls mid-point fails that point") {
+  run_fault({"evalkit", "stall", nlohmann::json::object(), "unstall", "evalkit"});
+}
+
+TEST_CASE("a kit that sends garbage mid-point fails that point (raw data incomplete)") {
+  run_fault({"evalkit", "garbage", nlohmann::json::object(), "", "evalkit: 1 corrupt records"});
+}
+
+TEST_CASE("a receiver that hears no echo: the point is recorded and graded fail on its rejection rate") {
+  run_fault({"evalkit", "no-echo", nlohmann::json{{"sensor", 1}}, "clear", "verdict:fail"});
+}
+
+TEST_CASE("a saturating receiver: the point is recorded and graded fail on its rejection rate") {
+  run_fault({"evalkit", "saturate", nlohmann::json{{"sensor", 0}}, "clear", "verdict:fail"});
+}
+
+TEST_CASE("a stand that stops answering mid-point fails that point") {
+  run_fault({"stand", "stall", nlohmann::json::object(), "unstall", "stand: no reply"});
+}
+
+TEST_CASE("a stand that vanishes mid-point fails that point, rigd reconnects and re-homes") {
+  run_fault({"stand", "drop", nlohmann::json::object(), "reconnect", "stand"});
+}
+
+TEST_CASE("garbled lines from the stand mid-point fail that point") {
+  run_fault({"stand", "garbage", nlohmann::json::object(), "", "stand: 1 garbled lines"});
 }
 
 TEST_CASE("mocap that goes silent fails the point (no ground truth), the sweep goes on when it returns") {
-  CHECK_THAT(fault_mid_point("natnet", "silent", "resume"), Catch::Contains("mocap"));
+  run_fault({"natnet", "silent", nlohmann::json::object(), "resume", "mocap"});
+}
+
+TEST_CASE("a Crazyflie link lost for 0.8 s mid-point fails that point, telemetry resumes") {
+  run_fault({"crazyflie", "link-loss", nlohmann::json{{"ms", 800}}, "", "crazyflie: link lost"});
+}
+
+TEST_CASE("a Crazyflie link lost for longer than its watchdog locks the drone: later points fail saying so") {
+  const std::string db = temp_db();
+  auto d = run_demo(db);
+  REQUIRE(d.wait_event("progress",
+                       [](const nlohmann::json& e) { return e.value("position", -1) == 1 && e.contains("leg"); }));
+  REQUIRE(rig::test::control(d.sim_control(),
+                             {{"cmd", "fault"}, {"device", "crazyflie"}, {"kind", "link-loss"}, {"ms", 3000}})["ok"]);
+  CHECK(d.wait() == 1);
+  auto conn = rig::storage::Db::open(db, true);
+  std::vector<std::string> reasons;
+  (*conn)->query("SELECT COALESCE(reason, '') FROM points WHERE status = 'failed' ORDER BY id",
+                 [&](const auto& r) { reasons.push_back(*r[0]); });
+  REQUIRE(reasons.size() == 3);  // the point it hit and the two after it
+  CHECK_THAT(reasons[0], Catch::Contains("link lost"));
+  CHECK_THAT(reasons[2], Catch::Contains("locked by its supervisor"));
 }
 
 TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resume, then recovers the stand") {

@@ -47,6 +47,23 @@ ApiReply Rigd::api(const std::string& method, const std::string& target, const n
   return out;
 }
 
+bool Rigd::wait_event(const std::string& kind, const std::function<bool(const nlohmann::json&)>& pred,
+                      double deadline_s) const {
+  http::Url u;
+  u.port = static_cast<uint16_t>(port_);
+  bool found = false;
+  auto r = http::stream_events(
+      u, "/api/v1/events?after=0", {},
+      [&](const std::string& ev, const std::string& data) {
+        if (ev != kind) return true;
+        const auto j = nlohmann::json::parse(data, nullptr, false);
+        found = !j.is_discarded() && pred(j["data"]);
+        return !found;
+      },
+      deadline_s);
+  return r && found;
+}
+
 std::pair<int, std::string> Rigd::rigctl(const std::string& args) const {
   const std::string cmd =
       std::string(RIG_BIN_DIR) + "/rigctl --url " + url() + " --token " + kSimToken + " " + args + " 2>&1";

@@ -3,6 +3,8 @@
 // (read from its "listening on" line, not guessed), calls to the API and to rigctl, and the
 // simulator's control socket (from rigd's "control …" line) for injecting faults.
 
+#include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -36,6 +38,10 @@ class Rigd {
   /// rigctl with --url and --token; returns (exit code, merged output).
   std::pair<int, std::string> rigctl(const std::string& args) const;
   bool read_until(const std::string& needle, double deadline_s = 60) { return proc_->read_until(needle, deadline_s); }
+  /// Follows the event stream (replaying rigd's recent events first) until an event of `kind`
+  /// whose data satisfies `pred` arrives; false at the deadline or if the stream ends.
+  bool wait_event(const std::string& kind, const std::function<bool(const nlohmann::json& data)>& pred,
+                  double deadline_s = 60) const;
   int wait(double deadline_s = 120) { return proc_->wait(deadline_s); }
   const std::string& text() const { return proc_->text(); }
   int pid() const { return proc_->pid(); }

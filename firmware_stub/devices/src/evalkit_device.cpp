@@ -1,6 +1,7 @@
 #include "sim/devices/evalkit_device.hpp"
 
 #include <cmath>
+#include <random>
 
 #include "rig/version.hpp"
 
@@ -275,7 +276,12 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
 void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, SynthRecord rec) {
   // Receiver faults.
   if (s.rx == faults_.no_echo_sensor) {
-    for (auto& q : rec.iq) q = {static_cast<int16_t>(q.q / 400), static_cast<int16_t>(q.i / 400)};
+    // A receiver that hears nothing: its front end's noise floor only (the record's level is
+    // lost, not the noise), so SNR-based gating sees no echo. Deterministic per record.
+    std::mt19937 rng(static_cast<uint32_t>(records_ * 2654435761u + slot));
+    std::normal_distribution<double> noise(0.0, 25.0);
+    for (auto& q : rec.iq)
+      q = {static_cast<int16_t>(std::lround(noise(rng))), static_cast<int16_t>(std::lround(noise(rng)))};
     rec.detected = false;
   }
   if (s.rx == faults_.saturate_sensor) {

@@ -62,6 +62,7 @@ void PtyEndpoint::close() {
   }
   pace_timer_.cancel();
   writing_ = false;
+  ++gen_;
 }
 
 void PtyEndpoint::start(OnBytes on_bytes) {
@@ -97,8 +98,8 @@ void PtyEndpoint::pump() {
     if (line_free_ > now) {
       writing_ = true;
       pace_timer_.expires_at(line_free_);
-      pace_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
-        if (!*alive || ec) return;
+      pace_timer_.async_wait([this, alive = alive_, gen = gen_](boost::system::error_code ec) {
+        if (!*alive || ec || gen != gen_) return;
         writing_ = false;
         pump();
       });
@@ -112,8 +113,9 @@ void PtyEndpoint::pump() {
   writing_ = true;
   auto piece = std::make_shared<std::string>(out_.front().substr(0, chunk));
   asio::async_write(*master_, asio::buffer(*piece),
-                    [this, piece, alive = alive_](boost::system::error_code ec, std::size_t) {
-                      if (!*alive) return;
+                    [this, piece, alive = alive_, gen = gen_](boost::system::error_code ec, std::size_t) {
+                      // A write to a pty since dropped: the new pty has its own writer state.
+                      if (!*alive || gen != gen_) return;
                       writing_ = false;
                       if (ec) return;
                       queued_ -= piece->size();

@@ -43,6 +43,7 @@ void CrtpDrone::receive() {
       health_ = {HealthLevel::kFaulted,
                  "crazyflie: nothing listens at " + peer_.address().to_string() + ":" + std::to_string(peer_.port())};
     } else if (!ec) {
+      last_rx_s_ = steady_now_s();
       if (auto p = crtp::parse(std::string_view(buf_.data(), n))) on_packet(*p);
     }
     receive();
@@ -303,7 +304,19 @@ void CrtpDrone::supervisor_state(std::function<void(Result<uint16_t>)> done) {
       });
 }
 
+Health CrtpDrone::health() const {
+  const double silent = steady_now_s() - last_rx_s_;
+  if (health_.level != HealthLevel::kFaulted && !blocks_.empty() && lifecycle_ != Lifecycle::kUnconfigured &&
+      silent > 0.5) {
+    char b[96];
+    std::snprintf(b, sizeof b, "crazyflie: link lost (no packet for %.1f s)", silent);
+    return {HealthLevel::kFaulted, b};
+  }
+  return health_;
+}
+
 void CrtpDrone::close() {
+  blocks_.clear();
   spinning_ = false;
   setpoint_timer_.cancel();
   timeout_.cancel();

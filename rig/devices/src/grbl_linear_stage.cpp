@@ -109,7 +109,22 @@ void GrblLinearStage::on_line(std::string_view line) {
     fault("controller reset unexpectedly (banner received)");
     return fail_all(Error{Errc::kDisconnected, health_.reason});
   }
+  if (auto* u = std::get_if<g::Unknown>(&r)) {
+    ++garbled_;
+    last_garbled_s_ = now_s();
+    last_garbled_.clear();
+    for (char ch : u->text.substr(0, 24)) last_garbled_ += std::isprint(static_cast<unsigned char>(ch)) ? ch : '?';
+    return;
+  }
   // [MSG:…], [GC:…], settings and the like: informational here.
+}
+
+Health GrblLinearStage::health() const {
+  if (health_.level == HealthLevel::kOk && now_s() - last_garbled_s_ < 5) {
+    return {HealthLevel::kDegraded, "stand: garbled line from the controller: '" + last_garbled_ + "' (" +
+                                        std::to_string(garbled_) + " so far)"};
+  }
+  return health_;
 }
 
 void GrblLinearStage::command(std::string line, Done done, double timeout_s) {

@@ -86,6 +86,7 @@ void RedSwallowKit::on_data(std::string_view b) {
       if (sink_) sink_(k);
     } else {
       ++stats_.bad_frames;
+      last_bad_s_ = now_s();
     }
   }
 }
@@ -128,6 +129,7 @@ void RedSwallowKit::on_text(const std::string& line) {
       if (sink_) sink_(k);
     } else if (std::holds_alternative<protocols::RsError>(*e)) {
       ++stats_.bad_lines;
+      last_bad_s_ = now_s();
     }
   }
 }
@@ -182,6 +184,14 @@ void RedSwallowKit::close() {
   fail_all(Error{Errc::kCancelled, "evalkit: closed"});
   link_.close();
   lifecycle_ = Lifecycle::kUnconfigured;
+}
+
+Health RedSwallowKit::health() const {
+  if (health_.level == HealthLevel::kOk && now_s() - last_bad_s_ < 5) {
+    return {HealthLevel::kDegraded, "evalkit: corrupt records (bad CRC or garbled lines): " +
+                                        std::to_string(stats_.bad_frames + stats_.bad_lines) + " so far"};
+  }
+  return health_;
 }
 
 }  // namespace rig::devices

@@ -63,6 +63,7 @@ class PtyEndpoint {
   std::deque<std::string> out_;
   std::size_t queued_ = 0;
   bool writing_ = false, stalled_ = false;
+  uint64_t gen_ = 0;  ///< bumped on close: completions of a dropped pty's writes must not touch the new one
   boost::asio::steady_timer pace_timer_, reopen_timer_;
   std::chrono::steady_clock::time_point line_free_;  // when the paced line is idle again
   std::array<char, 4096> rbuf_{};

@@ -60,7 +60,9 @@ class CrtpDrone {
   bool has_log(const std::string& name) const { return log_toc_.count(name) > 0; }
   bool has_param(const std::string& name) const { return param_toc_.count(name) > 0; }
   Lifecycle lifecycle() const { return lifecycle_; }
-  Health health() const { return health_; }
+  /// Faulted while the link is silent for more than 0.5 s with telemetry running (the drone
+  /// streams at ≥ 10 Hz, so silence is a lost link, not a quiet drone); otherwise as last set.
+  Health health() const;
 
  private:
   struct Pending {
@@ -92,6 +94,7 @@ class CrtpDrone {
   double thrust_ = 0;
   bool spinning_ = false, thrust_unlocked_ = false;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
+  double last_rx_s_ = 0;
   Health health_;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
 };

@@ -45,7 +45,13 @@ class GrblLinearStage final : public LinearStage {
 
   StageState state() const override { return state_; }
   Lifecycle lifecycle() const override { return lifecycle_; }
-  Health health() const override { return health_; }
+  /// Degraded for 5 s after a garbled line (a corrupted reply may have been an "ok"), with the
+  /// line; faults and timeouts as they happened.
+  Health health() const override;
+  uint64_t garbled_lines() const { return garbled_; }
+  /// A command timed out, an alarm or a reset happened: replies may be lost or misread, so
+  /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
+  bool needs_resync() const { return health_.level != HealthLevel::kOk; }
   const StageLimits& limits() const override { return cfg_.limits; }
   bool supports_z() const override { return cfg_.has_z; }
 
@@ -74,6 +80,9 @@ class GrblLinearStage final : public LinearStage {
   StageState state_;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
+  uint64_t garbled_ = 0;
+  double last_garbled_s_ = -1e9;
+  std::string last_garbled_;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
 };
 

@@ -65,7 +65,11 @@ class RedSwallowKit {
   const protocols::RsHeader& header() const { return parser_.header(); }
   const KitStats& stats() const { return stats_; }
   Lifecycle lifecycle() const { return lifecycle_; }
-  Health health() const { return health_; }
+  /// Degraded for 5 s after a corrupt record (bad CRC or garbled line); faults as they happened.
+  Health health() const;
+  /// A command timed out or the link failed: the kit's state is unknown until a reconnect.
+  /// (Corrupt records alone degrade health() but leave the link usable.)
+  bool needs_resync() const { return health_.level != HealthLevel::kOk; }
 
  private:
   struct Pending {
@@ -95,6 +99,7 @@ class RedSwallowKit {
   KitStats stats_;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
+  double last_bad_s_ = -1e9;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
 };
 
