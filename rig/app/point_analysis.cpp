@@ -10,6 +10,7 @@ namespace rig::app {
 namespace {
 
 constexpr double kNpix = 35, kThetaPix = 0.71674, kDeg2Rad = 3.14159265358979323846 / 180;
+constexpr double kCountsPerPx = 10;  // PMW3901 motion counts are 1/10 pixel (BatDeck paper, §V)
 
 analysis::Series telemetry_series(const PointRecording& r, const timesync::ClockFit& fit, const std::string& name,
                                   double scale = 1) {
@@ -140,7 +141,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     }
     const double th = a.drone.to_host(s.t_drone_s);
     if (std::isfinite(dx) && std::isfinite(zr) && zr > 0.02)
-      flow.push_back({th, (dx / (0.01 * kNpix / kThetaPix) + w) * zr, true});
+      flow.push_back({th, (dx / (0.01 * kCountsPerPx * kNpix / kThetaPix) + w) * zr, true});
     if (std::isfinite(vx)) onboard.push_back({th, vx, true});
   }
   for (const auto& s : flow) a.series["flow"].push_back({s.t, s.v});

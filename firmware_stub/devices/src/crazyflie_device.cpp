@@ -12,6 +12,7 @@ using crtp::Packet;
 namespace {
 constexpr double kSensorDt = 0.01;                 // flow deck and estimator task: 100 Hz
 constexpr double kNpix = 35, kThetaPix = 0.71674;  // PMW3901: pixels across its 42° field of view
+constexpr double kCountsPerPx = 10;                 // motion counts are 1/10 pixel (BatDeck paper, §V)
 constexpr double kRad2Deg = 180.0 / std::numbers::pi;
 constexpr double kG = 9.81;
 
@@ -420,10 +421,16 @@ void Crazyflie::sensor_step() {
   const double quality = std::clamp(s.optical_texture * cfg_.light, 0.0, 1.0);
   squal_ = std::clamp(std::round(10 + 140 * quality + 5 * rng_.normal()), 0.0, 255.0);
   const double px_per_rad = kNpix / kThetaPix;
-  const double sigma_px = 0.08 + 1.6 * (1 - quality) * (1 - quality);
-  const double truth_px = dt * px_per_rad * (b.vel.x / h - b.pitch_rate);
-  flow_accum_[0] += truth_px + sigma_px * rng_.normal();
-  flow_accum_[1] += sigma_px * rng_.normal();
+  // Tracking noise per frame: 0.08 px on a feature-rich floor, ~0.17 px on a featureless one;
+  // and on a featureless floor the sensor often loses track and reports no motion for a frame
+  // (the failure that biases the EKF toward zero). Calibrated on the paper's table (flow MSE
+  // 0.112 on the table and 0.009 on the carpet, EKF 0.082 and 0.001).
+  const double lost = 1 - quality;
+  const double sigma = kCountsPerPx * (0.08 + 0.1 * lost * lost);
+  const bool tracking = rng_.uniform() >= 0.25 * lost * lost;
+  const double truth = tracking ? kCountsPerPx * dt * px_per_rad * (b.vel.x / h - b.pitch_rate) : 0.0;
+  flow_accum_[0] += truth + sigma * rng_.normal();
+  flow_accum_[1] += sigma * rng_.normal();
   for (std::size_t i = 0; i < 2; ++i) {
     flow_delta_[i] = std::trunc(flow_accum_[i]);
     flow_accum_[i] -= flow_delta_[i];
@@ -434,9 +441,11 @@ void Crazyflie::sensor_step() {
     next_zrange_ = now + 0.1;
   }
   // Stand-in for the EKF: integrate the accelerometer, pull toward flow with a quality gain.
-  const double v_flow = (flow_delta_[0] / (dt * px_per_rad) + b.pitch_rate) * zrange_mm_ / 1000;
+  const double v_flow = (flow_delta_[0] / (kCountsPerPx * dt * px_per_rad) + b.pitch_rate) * zrange_mm_ / 1000;
   v_est_ += (b.acc.x + 0.02 * rng_.normal()) * dt;
-  v_est_ += (0.02 + 0.2 * quality) * (v_flow - v_est_);
+  // The EKF leans on flow as its velocity measurement (it has nothing else along X), so on a
+  // featureless floor the frames with no motion pull it toward zero.
+  v_est_ += 0.25 * (v_flow - v_est_);
   vbat_ = 4.1 - 0.35 * thrust_ - 2e-5 * now + 0.005 * rng_.normal();
 
   sensor_timer_.expires_at(time_.at(now + kSensorDt));
