@@ -270,3 +270,32 @@ TEST_CASE("API: a sweep submitted over HTTP prompts the operator, streams events
   for (const auto& e : ev.body["events"]) alice = alice || (e["kind"] == "operator" && e["who"] == "alice");
   CHECK(alice);
 }
+
+TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses its limits, 2 on error") {
+  Rigd d({"--serve", "--db", temp_db()});
+  // One table point at the stand's fixed height: no changeover, a few seconds.
+  json sw;
+  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+  sw["name"] = "watch-pass";
+  sw["axes"]["surface"] = {"table"};
+  sw["axes"]["height_m"] = {0.56};
+  const std::string dir = std::filesystem::path(temp_db()).parent_path();
+  std::ofstream(dir + "/pass.json") << sw.dump();
+  sw["name"] = "watch-fail";
+  sw["limits"]["batrig"]["mse"] = {{"pass", 1e-9}, {"marginal", 2e-9}};  // no real point meets this
+  std::ofstream(dir + "/fail.json") << sw.dump();
+
+  auto [pass, pass_out] = d.rigctl("submit " + dir + "/pass.json --operator sim --watch");
+  INFO(pass_out);
+  CHECK(pass == 0);
+  CHECK_THAT(pass_out, Catch::Contains("point 1/1") && Catch::Contains("finished, exit code 0"));
+  auto [fail, fail_out] = d.rigctl("submit " + dir + "/fail.json --operator sim --watch");
+  INFO(fail_out);
+  CHECK(fail == 1);
+  CHECK_THAT(fail_out, Catch::Contains("fail"));
+  auto [bad, bad_out] = d.rigctl("submit " + dir + "/missing.json");
+  CHECK(bad == 2);
+  auto [busy, busy_out] = d.rigctl("validate " + dir + "/pass.json");
+  CHECK(busy == 0);
+  CHECK_THAT(busy_out, Catch::Contains("ok, 1 points"));
+}
