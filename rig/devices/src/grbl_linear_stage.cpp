@@ -32,6 +32,7 @@ void GrblLinearStage::fault(std::string reason) {
 }
 
 void GrblLinearStage::connect(Done done) {
+  synced_ = false;  // until Grbl's banner, the stream may start in the middle of a line
   if (auto s = link_.open(cfg_.path, cfg_.baud); !s) {
     fault(s.error().message);
     return done(s.error());
@@ -97,6 +98,7 @@ void GrblLinearStage::on_line(std::string_view line) {
     return;
   }
   if (std::holds_alternative<g::Banner>(r)) {
+    synced_ = true;
     if (on_banner_) {
       sync_timer_.cancel();
       in_flight_ = false;
@@ -110,6 +112,7 @@ void GrblLinearStage::on_line(std::string_view line) {
     return fail_all(Error{Errc::kDisconnected, health_.reason});
   }
   if (auto* u = std::get_if<g::Unknown>(&r)) {
+    if (!synced_) return;  // the tail of a line sent before we opened the port
     ++garbled_;
     last_garbled_s_ = now_s();
     last_garbled_.clear();

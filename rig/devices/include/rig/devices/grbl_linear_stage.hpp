@@ -81,6 +81,7 @@ class GrblLinearStage final : public LinearStage {
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
   uint64_t garbled_ = 0;
+  bool synced_ = false;  ///< a banner was seen since the port was opened
   double last_garbled_s_ = -1e9;
   std::string last_garbled_;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
