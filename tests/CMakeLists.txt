@@ -37,7 +37,7 @@ rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::daemon)
 
 # Integration: rig-sim as a process, devices over their real transports.
 add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp support/rigd_process.cpp)
-target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings rig::http)
+target_link_libraries(rig_test_sim PUBLIC nlohmann_json::nlohmann_json PRIVATE rig::warnings rig::http rig::core)
 target_compile_definitions(rig_test_sim PRIVATE RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin"
                                                 RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 function(rig_add_integration_test name)

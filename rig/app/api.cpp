@@ -1,6 +1,8 @@
 #include "api.hpp"
 
+#include <cerrno>
 #include <fstream>
+#include <functional>
 #include <sstream>
 
 #include <boost/asio/post.hpp>
@@ -64,11 +66,14 @@ double num_field(const nlohmann::json& b, const std::string& k, std::optional<do
   return b[k].get<double>();
 }
 
-int64_t id_param(const Request& rq, const std::string& name) {
+// A path parameter that must be an integer ≥ `min` (ids from 1, sequence numbers from 0).
+int64_t int_param(const Request& rq, const std::string& name, int64_t min) {
   const std::string& s = rq.params.at(name);
   char* end = nullptr;
+  errno = 0;
   const long long v = std::strtoll(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || v <= 0) throw ApiError(400, "'" + name + "' must be a positive integer", name);
+  if (s.empty() || *end != '\0' || errno != 0 || v < min)
+    throw ApiError(400, "'" + name + "' must be an integer >= " + std::to_string(min), name);
   return v;
 }
 
@@ -193,13 +198,13 @@ void add_api_routes(http::Router& r, ApiContext& ctx) {
     res.body = metrics_text(ctx);
     ex->reply(std::move(res));
   });
-  r.add("GET", "/api/v1/openapi.json", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
-    std::ifstream in(ctx.openapi);
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    if (!in) return ex->reply(Response::error(404, "the OpenAPI document is not installed"));
+  // The document is static: read once, not per request on the I/O thread.
+  std::string doc;
+  if (std::ifstream in(ctx.openapi); in) doc.assign(std::istreambuf_iterator<char>(in), {});
+  r.add("GET", "/api/v1/openapi.json", Access::kRead, [doc](Request&, std::shared_ptr<Exchange> ex) {
+    if (doc.empty()) return ex->reply(Response::error(404, "the OpenAPI document is not installed"));
     Response res;
-    res.body = ss.str();
+    res.body = doc;
     ex->reply(std::move(res));
   });
   r.add("GET", "/api/v1/status", Access::kRead,
@@ -226,8 +231,10 @@ void add_api_routes(http::Router& r, ApiContext& ctx) {
     });
   });
 
+  // Reads and plans every sweep file: a reader thread's job, not the I/O thread's (the bench is
+  // immutable after start-up, so planning against it from there is safe).
   r.add("GET", "/api/v1/sweeps", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
+    on_reader(ctx, ex, [&ctx](storage::Db&) {
       nlohmann::json list = nlohmann::json::array();
       std::vector<std::filesystem::path> files;
       for (const auto& e : std::filesystem::directory_iterator(ctx.sweeps_dir))
@@ -246,7 +253,7 @@ void add_api_routes(http::Router& r, ApiContext& ctx) {
           list.push_back({{"file", f.filename().string()}, {"error", e.what()}});
         }
       }
-      ex->reply(Response::json(200, {{"sweeps", list}}));
+      return Response::json(200, {{"sweeps", list}});
     });
   });
   r.add("POST", "/api/v1/sweeps/validate", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
@@ -329,55 +336,36 @@ void add_api_routes(http::Router& r, ApiContext& ctx) {
     });
   });
 
-  // Queries (reader threads).
-  r.add("GET", "/api/v1/runs", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    on_reader(ctx, ex, [q = rq.query](storage::Db& db) { return Response::json(200, api::list_runs(db, q)); });
-  });
-  r.add("GET", "/api/v1/runs/{id}", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
-      const int64_t id = id_param(rq, "id");
-      on_reader(ctx, ex, [id](storage::Db& db) { return Response::json(200, api::get_run(db, id)); });
+  // Queries (reader threads; parameters are checked there too, so a bad one is a 400 from there).
+  auto query = [&r, &ctx](const std::string& pattern, std::function<Response(storage::Db&, const Request&)> f) {
+    r.add("GET", pattern, Access::kRead, [&ctx, f](Request& rq, std::shared_ptr<Exchange> ex) {
+      on_reader(ctx, ex, [f, rq](storage::Db& db) { return f(db, rq); });
     });
+  };
+  query("/api/v1/runs",
+        [](storage::Db& db, const Request& rq) { return Response::json(200, api::list_runs(db, rq.query)); });
+  query("/api/v1/runs/{id}", [](storage::Db& db, const Request& rq) {
+    return Response::json(200, api::get_run(db, int_param(rq, "id", 1)));
   });
-  r.add("GET", "/api/v1/runs/{id}/events", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
-      const int64_t id = id_param(rq, "id");
-      on_reader(ctx, ex,
-                [id, q = rq.query](storage::Db& db) { return Response::json(200, api::run_events(db, id, q)); });
-    });
+  query("/api/v1/runs/{id}/events", [](storage::Db& db, const Request& rq) {
+    return Response::json(200, api::run_events(db, int_param(rq, "id", 1), rq.query));
   });
-  r.add("GET", "/api/v1/runs/{id}/export", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
-      const int64_t id = id_param(rq, "id");
-      for (const auto& [k, v] : rq.query)
-        if (k != "format") throw ApiError(400, "unknown query parameter '" + k + "' (allowed: format)", k);
-      const std::string fmt = rq.q("format").value_or("json");
-      on_reader(ctx, ex, [id, fmt](storage::Db& db) {
-        Response res;
-        res.body = api::export_run(db, id, fmt, res.content_type);
-        const std::string ext = fmt == "rslog" ? "rslog" : fmt;
-        res.headers.push_back(
-            {"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + "." + ext + "\""});
-        return res;
-      });
-    });
+  query("/api/v1/runs/{id}/export", [](storage::Db& db, const Request& rq) {
+    const int64_t id = int_param(rq, "id", 1);
+    for (const auto& [k, v] : rq.query)
+      if (k != "format") throw ApiError(400, "unknown query parameter '" + k + "' (allowed: format)", k);
+    const std::string fmt = rq.q("format").value_or("json");
+    Response res;
+    res.body = api::export_run(db, id, fmt, res.content_type);
+    res.headers.push_back(
+        {"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + "." + fmt + "\""});
+    return res;
   });
-  r.add("GET", "/api/v1/points/{id}/series", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
-      const int64_t id = id_param(rq, "id");
-      on_reader(ctx, ex,
-                [id, q = rq.query](storage::Db& db) { return Response::json(200, api::point_series(db, id, q)); });
-    });
+  query("/api/v1/points/{id}/series", [](storage::Db& db, const Request& rq) {
+    return Response::json(200, api::point_series(db, int_param(rq, "id", 1), rq.query));
   });
-  r.add("GET", "/api/v1/points/{id}/pulses/{seq}", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
-    guarded(ex, [&] {
-      const int64_t id = id_param(rq, "id");
-      const std::string& s = rq.params.at("seq");
-      char* end = nullptr;
-      const long long seq = std::strtoll(s.c_str(), &end, 10);
-      if (s.empty() || *end != '\0' || seq < 0) throw ApiError(400, "'seq' must be a non-negative integer", "seq");
-      on_reader(ctx, ex, [id, seq](storage::Db& db) { return Response::json(200, api::pulse_record(db, id, seq)); });
-    });
+  query("/api/v1/points/{id}/pulses/{seq}", [](storage::Db& db, const Request& rq) {
+    return Response::json(200, api::pulse_record(db, int_param(rq, "id", 1), int_param(rq, "seq", 0)));
   });
 }
 

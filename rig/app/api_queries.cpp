@@ -233,34 +233,24 @@ nlohmann::json get_run(storage::Db& db, int64_t run) {
     p["alignment"] = nlohmann::json::object();
     by_id[p["id"].get<int64_t>()] = i;
   }
-  {
-    Sql m(db,
-          "SELECT m.point_id, m.method, m.n, m.rejected, m.mse, m.rmse, m.bias, m.std, m.mse_all, m.shift_s, m.verdict "
-          "FROM metrics m JOIN points p ON p.id = m.point_id WHERE p.run_id = ?");
-    m.bind(1, run);
-    while (m.step()) {
-      auto row = m.row();
+  // Per-point child rows (metrics by method, alignment by device) under points[i][field][key].
+  auto attach = [&](const std::string& sql, const char* field, const char* key) {
+    for (auto& row : rows(db, sql, {run})) {
       const int64_t pid = row["point_id"];
-      const std::string method = row["method"];
+      const std::string k = row[key];
       row.erase("point_id");
-      row.erase("method");
-      points[by_id[pid]]["metrics"][method] = row;
+      row.erase(key);
+      points[by_id[pid]][field][k] = std::move(row);
     }
-  }
-  {
-    Sql a(db,
-          "SELECT a.point_id, a.device, a.offset_s, a.drift_ppm, a.residual_rms_s, a.n, a.poor FROM alignment a "
-          "JOIN points p ON p.id = a.point_id WHERE p.run_id = ?");
-    a.bind(1, run);
-    while (a.step()) {
-      auto row = a.row();
-      const int64_t pid = row["point_id"];
-      const std::string dev = row["device"];
-      row.erase("point_id");
-      row.erase("device");
-      points[by_id[pid]]["alignment"][dev] = row;
-    }
-  }
+  };
+  attach(
+      "SELECT m.point_id, m.method, m.n, m.rejected, m.mse, m.rmse, m.bias, m.std, m.mse_all, m.shift_s, m.verdict "
+      "FROM metrics m JOIN points p ON p.id = m.point_id WHERE p.run_id = ?",
+      "metrics", "method");
+  attach(
+      "SELECT a.point_id, a.device, a.offset_s, a.drift_ppm, a.residual_rms_s, a.n, a.poor FROM alignment a "
+      "JOIN points p ON p.id = a.point_id WHERE p.run_id = ?",
+      "alignment", "device");
   // The paper's table: mean MSE per method and surface over the done points.
   std::map<std::string, std::map<std::string, std::pair<double, int>>> acc;
   for (const auto& p : points) {

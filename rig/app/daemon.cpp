@@ -33,6 +33,23 @@ nlohmann::json device_json(Lifecycle l, const Health& h) {
 // up to kReconnectWindowS, so a replug or a device reboot between points costs one point, not
 // the rest of the sweep. An abort or e-stop ends the wait.
 constexpr double kReconnectWindowS = 10;
+// The longest stretch without a sample (host arrival times) between start and end [s].
+template <class Samples>
+double longest_gap(const Samples& samples, double start, double end) {
+  double gap = 0, prev = start;
+  for (const auto& s : samples) {
+    gap = std::max(gap, s.host_time_s - prev);
+    prev = s.host_time_s;
+  }
+  return std::max(gap, end - prev);
+}
+
+std::string secs(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", s);
+  return b;
+}
+
 constexpr uint16_t kSupervisorLocked = 1 << 6;  // supervisor info bit 6, protocols/docs/crazyflie-behaviour.md
 
 }  // namespace
@@ -270,7 +287,7 @@ void Daemon::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(Resul
                                     "); abort it or wait for it to finish"});
     return;
   }
-  if (!lease_.empty() && lease_ok(lease_)) {
+  if (lease_ok(lease_)) {
     done(Error{Errc::kRejected, "the stand is leased for manual control by " + lease_who_});
     return;
   }
@@ -381,7 +398,7 @@ bool Daemon::lease_ok(const std::string& lease) const {
 
 Result<nlohmann::json> Daemon::take_lease(const std::string& who, double seconds) {
   if (running_) return Error{Errc::kRejected, "a sweep is running; manual control needs an idle rig"};
-  if (!lease_.empty() && lease_ok(lease_)) return Error{Errc::kRejected, "already leased by " + lease_who_};
+  if (lease_ok(lease_)) return Error{Errc::kRejected, "already leased by " + lease_who_};
   if (!(seconds > 0 && seconds <= 600)) return Error{Errc::kInvalidArgument, "field 'seconds' must be in (0, 600]"};
   static std::mt19937_64 rng{std::random_device{}()};
   char b[33];
@@ -603,6 +620,7 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
          "rigd", false);
   }
   waited_s_ += steady_now_s() - t0;
+  const double rec_end = steady_now_s();
   const Status kit_stopped = co_await await_status([&](auto d) { kit_->stop(d); });
   recording_ = nullptr;
   drone_->stop_motors();
@@ -617,26 +635,14 @@ asio::awaitable<Status> Daemon::run_point(Run& run, const sweep::PointSpec& p, P
   }
   if (!kit_stopped) co_return kit_stopped;
   // Records that stopped coming (a stalled kit or link): a hole in the raw data.
-  double kit_gap = 0, kit_prev = rec_start;
-  for (const auto& k : rec.pulses) {
-    kit_gap = std::max(kit_gap, k.host_time_s - kit_prev);
-    kit_prev = k.host_time_s;
-  }
-  if (kit_gap > 0.25) {
-    co_return Error{Errc::kTimeout,
-                    "evalkit: records stopped for " + std::to_string(kit_gap).substr(0, 4) + " s during the point"};
+  if (const double gap = longest_gap(rec.pulses, rec_start, rec_end); gap > 0.25) {
+    co_return Error{Errc::kTimeout, "evalkit: records stopped for " + secs(gap) + " s during the point"};
   }
   // A Crazyflie link that dropped out and came back within the point: a hole in the telemetry
   // (optical flow, the onboard estimate) longer than the 0.5 s that counts as a lost link.
-  double gap = 0, prev = rec_start;
-  for (const auto& s : rec.telemetry) {
-    gap = std::max(gap, s.host_time_s - prev);
-    prev = s.host_time_s;
-  }
-  gap = std::max(gap, steady_now_s() - prev);
-  if (gap > 0.5) {
-    co_return Error{Errc::kDisconnected, "crazyflie: link lost during the point (telemetry gap of " +
-                                             std::to_string(gap).substr(0, 4) + " s)"};
+  if (const double gap = longest_gap(rec.telemetry, rec_start, rec_end); gap > 0.5) {
+    co_return Error{Errc::kDisconnected,
+                    "crazyflie: link lost during the point (telemetry gap of " + secs(gap) + " s)"};
   }
   // Garbage on a link: the kit's raw data has holes; the stand's replies can't be trusted.
   if (const uint64_t n = kit_->stats().bad_frames + kit_->stats().bad_lines - kit_bad; n > 0) {

@@ -2,7 +2,6 @@
 
 #include <poll.h>
 #include <signal.h>
-#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -13,6 +12,8 @@
 #include <fstream>
 #include <thread>
 #include <vector>
+
+#include "rig/core/spawn.hpp"
 
 namespace rig::app {
 
@@ -25,25 +26,15 @@ SimLauncher::~SimLauncher() {
 }
 
 Status SimLauncher::start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& dir) {
-  int p[2];
-  if (::pipe(p) != 0) return Error{Errc::kPermanent, "pipe failed"};
   // Free UDP ports: several simulated benches (parallel tests, two technicians) can run at once;
   // rigd takes the endpoints from READY anyway.
   std::vector<std::string> args = {binary, "--config",         config, "--seed", std::to_string(seed), "--run-dir",
                                    dir,    "--ephemeral-ports"};
-  pid_ = ::fork();
-  if (pid_ == 0) {
-    ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the simulated rig does not outlive rigd, even after kill -9
-    ::dup2(p[1], 1);
-    ::close(p[0]);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  ::close(p[1]);
-  out_ = p[0];
+  // The simulated rig does not outlive rigd, even after kill -9.
+  auto child = spawn(args, ChildStderr::kInherit, true);
+  if (!child) return child.error();
+  pid_ = child->pid;
+  out_ = child->out;
   std::string line;
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < end) {

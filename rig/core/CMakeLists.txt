@@ -1,1 +1,1 @@
-rig_add_library(core SOURCES src/core.cpp)
+rig_add_library(core SOURCES src/core.cpp src/spawn.cpp)

@@ -295,7 +295,7 @@ TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses
   CHECK_THAT(fail_out, Catch::Contains("fail"));
   auto [bad, bad_out] = d.rigctl("submit " + dir + "/missing.json");
   CHECK(bad == 2);
-  auto [busy, busy_out] = d.rigctl("validate " + dir + "/pass.json");
-  CHECK(busy == 0);
-  CHECK_THAT(busy_out, Catch::Contains("ok, 1 points"));
+  auto [valid, valid_out] = d.rigctl("validate " + dir + "/pass.json");
+  CHECK(valid == 0);
+  CHECK_THAT(valid_out, Catch::Contains("ok, 1 points"));
 }

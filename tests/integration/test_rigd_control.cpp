@@ -88,14 +88,22 @@ struct Fault {
   std::string expect;  ///< failed point: its stored reason contains this; "verdict:fail": done but graded fail
 };
 
+// Injects a fault through the simulator's control channel once the second point has recorded its
+// first leg (synchronised on rigd's progress event).
+void inject_mid_point2(const Rigd& d, const nlohmann::json& fault) {
+  REQUIRE(d.wait_event("progress",
+                       [](const nlohmann::json& e) { return e.value("position", -1) == 1 && e.contains("leg"); }));
+  nlohmann::json req = {{"cmd", "fault"}};
+  req.update(fault);
+  REQUIRE(rig::test::control(d.sim_control(), req)["ok"]);
+}
+
 void run_fault(const Fault& f) {
   const std::string db = temp_db();
   auto d = run_demo(db);
-  REQUIRE(d.wait_event("progress",
-                       [](const nlohmann::json& e) { return e.value("position", -1) == 1 && e.contains("leg"); }));
-  nlohmann::json req = {{"cmd", "fault"}, {"device", f.device}, {"kind", f.kind}};
-  if (f.extra.is_object()) req.update(f.extra);
-  REQUIRE(rig::test::control(d.sim_control(), req)["ok"]);
+  nlohmann::json fault = {{"device", f.device}, {"kind", f.kind}};
+  if (f.extra.is_object()) fault.update(f.extra);
+  inject_mid_point2(d, fault);
   REQUIRE(d.wait_event(
       "point", [](const nlohmann::json& e) { return e.value("point", -1) == 1; }, 60));
   if (!f.recover.empty()) {
@@ -171,10 +179,7 @@ TEST_CASE("a Crazyflie link lost for 0.8 s mid-point fails that point, telemetry
 TEST_CASE("a Crazyflie link lost for longer than its watchdog locks the drone: later points fail saying so") {
   const std::string db = temp_db();
   auto d = run_demo(db);
-  REQUIRE(d.wait_event("progress",
-                       [](const nlohmann::json& e) { return e.value("position", -1) == 1 && e.contains("leg"); }));
-  REQUIRE(rig::test::control(d.sim_control(),
-                             {{"cmd", "fault"}, {"device", "crazyflie"}, {"kind", "link-loss"}, {"ms", 3000}})["ok"]);
+  inject_mid_point2(d, {{"device", "crazyflie"}, {"kind", "link-loss"}, {"ms", 3000}});
   CHECK(d.wait() == 1);
   auto conn = rig::storage::Db::open(db, true);
   std::vector<std::string> reasons;

@@ -197,13 +197,19 @@ TEST_CASE("log blocks: create and start, data at the period with the 24-bit time
   CHECK(hex(l.request(bytes({0x5D, 0x00, 0x01}), 0x51)) == "5d 00 01 08");  // V1 create: ENOEXEC
 }
 
+// Log block 1 with motion.squal (a uint8), started with the given period in units of 10 ms.
+template <class Toc>
+void start_squal_block(Link& l, Toc& log, int period_10ms) {
+  const auto squal = log.items["motion.squal"].id;
+  l.request(bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8}), 0x51);
+  l.request(bytes({0x5D, 0x03, 0x01, period_10ms}), 0x51);
+}
+
 TEST_CASE("optical flow quality follows the surface: poor on the table, good on carpet") {
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
   auto [log, param] = connect(l);
-  const auto squal = log.items["motion.squal"].id;
-  l.request(bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8}), 0x51);
-  l.request(bytes({0x5D, 0x03, 0x01, 1}), 0x51);  // every 10 ms
+  start_squal_block(l, log, 1);  // every 10 ms
   auto mean_squal = [&] {
     double s = 0;
     for (int i = 0; i < 20; ++i) {
@@ -227,9 +233,7 @@ TEST_CASE("link loss deletes log blocks, the e-stop watchdog locks but motorPowe
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
   auto [log, param] = connect(l);
-  const auto squal = log.items["motion.squal"].id;
-  l.request(bytes({0x5D, 0x06, 0x01, 0x11, squal & 0xff, squal >> 8}), 0x51);
-  l.request(bytes({0x5D, 0x03, 0x01, 5}), 0x51);
+  start_squal_block(l, log, 5);
   REQUIRE_FALSE(l.recv({0x52}).empty());
   // Silence from the host: after the 1000 ms link timeout the firmware drops every block.
   std::string last;

@@ -8,25 +8,15 @@
 #include <chrono>
 #include <stdexcept>
 
+#include "rig/core/spawn.hpp"
+
 namespace rig::test {
 
 ChildProcess::ChildProcess(std::vector<std::string> args) {
-  int p[2];
-  if (::pipe(p) != 0) throw std::runtime_error("pipe failed");
-  pid_ = ::fork();
-  if (pid_ < 0) throw std::runtime_error("fork failed");
-  if (pid_ == 0) {
-    ::dup2(p[1], 1);
-    ::dup2(p[1], 2);
-    ::close(p[0]);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  ::close(p[1]);
-  out_ = p[0];
+  auto child = spawn(args, ChildStderr::kMerge);
+  if (!child) throw std::runtime_error(child.error().message);
+  pid_ = child->pid;
+  out_ = child->out;
 }
 
 ChildProcess::~ChildProcess() {

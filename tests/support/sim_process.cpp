@@ -13,6 +13,8 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "rig/core/spawn.hpp"
+
 namespace rig::test {
 namespace {
 
@@ -37,27 +39,14 @@ SimProcess::SimProcess(const std::string& config, uint64_t seed, std::vector<std
   char tmpl[] = "/tmp/rig-sim-test.XXXXXX";
   if (!::mkdtemp(tmpl)) throw std::runtime_error("mkdtemp failed");
   dir_ = tmpl;
-  int out[2], err[2];
-  if (::pipe(out) != 0 || ::pipe(err) != 0) throw std::runtime_error("pipe failed");
   std::vector<std::string> args = {RIG_BIN_DIR "/rig-sim", "--config",  config, "--seed",
                                    std::to_string(seed),   "--run-dir", dir_,   "--ephemeral-ports"};
   args.insert(args.end(), extra.begin(), extra.end());
-  pid_ = ::fork();
-  if (pid_ == 0) {
-    ::dup2(out[1], 1);
-    ::dup2(err[1], 2);
-    ::close(out[0]);
-    ::close(err[0]);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  ::close(out[1]);
-  ::close(err[1]);
-  out_fd_ = out[0];
-  err_fd_ = err[0];
+  auto child = spawn(args, ChildStderr::kPipe);
+  if (!child) throw std::runtime_error(child.error().message);
+  pid_ = child->pid;
+  out_fd_ = child->out;
+  err_fd_ = child->err;
   std::string line;
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (Clock::now() < deadline) {
