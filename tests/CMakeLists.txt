@@ -33,7 +33,7 @@ rig_add_test(test_world SOURCES unit/test_world.cpp LIBS rig::sim_world)
 rig_add_test(test_storage SOURCES unit/test_storage.cpp LIBS rig::storage)
 rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
-rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::daemon)
+rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::api)
 
 # Integration: rig-sim as a process, devices over their real transports.
 add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp support/rigd_process.cpp)

@@ -11,6 +11,7 @@
 #include <filesystem>
 
 #include "child_process.hpp"
+#include "db_rows.hpp"
 #include "rig/storage/store.hpp"
 #include "sim_process.hpp"
 
@@ -30,7 +31,7 @@ int count(const std::string& db, const std::string& sql) {
   auto d = rig::storage::Db::open(db, true);
   REQUIRE(d);
   int n = -1;
-  (*d)->query(sql, [&](const auto& r) { n = r[0] ? std::stoi(*r[0]) : 0; });
+  rig::test::query(**d, sql, [&](const auto& r) { n = r[0] ? std::stoi(*r[0]) : 0; });
   return n;
 }
 
@@ -67,9 +68,11 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   auto mse = [&](const char* m, const char* surface) {
     auto d = rig::storage::Db::open(db, true);
     double v = -1;
-    (*d)->query(std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") +
-                    m + "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
-                [&](const auto& r) { v = std::stod(*r[0]); });
+    rig::test::query(
+        **d,
+        std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") + m +
+            "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
+        [&](const auto& r) { v = std::stod(*r[0]); });
     return v;
   };
   CHECK(mse("batrig", "table") < mse("flow", "table"));
@@ -81,8 +84,8 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   // fit spans ~15 s of kit time.
   auto d = rig::storage::Db::open(db, true);
   std::vector<double> drift;
-  (*d)->query("SELECT drift_ppm FROM alignment WHERE device = 'evalkit' ORDER BY point_id",
-              [&](const auto& r) { drift.push_back(std::stod(*r[0])); });
+  rig::test::query(**d, "SELECT drift_ppm FROM alignment WHERE device = 'evalkit' ORDER BY point_id",
+                   [&](const auto& r) { drift.push_back(std::stod(*r[0])); });
   REQUIRE(drift.size() == 4);
   CHECK(drift.back() == Approx(-40).margin(10));
   CHECK(count(db, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%measured_fop_hz%'") == 1);
@@ -114,7 +117,7 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
   CHECK(count(db, "SELECT COUNT(*) FROM points WHERE status = 'recording'") == 0);
   auto d = rig::storage::Db::open(db, true);
   std::string check;
-  (*d)->query("PRAGMA integrity_check", [&](const auto& row) { check = *row[0]; });
+  rig::test::query(**d, "PRAGMA integrity_check", [&](const auto& row) { check = *row[0]; });
   CHECK(check == "ok");
 }
 
@@ -123,7 +126,8 @@ TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops 
   rig::test::SimProcess sim(kSrc + "/fixtures/sim.json");
   const std::string db = temp_db();
   Proc p({RIG_BIN_DIR "/rigd", "--bench", kSrc + "/fixtures/bench-sim.json", "--run",
-          kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--attach", sim.path("run_dir") + "/ready.json", "--http", "127.0.0.1:0"});
+          kSrc + "/fixtures/sweeps/demo.json", "--db", db, "--attach", sim.path("run_dir") + "/ready.json", "--http",
+          "127.0.0.1:0"});
   const std::string ctl = sim.path("control");
   auto thrust = [&] { return rig::test::control(ctl, {{"cmd", "truth"}})["thrust"].get<double>(); };
   REQUIRE(p.read_until("point 1/4"));

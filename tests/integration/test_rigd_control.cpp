@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "child_process.hpp"
+#include "db_rows.hpp"
 #include "rig/storage/store.hpp"
 #include "rigd_process.hpp"
 #include "sim_process.hpp"
@@ -116,9 +117,10 @@ void run_fault(const Fault& f) {
   auto conn = rig::storage::Db::open(db, true);
   REQUIRE(conn);
   std::map<int, std::pair<std::string, std::string>> points;  // idx → (status, reason or outcome)
-  (*conn)->query("SELECT idx, status, COALESCE(reason, ''), COALESCE(outcome, '') FROM points", [&](const auto& r) {
-    points[std::stoi(*r[0])] = {*r[1], *r[1] == "failed" ? *r[2] : *r[3]};
-  });
+  rig::test::query(**conn, "SELECT idx, status, COALESCE(reason, ''), COALESCE(outcome, '') FROM points",
+                   [&](const auto& r) {
+                     points[std::stoi(*r[0])] = {*r[1], *r[1] == "failed" ? *r[2] : *r[3]};
+                   });
   REQUIRE(points.size() == 4);                                              // nothing lost: every point committed
   CHECK(points[0] == std::pair<std::string, std::string>{"done", "pass"});  // before the fault
   if (f.expect == "verdict:fail") {
@@ -131,8 +133,8 @@ void run_fault(const Fault& f) {
   for (int idx : {2, 3}) after += points[idx].first == "done" ? 1 : 0;
   CHECK(after == 2);
   int fault_events = 0;
-  (*conn)->query("SELECT COUNT(*) FROM events WHERE kind = 'fault'",
-                 [&](const auto& r) { fault_events = std::stoi(*r[0]); });
+  rig::test::query(**conn, "SELECT COUNT(*) FROM events WHERE kind = 'fault'",
+                   [&](const auto& r) { fault_events = std::stoi(*r[0]); });
   if (f.expect != "verdict:fail") CHECK(fault_events >= 1);  // a data-quality failure is no device fault
 }
 
@@ -183,8 +185,8 @@ TEST_CASE("a Crazyflie link lost for longer than its watchdog locks the drone: l
   CHECK(d.wait() == 1);
   auto conn = rig::storage::Db::open(db, true);
   std::vector<std::string> reasons;
-  (*conn)->query("SELECT COALESCE(reason, '') FROM points WHERE status = 'failed' ORDER BY id",
-                 [&](const auto& r) { reasons.push_back(*r[0]); });
+  rig::test::query(**conn, "SELECT COALESCE(reason, '') FROM points WHERE status = 'failed' ORDER BY id",
+                   [&](const auto& r) { reasons.push_back(*r[0]); });
   REQUIRE(reasons.size() == 3);  // the point it hit and the two after it
   CHECK_THAT(reasons[0], Catch::Contains("link lost"));
   CHECK_THAT(reasons[2], Catch::Contains("locked by its supervisor"));
@@ -218,14 +220,14 @@ TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resu
   REQUIRE(conn);
   std::string reason;
   int done = 0;
-  (*conn)->query("SELECT status, reason FROM points ORDER BY id", [&](const auto& r) {
+  rig::test::query(**conn, "SELECT status, reason FROM points ORDER BY id", [&](const auto& r) {
     if (*r[0] == "failed") reason = r[1].value_or("");
     if (*r[0] == "done") ++done;
   });
   CHECK_THAT(reason, Catch::Contains("ALARM:1") || Catch::Contains("limit"));
   CHECK(done == 3);
   int paused = 0;
-  (*conn)->query("SELECT COUNT(*) FROM events WHERE detail_json LIKE '%\"paused\"%'",
-                 [&](const auto& r) { paused = std::stoi(*r[0]); });
+  rig::test::query(**conn, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%\"paused\"%'",
+                   [&](const auto& r) { paused = std::stoi(*r[0]); });
   CHECK(paused == 1);
 }

@@ -11,7 +11,7 @@
 #include <boost/asio/io_context.hpp>
 #include <nlohmann/json.hpp>
 
-#include "api.hpp"
+#include "rig/api/api.hpp"
 #include "rig/http/router.hpp"
 
 using rig::http::Access;
@@ -67,10 +67,10 @@ TEST_CASE("the OpenAPI document lists exactly the routes rigd serves, with their
   REQUIRE(readers);
   boost::asio::io_context io;
   auto bench = rig::sweep::load_bench(RIG_SOURCE_DIR "/fixtures/bench-sim.json");
-  rig::app::Daemon d(io, bench, {"/dev/null", "/dev/null", "127.0.0.1:1", "udp://127.0.0.1:1"}, **w, nullptr);
-  rig::app::ApiContext ctx(io, d, **readers);
+  rig::daemon::Daemon d(io, bench, {"/dev/null", "/dev/null", "127.0.0.1:1", "udp://127.0.0.1:1"}, **w, nullptr);
+  rig::api::ApiContext ctx(io, d, **readers);
   Router router;
-  rig::app::add_api_routes(router, ctx);
+  rig::api::add_api_routes(router, ctx);
 
   std::set<std::string> served, documented;
   for (const auto& r : router.routes()) {

@@ -1,4 +1,4 @@
-// Geometry and closed forms (physics.md §1): exact Δm against 2aβ/(1−β²), independence of height
+// Geometry and closed forms (docs/physics.md §1): exact Δm against 2aβ/(1−β²), independence of height
 // and gap, the paper formula's asymmetry and missing roots, pitch-rate sign, air properties.
 #include <catch2/catch.hpp>
 
@@ -56,7 +56,7 @@ TEST_CASE("the paper's quadratic formula is biased and not odd in v") {
     const double t1 = sim::specular_path(m, kOffA, kOffB, 0.01, kC) / kC;
     return analysis::velocity_paper(analysis::exact_delta_m(kA, v / kC), t1, kA, kC);
   };
-  // physics.md §1.3 table: 1.740 / -2.566 at 0.56 m.
+  // docs/physics.md §1.3 table: 1.740 / -2.566 at 0.56 m.
   CHECK(*paper(2.0) == Approx(1.740).margin(0.005));
   CHECK(*paper(-2.0) == Approx(-2.566).margin(0.005));
   CHECK(*paper(0.5) == Approx(0.480).margin(0.002));

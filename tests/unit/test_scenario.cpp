@@ -1,5 +1,5 @@
 // Scenario files and whole recordings: validation errors name the file and field, recordings are
-// deterministic per seed, and the diffuse floor decorrelates with speed as physics.md §1.6 says.
+// deterministic per seed, and the diffuse floor decorrelates with speed as docs/physics.md §1.6 says.
 #include <catch2/catch.hpp>
 
 #include <sstream>

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 
+#include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 
 using namespace rig::storage;
@@ -27,9 +28,16 @@ struct TempDb {
     for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
   }
 };
+// The first row of a one-row query.
+std::unique_ptr<Statement> scalar(Db& db, const std::string& sql) {
+  auto q = std::make_unique<Statement>(db, sql);
+  REQUIRE(q->step());
+  return q;
+}
 int count(Db& db, const std::string& table) {
   int n = -1;
-  db.query("SELECT COUNT(*) FROM " + table, [&](const auto& r) { n = std::stoi(*r[0]); });
+  Statement q(db, "SELECT COUNT(*) FROM " + table);
+  if (q.step()) n = static_cast<int>(q.integer(0));
   return n;
 }
 void insert_point(Db& db, int idx, bool commit) {
@@ -54,10 +62,10 @@ TEST_CASE("the schema is created at the current version and a newer one is refus
   auto db = Db::open(path, false);
   REQUIRE(db);
   int v = 0;
-  (*db)->query("PRAGMA user_version", [&](const auto& r) { v = std::stoi(*r[0]); });
+  v = static_cast<int>(scalar(**db, "PRAGMA user_version")->integer(0));
   CHECK(v == kSchemaVersion);
   std::string mode;
-  (*db)->query("PRAGMA journal_mode", [&](const auto& r) { mode = *r[0]; });
+  mode = scalar(**db, "PRAGMA journal_mode")->text(0);
   CHECK(mode == "wal");
   (*db)->exec("PRAGMA user_version = 99");
   auto again = Writer::open(path);
@@ -99,7 +107,7 @@ TEST_CASE("readers see committed points while the writer works, a killed writer 
   CHECK(count(**db, "points") == 1);
   CHECK(count(**db, "pulses") == 50);
   std::string check;
-  (*db)->query("PRAGMA integrity_check", [&](const auto& r) { check = *r[0]; });
+  check = scalar(**db, "PRAGMA integrity_check")->text(0);
   CHECK(check == "ok");
   std::filesystem::remove(path);
 }

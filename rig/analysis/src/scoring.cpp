@@ -51,4 +51,8 @@ Score score(const std::vector<Sample>& s, const Series& truth, double max_shift,
   return r;
 }
 
+Headline headline(const Score& s) {
+  return {s.accepted_best, s.accepted_zero.mse, s.best_shift_s, s.total, s.rejected};
+}
+
 }  // namespace rig::analysis

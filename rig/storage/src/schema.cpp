@@ -1,5 +1,8 @@
 #include <sqlite3.h>
 
+#include <iterator>
+
+#include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 
 namespace rig::storage {
@@ -105,25 +108,46 @@ CREATE INDEX series_point ON series(point_id, kind, t);
 CREATE INDEX runs_created ON runs(created_at, id);
 )SQL";
 
+// Version 3: the kit's measured operating frequency per sensor of a run (was only in the event
+// log, whence older runs are filled in), and the headline's zero-shift MSE beside the best-shift one.
+const char* kV3 = R"SQL(
+CREATE TABLE run_sensors (
+  run_id INTEGER NOT NULL REFERENCES runs(id),
+  sensor_id INTEGER NOT NULL,
+  fop_hz INTEGER NOT NULL,         -- as the kit measured it at connect
+  PRIMARY KEY (run_id, sensor_id)
+);
+ALTER TABLE metrics ADD COLUMN mse_zero_shift REAL;
+INSERT OR IGNORE INTO run_sensors(run_id, sensor_id, fop_hz)
+  SELECT e.run_id, CAST(f.key AS INTEGER), f.value FROM events e, json_each(e.detail_json, '$.measured_fop_hz') f
+  WHERE e.run_id IS NOT NULL AND e.detail_json LIKE '%measured_fop_hz%';
+)SQL";
+
+// Migration steps in order: step k takes the schema from version k to k + 1.
+const char* const kSteps[] = {kV1, kV2, kV3};
+static_assert(std::size(kSteps) == kSchemaVersion);
+
 }  // namespace
 
 Status migrate(Db& db) {
   int version = 0;
-  db.query("PRAGMA user_version", [&](const auto& r) { version = r[0] ? std::stoi(*r[0]) : 0; });
+  try {
+    Statement q(db, "PRAGMA user_version");
+    if (q.step()) version = static_cast<int>(q.integer(0));
+  } catch (const SqlError& e) {
+    return Error{Errc::kPermanent, e.what()};
+  }
   if (version > kSchemaVersion) {
     return Error{Errc::kPermanent, "database schema version " + std::to_string(version) + " is newer than this rigd (" +
                                        std::to_string(kSchemaVersion) + ")"};
   }
-  if (version < 1) {
-    if (auto s = db.exec(std::string("BEGIN;") + kV1 + "PRAGMA user_version = 1; COMMIT;"); !s) {
+  for (int v = version; v < kSchemaVersion; ++v) {
+    const std::string sql =
+        std::string("BEGIN;") + kSteps[v] + "PRAGMA user_version = " + std::to_string(v + 1) + "; COMMIT;";
+    if (auto s = db.exec(sql); !s) {
       db.exec("ROLLBACK");
-      return s;
-    }
-  }
-  if (version < 2) {
-    if (auto s = db.exec(std::string("BEGIN;") + kV2 + "PRAGMA user_version = 2; COMMIT;"); !s) {
-      db.exec("ROLLBACK");
-      return s;
+      return Error{s.error().code,
+                   "migrating the schema to version " + std::to_string(v + 1) + ": " + s.error().message};
     }
   }
   return ok_status();

@@ -2,6 +2,8 @@
 
 #include "rig/storage/store.hpp"
 
+#include <tuple>
+
 namespace rig::storage {
 
 Result<std::unique_ptr<Db>> Db::open(const std::string& path, bool read_only) {
@@ -35,27 +37,6 @@ Status Db::exec(const std::string& sql) {
   return ok_status();
 }
 
-Status Db::query(const std::string& sql,
-                 const std::function<void(const std::vector<std::optional<std::string>>&)>& row) {
-  sqlite3_stmt* st = nullptr;
-  if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) {
-    return Error{Errc::kInvalidArgument, std::string("sqlite: ") + sqlite3_errmsg(db_)};
-  }
-  int rc;
-  std::vector<std::optional<std::string>> cols;
-  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-    cols.assign(static_cast<std::size_t>(sqlite3_column_count(st)), std::nullopt);
-    for (int i = 0; i < sqlite3_column_count(st); ++i) {
-      if (sqlite3_column_type(st, i) != SQLITE_NULL)
-        cols[static_cast<std::size_t>(i)] = reinterpret_cast<const char*>(sqlite3_column_text(st, i));
-    }
-    row(cols);
-  }
-  sqlite3_finalize(st);
-  if (rc != SQLITE_DONE) return Error{Errc::kPermanent, std::string("sqlite: ") + sqlite3_errmsg(db_)};
-  return ok_status();
-}
-
 int64_t Db::last_insert_id() const {
   return sqlite3_last_insert_rowid(db_);
 }
@@ -79,10 +60,10 @@ Writer::~Writer() {
   if (thread_.joinable()) thread_.join();
 }
 
-void Writer::post(Job job) {
+void Writer::post(Job job, Done done) {
   {
     std::lock_guard<std::mutex> l(m_);
-    q_.push_back(std::move(job));
+    q_.emplace_back(std::move(job), std::move(done));
     max_depth_ = std::max(max_depth_, q_.size());
   }
   cv_.notify_one();
@@ -105,24 +86,33 @@ std::string Writer::last_error() const {
   std::lock_guard<std::mutex> l(m_);
   return last_error_;
 }
+uint64_t Writer::failed_jobs() const {
+  std::lock_guard<std::mutex> l(m_);
+  return failed_jobs_;
+}
 
 void Writer::run() {
   while (true) {
     Job job;
+    Done done;
     {
       std::unique_lock<std::mutex> l(m_);
       cv_.wait(l, [this] { return stop_ || !q_.empty(); });
       if (q_.empty()) return;  // stop requested and drained
-      job = std::move(q_.front());
+      std::tie(job, done) = std::move(q_.front());
       q_.pop_front();
       ++running_;
     }
+    Status outcome = ok_status();
     try {
       job(*db_);
     } catch (const std::exception& e) {
+      outcome = Error{Errc::kPermanent, e.what()};
       std::lock_guard<std::mutex> l(m_);
       last_error_ = e.what();
+      ++failed_jobs_;
     }
+    if (done) done(outcome);
     {
       std::lock_guard<std::mutex> l(m_);
       --running_;

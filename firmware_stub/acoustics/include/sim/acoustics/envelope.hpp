@@ -1,5 +1,5 @@
 #pragma once
-// Baseband transducer envelope E_tx,rx(t) (physics.md §2.2): a rectangular drive of N_tx cycles,
+// Baseband transducer envelope E_tx,rx(t) (docs/physics.md §2.2): a rectangular drive of N_tx cycles,
 // the TX PMUT and the RX PMUT as one-pole resonators (zero-order hold, unit DC gain), then the
 // receiver's CIC/boxcar over one output period. Built once per (tx, rx, ODR) and read by linear
 // interpolation. E_AB = E_BA (the cascade commutes), as reciprocity requires.

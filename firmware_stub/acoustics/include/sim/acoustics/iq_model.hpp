@@ -1,5 +1,5 @@
 #pragma once
-// Generative IQ model of one ICU-10201 record (physics.md §2): what receiver `rx` samples after
+// Generative IQ model of one ICU-10201 record (docs/physics.md §2): what receiver `rx` samples after
 // transmitter `tx` fires at t_trig, for a drone moving along any Motion over a Surface.
 //
 //   z[k] = e^{j(φ_dev + 2πΔf·t_k)}·(z_spec + z_diff)[k] + x_air + x_pcb + ringdown + noise,
@@ -33,7 +33,7 @@ namespace rig::sim {
 
 using protocols::IqSample;
 
-/// Kit and transducer parameters. Values marked "assumption, to calibrate" in physics.md §2.5 are
+/// Kit and transducer parameters. Values marked "assumption, to calibrate" in docs/physics.md §2.5 are
 /// the defaults; scenario files override them (and record why).
 struct AcousticParams {
   double fop_hz = 175000;      ///< nominal operating frequency of the group

@@ -1,5 +1,5 @@
 #pragma once
-// Rigid-body kinematics of the drone and exact acoustic event solving (physics.md §2.3).
+// Rigid-body kinematics of the drone and exact acoustic event solving (docs/physics.md §2.3).
 // Frame: x along the baseline (A → B), y across, z up; the floor is z = 0. Units: m, s, rad.
 // Pitch θ rotates the body about +y; the sensors sit at body offsets from the centre of mass.
 // Pure functions plus a read-only Motion interface: safe from any thread if the Motion is.

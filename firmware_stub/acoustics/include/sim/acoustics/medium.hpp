@@ -1,5 +1,5 @@
 #pragma once
-// Propwash turbulence and temperature fluctuations under the drone (physics.md §2.4 "Medium").
+// Propwash turbulence and temperature fluctuations under the drone (docs/physics.md §2.4 "Medium").
 // Three unit Gaussian fields (u_x, u_z, δT) on 24 height layers × 17 columns over ±4 cm around
 // the sensors, in the drone frame. Covariance exp(−(|dx|+|dz|)/ℓ): the separable (L1) form of the
 // exponential model, exact for an AR(1) process along each axis and O(cells) to draw, where the

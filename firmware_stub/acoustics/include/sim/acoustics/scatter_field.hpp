@@ -1,5 +1,5 @@
 #pragma once
-// Point scatterers fixed in the floor frame (physics.md §2.4 "Diffuse echo"): uniform positions at
+// Point scatterers fixed in the floor frame (docs/physics.md §2.4 "Diffuse echo"): uniform positions at
 // a given density, complex Gaussian amplitudes g ~ CN(0, 1). Generated lazily in 0.1 m tiles from
 // (seed, surface salt, tile index), so the field is the same wherever and whenever the drone
 // passes over it, and only tiles under the beam footprint are ever built.

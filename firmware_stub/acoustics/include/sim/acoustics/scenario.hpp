@@ -20,7 +20,7 @@ class JsonReader;
 namespace rig::sim {
 using protocols::JsonReader;
 
-/// Thrust-dependent airflow and acoustic noise (physics.md §1.6 "Airflow"). thrust is the motor
+/// Thrust-dependent airflow and acoustic noise (docs/physics.md §1.6 "Airflow"). thrust is the motor
 /// command as a fraction of full scale; everything scales from the values at hover thrust.
 struct AirflowParams {
   double hover_thrust = 0.6;

@@ -1,6 +1,6 @@
 #pragma once
 // Acoustic (and optical) model of a floor surface, loaded from fixtures/surfaces/*.json.
-// physics.md §2.4: a specular part R·exp(−2k²σ_h²) and a diffuse part from scatterers fixed in
+// docs/physics.md §2.4: a specular part R·exp(−2k²σ_h²) and a diffuse part from scatterers fixed in
 // the floor frame whose mean peak power sits diffuse_level_db below a table (R = 1) echo.
 
 #include <string>

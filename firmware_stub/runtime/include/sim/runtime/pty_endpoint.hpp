@@ -1,7 +1,7 @@
 #pragma once
 // A simulated serial device: the master side of a pseudo-terminal, served on the io_context.
 // The slave is set raw and one slave descriptor stays open inside the simulator, so the master
-// never sees EIO between clients (architecture.md §2). A stable symlink (like /dev/serial/by-id)
+// never sees EIO between clients (docs/architecture.md §2). A stable symlink (like /dev/serial/by-id)
 // points at the current slave, so a reopened link keeps its name.
 //
 // Output can be paced at a baud rate (10 bits per byte, 8N1), as a real UART would deliver it,

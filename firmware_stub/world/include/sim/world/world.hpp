@@ -1,5 +1,5 @@
 #pragma once
-// The simulator's one world (architecture.md §3): the stand carriage (x, optional z), the drone
+// The simulator's one world (docs/architecture.md §3): the stand carriage (x, optional z), the drone
 // on it (height, lift and jitter driven by motor thrust), the surface under the sensors, the air,
 // and one clock per device. Owned and advanced by the I/O thread; snapshot() gives other threads
 // (IQ synthesis) an immutable Motion for a time window. Units: m, s, rad, °C. Deterministic for

@@ -1,5 +1,5 @@
 #pragma once
-// Two-way ultrasonic velocity estimator (physics.md §3). Records from the eval kit go in, in the
+// Two-way ultrasonic velocity estimator (docs/physics.md §3). Records from the eval kit go in, in the
 // order the kit produced them; every B→A record yields one Estimate carrying both methods:
 //
 //  * paper:  phase of each record at its magnitude peak, Δφ = φ_AB − φ_BA over the sequential
@@ -58,7 +58,7 @@ struct EchoConfig {
 struct EstimatorConfig {
   int sensor_a = 0, sensor_b = 1;
   double baseline_m = 0.038;
-  double phase_sign = +1.0;           ///< s in physics.md §1.1; +1 matches batrig's simulator
+  double phase_sign = +1.0;           ///< s in docs/physics.md §1.1; +1 matches batrig's simulator
   double fop_a_hz = 0, fop_b_hz = 0;  ///< 0: from the log header
   int odr_div = 0;                    ///< 0: from the header's range labels, else 2
   double temperature_c = 20.0, humidity_pct = 50.0;
@@ -80,7 +80,7 @@ struct Estimate {
   double tof_s = 0;     ///< A→B time of flight from the echo peak
   double height_m = 0;  ///< sensor height from the echo
   double snr_db = 0;
-  double coherence = 0;  ///< ρ, batrig's quality score (0..1)
+  double coherence = 0;                 ///< ρ, batrig's quality score (0..1)
   double phase_a = NAN, phase_b = NAN;  ///< received phase at the echo peak, A→B and B→A [rad] (the paper's Φ)
   double v_paper = NAN;                 ///< paper method
   Reject paper_reject = Reject::kNone;

@@ -1,5 +1,5 @@
 #pragma once
-// Smoothing and fusion of per-pair estimates (physics.md §3 step 9), applied to a finished
+// Smoothing and fusion of per-pair estimates (docs/physics.md §3 step 9), applied to a finished
 // sequence in time order: optional centred median-3 (non-causal: offline scoring only), then a
 // causal Kalman filter with state [v, accelerometer bias], predicted with the accelerometer when
 // one is given (else a velocity random walk) and updated with each accepted v_raw, R from the

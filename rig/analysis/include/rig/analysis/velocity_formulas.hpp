@@ -1,5 +1,5 @@
 #pragma once
-// Closed forms of the two-way method (physics.md §1.2–1.4). Units: m, s, m/s, rad, Hz.
+// Closed forms of the two-way method (docs/physics.md §1.2–1.4). Units: m, s, m/s, rad, Hz.
 // Δm = L_AB − L_BA (path A→B minus path B→A); v > 0 means moving from A toward B.
 // Pure functions, any thread, no errors beyond NaN/nullopt as documented.
 
@@ -17,7 +17,7 @@ double velocity_linear(double delta_m, double a, double c);
 double velocity_exact(double delta_m, double a, double c);
 
 /// The BatDeck paper's quadratic formula v = (−2a + √(4a² + 8·t1·c0·Δm))/(4·t1), the root closest
-/// to zero, t1 the A→B time of flight. Biased and not odd in v (physics.md §1.3); nullopt when
+/// to zero, t1 the A→B time of flight. Biased and not odd in v (docs/physics.md §1.3); nullopt when
 /// it has no real root (v < −a/(4·t1)). Kept as a labelled comparison mode.
 std::optional<double> velocity_paper(double delta_m, double t1, double a, double c0);
 

@@ -1,6 +1,6 @@
 #pragma once
 // Device lifecycle and health as the REST API and the sweep runner see them
-// (architecture.md §1.4). Values only; owned by each driver on the I/O thread.
+// (docs/architecture.md §1.4). Values only; owned by each driver on the I/O thread.
 
 #include <string>
 

@@ -1,5 +1,5 @@
 #pragma once
-// Errors as values at device and API boundaries (architecture.md §1.6). The code tells the
+// Errors as values at device and API boundaries (docs/architecture.md §1.6). The code tells the
 // caller what to do next:
 //
 //   Timeout        no answer in time            retry within the retry budget, then escalate

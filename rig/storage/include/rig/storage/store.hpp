@@ -5,15 +5,16 @@
 // into one transaction (begin_point … commit_point), so a crash mid-point leaves no trace of it
 // and everything committed before is intact. Memory stays bounded: rows stream to SQLite as they
 // come; nothing holds a run in RAM.
-// Threading: post() from any thread; jobs run in order on the writer thread. Errors in a job are
-// recorded (last_error) and make the point's commit fail; they never throw across threads.
+// Threading: post() from any thread; jobs run in order on the writer thread.
+// Errors: a job reports failure by throwing (SqlError from storage::Statement, or any
+// std::exception); the writer catches it, records it (last_error, failed_jobs) and hands it to the
+// job's completion, if it has one, as a Status (kPermanent). Nothing throws across threads.
 
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <mutex>
-#include <optional>
 #include <string>
 #include <thread>
 
@@ -23,7 +24,7 @@ struct sqlite3;
 
 namespace rig::storage {
 
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 /// A connection for reading (or for the writer thread's own use). Not thread-safe: one per thread.
 class Db {
@@ -31,9 +32,9 @@ class Db {
   static Result<std::unique_ptr<Db>> open(const std::string& path, bool read_only);
   ~Db();
   sqlite3* handle() { return db_; }
+  /// Runs one or more statements without parameters (DDL, BEGIN/COMMIT). For anything with
+  /// values use storage::Statement.
   Status exec(const std::string& sql);
-  /// Runs a query and calls `row` with each row's columns as text (NULL → nullopt).
-  Status query(const std::string& sql, const std::function<void(const std::vector<std::optional<std::string>>&)>& row);
   int64_t last_insert_id() const;
 
  private:
@@ -47,16 +48,19 @@ Status migrate(Db& db);
 class Writer {
  public:
   using Job = std::function<void(Db&)>;
+  /// Runs on the writer thread after its job, with the job's outcome.
+  using Done = std::function<void(Status)>;
   /// Opens (creating and migrating) the database and starts the writer thread.
   static Result<std::unique_ptr<Writer>> open(const std::string& path);
   ~Writer();  ///< drains the queue, then stops
 
-  void post(Job job);
+  void post(Job job, Done done = nullptr);
   /// Blocks until every job posted before this call has run (tests, shutdown).
   void flush();
   std::size_t queue_depth() const;
   std::size_t max_queue_depth() const;
   std::string last_error() const;
+  uint64_t failed_jobs() const;
 
  private:
   Writer() = default;
@@ -64,10 +68,11 @@ class Writer {
   std::unique_ptr<Db> db_;
   mutable std::mutex m_;
   std::condition_variable cv_, drained_;
-  std::deque<Job> q_;
+  std::deque<std::pair<Job, Done>> q_;
   std::size_t max_depth_ = 0, running_ = 0;
   bool stop_ = false;
   std::string last_error_;
+  uint64_t failed_jobs_ = 0;
   std::thread thread_;
 };
 

@@ -1,6 +1,6 @@
 #pragma once
 // Finding real USB serial ports by identity with libserialport, so a bench file can name a port
-// by VID/PID/serial number instead of a /dev/ttyACMn that changes on replug (architecture.md §2).
+// by VID/PID/serial number instead of a /dev/ttyACMn that changes on replug (docs/architecture.md §2).
 // Pseudo-terminals are not listed (libserialport skips them); name those by path.
 // Blocking (sysfs reads, milliseconds); call at start-up or from `rigctl ports`.
 

@@ -1,6 +1,6 @@
 #pragma once
 // A serial link on the io_context: boost::asio::serial_port for real USB/UART ports and
-// pseudo-terminals alike (libserialport cannot open ptys; architecture.md §2). Raw 8N1 at the
+// pseudo-terminals alike (libserialport cannot open ptys; docs/architecture.md §2). Raw 8N1 at the
 // given baud, input flushed on open (stale bytes from before we came are not ours).
 // Threading: I/O thread only. Errors: open() returns them; read/write failures go to on_error
 // once, and the stream closes itself (Disconnected).

@@ -15,7 +15,7 @@
 
 #include "rig/storage/store.hpp"
 
-namespace rig::app::api {
+namespace rig::api {
 
 struct ApiError : std::runtime_error {
   ApiError(int s, const std::string& m, std::string f = "") : std::runtime_error(m), status(s), field(std::move(f)) {}
@@ -30,7 +30,7 @@ using Query = std::map<std::string, std::string>;
 /// limit (1..500, default 50), cursor (opaque, from next_cursor). Newest first.
 nlohmann::json list_runs(storage::Db& db, const Query& q);
 /// The run with its points (params, status, metrics, alignment) and the paper-style table
-/// summary[method][surface] = mean MSE over the done points.
+/// summary[method][surface] = {mse, points} (storage::run_summary).
 nlohmann::json get_run(storage::Db& db, int64_t run);
 /// The run's audit log (commands, operator actions, faults), oldest first; after_id pages.
 nlohmann::json run_events(storage::Db& db, int64_t run, const Query& q);
@@ -45,4 +45,4 @@ nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq);
 /// and sets content_type.
 std::string export_run(storage::Db& db, int64_t run, const std::string& format, std::string& content_type);
 
-}  // namespace rig::app::api
+}  // namespace rig::api

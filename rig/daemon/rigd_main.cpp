@@ -25,11 +25,12 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
 
-#include "api.hpp"
-#include "daemon.hpp"
+#include "rig/api/api.hpp"
+#include "rig/daemon/console_reporter.hpp"
+#include "rig/daemon/daemon.hpp"
+#include "rig/daemon/sim_launcher.hpp"
 #include "rig/http/server.hpp"
 #include "rig/storage/reader_pool.hpp"
-#include "sim_launcher.hpp"
 
 namespace {
 
@@ -40,23 +41,6 @@ namespace fs = std::filesystem;
 int fail(const std::string& m) {
   std::cerr << "rigd: " << m << "\n";
   return 2;
-}
-
-void print_table(const nlohmann::json& table) {
-  std::printf("\nMSE (m/s)^2 per method and surface (mean over points)\n  %-12s", "method");
-  std::set<std::string> surfaces;
-  for (const auto& [m, by] : table.items())
-    for (const auto& [s, v] : by.items()) surfaces.insert(s);
-  for (const auto& s : surfaces) std::printf(" %12s", s.c_str());
-  std::printf("\n");
-  for (const char* m : {"paper", "batrig", "flow", "onboard"}) {
-    std::printf("  %-12s", m);
-    for (const auto& s : surfaces) {
-      const bool has = table.contains(m) && table[m].contains(s) && table[m][s].is_number();
-      std::printf(" %12.4f", has ? table[m][s].get<double>() : NAN);
-    }
-    std::printf("\n");
-  }
 }
 
 const char* kUsage =
@@ -149,10 +133,10 @@ int main(int argc, char** argv) {
   if (!rp) return fail(rp.error().message);
   std::unique_ptr<storage::ReaderPool> readers = std::move(rp.value());
 
-  app::Endpoints ep{bench.stand.port.path, bench.kit.port.path, bench.mocap.address, bench.drone.link};
-  std::unique_ptr<app::SimLauncher> sim;
+  daemon::Endpoints ep{bench.stand.port.path, bench.kit.port.path, bench.mocap.address, bench.drone.link};
+  std::unique_ptr<daemon::SimLauncher> sim;
   if (bench.simulated) {
-    sim = std::make_unique<app::SimLauncher>();
+    sim = std::make_unique<daemon::SimLauncher>();
     char tmpl[] = "/tmp/rigd-sim.XXXXXX";
     const std::string run_dir = ::mkdtemp(tmpl);
     const std::string sim_bin = (fs::canonical("/proc/self/exe").parent_path() / "rig-sim").string();
@@ -179,10 +163,10 @@ int main(int argc, char** argv) {
   }
 
   asio::io_context io;
-  app::Daemon daemon(io, bench, ep, *writer, sim.get());
+  daemon::Daemon rigd(io, bench, ep, *writer, sim.get());
 
   http::Router router;
-  app::ApiContext api{io, daemon, *readers};
+  api::ApiContext api{io, rigd, *readers};
   api.sweeps_dir = bench_dir / "sweeps";
   api.openapi = fs::path(RIG_SOURCE_DIR) / "protocols" / "openapi.json";
   std::unique_ptr<http::Server> server;
@@ -200,7 +184,7 @@ int main(int argc, char** argv) {
     hc.cors_origin = bench.api.cors_origin;
     const fs::path web = opt.count("--web") ? fs::path(opt["--web"]) : fs::path(RIG_SOURCE_DIR) / "web";
     hc.static_roots = {{"/", web / "public"}, {"/vendor/uplot/", web / "node_modules" / "uplot" / "dist"}};
-    app::add_api_routes(router, api);
+    api::add_api_routes(router, api);
     server = std::make_unique<http::Server>(io, hc, router);
     api.server = server.get();
     if (auto s = server->start(); !s) return fail(s.error().message);
@@ -215,7 +199,7 @@ int main(int argc, char** argv) {
     if (stopping) return;
     stopping = true;
     if (why) std::fprintf(stderr, "rigd: %s: stopping\n", why);
-    daemon.shutdown([&]() {
+    rigd.shutdown([&]() {
       if (server) server->stop();
       if (api.heartbeat) api.heartbeat->cancel();
       signals.cancel();
@@ -228,10 +212,10 @@ int main(int argc, char** argv) {
       stop("signal");
     }
   });
-  daemon.subscribe([&](const app::Event& e) {
+  daemon::ConsoleReporter console(stdout, stderr, db_path);
+  rigd.subscribe([&](const daemon::Event& e) {
+    console.on_event(e);
     if (e.kind == "state" && (e.data.value("event", "") == "finished" || e.data.value("event", "") == "aborted")) {
-      print_table(e.data.value("table", nlohmann::json::object()));
-      std::printf("results in %s (run %lld)\n", db_path.c_str(), static_cast<long long>(e.data.value("run", 0)));
       if (serve && server) {
         std::printf("still serving http://%s:%u/ : plots of this run, new sweeps from the page (Ctrl-C stops)\n",
                     listen_address.c_str(), server->port());
@@ -239,18 +223,18 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   });
-  daemon.on_run_end = [&](int64_t, int code) {
+  rigd.on_run_end = [&](int64_t, int code) {
     exit_code = code;
     if (!serve) asio::post(io, [&] { stop(nullptr); });
   };
-  daemon.bring_up();
+  rigd.bring_up();
   if (sw) {
-    app::SubmitOptions so;
+    daemon::SubmitOptions so;
     so.resume = opt.count("--resume") > 0;
     so.sim_operator = op == "sim";
     so.who = "rigd --run";
     so.controllable = server != nullptr;
-    daemon.submit(*sw, so, [&](Result<nlohmann::json> r) {
+    rigd.submit(*sw, so, [&](Result<nlohmann::json> r) {
       if (r) return;
       std::fprintf(stderr, "rigd: %s\n", r.error().message.c_str());
       exit_code = 2;

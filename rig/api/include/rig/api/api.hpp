@@ -2,7 +2,7 @@
 // The REST API (/api/v1, JSON; protocols/openapi.json documents it and a test holds the two
 // together), /healthz, Prometheus /metrics and the Server-Sent Events stream, as routes on an
 // http::Router. Commands go to the Daemon on the I/O thread; queries run on the ReaderPool and
-// reply from the I/O thread.
+// reply from the I/O thread. Threading: routes are added and run on the I/O thread.
 //
 // Error bodies: {"error": {"status", "message", "field"?}}. 400 bad input (names the field), 401/403
 // auth, 404 unknown resource, 409 not now (busy, nothing to confirm, no lease), 413 body too large,
@@ -15,17 +15,17 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 
-#include "daemon.hpp"
+#include "rig/daemon/daemon.hpp"
 #include "rig/http/router.hpp"
 #include "rig/http/server.hpp"
 #include "rig/storage/reader_pool.hpp"
 
-namespace rig::app {
+namespace rig::api {
 
 struct ApiContext {
-  ApiContext(boost::asio::io_context& i, Daemon& d, storage::ReaderPool& r) : io(i), daemon(d), readers(r) {}
+  ApiContext(boost::asio::io_context& i, daemon::Daemon& d, storage::ReaderPool& r) : io(i), daemon(d), readers(r) {}
   boost::asio::io_context& io;
-  Daemon& daemon;
+  daemon::Daemon& daemon;
   storage::ReaderPool& readers;
   http::Server* server = nullptr;    ///< for its request metrics
   std::filesystem::path sweeps_dir;  ///< submissions by file name resolve here only
@@ -36,4 +36,4 @@ struct ApiContext {
 
 void add_api_routes(http::Router& router, ApiContext& ctx);
 
-}  // namespace rig::app
+}  // namespace rig::api

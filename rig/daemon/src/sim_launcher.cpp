@@ -1,4 +1,4 @@
-#include "sim_launcher.hpp"
+#include "rig/daemon/sim_launcher.hpp"
 
 #include <poll.h>
 #include <signal.h>
@@ -15,7 +15,7 @@
 
 #include "rig/core/spawn.hpp"
 
-namespace rig::app {
+namespace rig::daemon {
 
 SimLauncher::~SimLauncher() {
   if (pid_ > 0) {
@@ -105,4 +105,4 @@ Status sim_control(const std::string& path, const nlohmann::json& request) {
   return ok_status();
 }
 
-}  // namespace rig::app
+}  // namespace rig::daemon

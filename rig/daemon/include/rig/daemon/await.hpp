@@ -14,7 +14,7 @@
 #include "rig/core/result.hpp"
 #include "rig/core/time.hpp"
 
-namespace rig::app {
+namespace rig::daemon {
 
 /// co_await an operation `op(std::function<void(Status)>)`.
 template <class Op>
@@ -34,4 +34,4 @@ inline boost::asio::awaitable<void> sleep_for(double s) {
   co_await t.async_wait(boost::asio::redirect_error(boost::asio::use_awaitable, ec));
 }
 
-}  // namespace rig::app
+}  // namespace rig::daemon

@@ -2,7 +2,7 @@
 // What one sweep point recorded, and its analysis: device clocks fitted onto the host clock,
 // ground-truth velocity from mocap (centred difference over a 5-sample window, along the rail),
 // both ultrasonic methods, optical flow and the onboard estimate scored against it. Pure
-// computation on the recorded data; runs on a worker or the I/O thread after the point.
+// computation on the recorded data; rigd runs it on a worker thread after the point.
 
 #include <map>
 #include <string>
@@ -16,7 +16,7 @@
 #include "rig/sweep/sweep.hpp"
 #include "rig/timesync/clock_fit.hpp"
 
-namespace rig::app {
+namespace rig::analysis {
 
 struct PointRecording {
   std::vector<devices::KitRecord> pulses;
@@ -32,14 +32,14 @@ struct PointRecording {
 };
 
 struct MethodResult {
-  analysis::Score score;
+  Score score;  ///< reported through headline(score): console, stored rows, API and page alike
   sweep::Verdict verdict = sweep::Verdict::kPass;
   bool graded = false;
 };
 
 struct PointAnalysis {
   timesync::ClockFit kit, mocap, drone;
-  std::vector<analysis::Estimate> estimates;  ///< t_s converted to the host clock
+  std::vector<Estimate> estimates;  ///< t_s converted to the host clock
   std::vector<double> truth_at_estimate;
   /// The series scored against each other, host clock: "truth", "flow", "onboard" → (t, v).
   std::map<std::string, std::vector<std::pair<double, double>>> series;
@@ -48,6 +48,7 @@ struct PointAnalysis {
   std::vector<std::string> notes;  ///< e.g. poor alignment
 };
 
+/// Pure: the same recording gives the same analysis. Any thread (rigd runs it on a worker).
 PointAnalysis analyse(const PointRecording& rec, const sweep::Sweep& sw, const sweep::Bench& bench);
 
-}  // namespace rig::app
+}  // namespace rig::analysis

@@ -1,4 +1,4 @@
-#include "point_analysis.hpp"
+#include "rig/analysis/point_analysis.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,13 +6,13 @@
 #include "rig/analysis/filter.hpp"
 #include "rig/analysis/series.hpp"
 
-namespace rig::app {
+namespace rig::analysis {
 namespace {
 
 constexpr double kNpix = 35, kThetaPix = 0.71674, kDeg2Rad = 3.14159265358979323846 / 180;
 constexpr double kCountsPerPx = 10;  // PMW3901 motion counts are 1/10 pixel (BatDeck paper, §V)
 
-analysis::Series telemetry_series(const PointRecording& r, const timesync::ClockFit& fit, const std::string& name,
+Series telemetry_series(const PointRecording& r, const timesync::ClockFit& fit, const std::string& name,
                                   double scale = 1) {
   std::vector<double> t, v;
   for (const auto& s : r.telemetry) {
@@ -24,25 +24,24 @@ analysis::Series telemetry_series(const PointRecording& r, const timesync::Clock
       v.push_back(x * scale);
     }
   }
-  return analysis::Series(t, v);
+  return Series(t, v);
 }
 
-MethodResult grade(const analysis::Score& sc, const sweep::Sweep& sw, const std::string& method, bool all) {
+// Grades the headline (the figure every report shows) against the sweep's limits for `method`.
+MethodResult grade(const Score& sc, const sweep::Sweep& sw, const std::string& method) {
   MethodResult m;
   m.score = sc;
   auto it = sw.limits.find(method);
   if (it == sw.limits.end()) return m;
   m.graded = true;
-  const auto& met = all ? sc.all_best : sc.accepted_best;
+  const Headline h = headline(sc);
+  const Metrics& met = h.best;
   auto worst = [](sweep::Verdict a, sweep::Verdict b) { return static_cast<int>(a) > static_cast<int>(b) ? a : b; };
   const auto& L = it->second;
   if (L.mse) m.verdict = worst(m.verdict, sweep::grade(met.mse, *L.mse));
   if (L.abs_bias) m.verdict = worst(m.verdict, sweep::grade(std::abs(met.bias), *L.abs_bias));
   if (L.std) m.verdict = worst(m.verdict, sweep::grade(met.std, *L.std));
-  if (L.rejection_rate && sc.total > 0) {
-    m.verdict = worst(
-        m.verdict, sweep::grade(static_cast<double>(sc.rejected) / static_cast<double>(sc.total), *L.rejection_rate));
-  }
+  if (L.rejection_rate && h.total > 0) m.verdict = worst(m.verdict, sweep::grade(h.rejection_rate(), *L.rejection_rate));
   return m;
 }
 
@@ -75,11 +74,11 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     tv.push_back(tx[i]);
     v.push_back((x[i + 2] - x[i - 2]) / dt);
   }
-  const analysis::Series truth(tv, v);
+  const Series truth(tv, v);
   for (std::size_t i = 0; i < tv.size(); ++i) a.series["truth"].push_back({tv[i], v[i]});
 
   // Ultrasonic: both methods from the same records.
-  analysis::EstimatorConfig ec;
+  EstimatorConfig ec;
   ec.sensor_a = bench.kit.sensor_a;
   ec.sensor_b = bench.kit.sensor_b;
   ec.baseline_m = bench.kit.baseline_m;
@@ -97,10 +96,10 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   auto kit_to_host = [fit, g](double t) { return fit.to_host(t + g) - g; };
   // The at-rest segment, on the kit's clock: zero-velocity calibration.
   ec.calib_static_s = std::max(0.2, (r.host_static_end + g - a.kit.offset_s) / (1 + a.kit.drift) - g - kit_t0 - 0.1);
-  const analysis::Series gyro = telemetry_series(r, a.drone, "gyro.y", kDeg2Rad);
-  const analysis::Series acc = telemetry_series(r, a.drone, "acc.x", 9.81);
+  const Series gyro = telemetry_series(r, a.drone, "gyro.y", kDeg2Rad);
+  const Series acc = telemetry_series(r, a.drone, "acc.x", 9.81);
   if (!r.pulses.empty()) {
-    analysis::VelocityEstimator est(ec, r.header);
+    VelocityEstimator est(ec, r.header);
     est.set_gyro([&gyro, kit_to_host](double t) { return gyro.at(kit_to_host(t), 0.1); });
     for (const auto& p : r.pulses) {
       protocols::RsRecord rec = p.record;
@@ -109,28 +108,29 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     }
     est.finish(a.estimates);
     for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
-    analysis::FilterConfig fc;
+    FilterConfig fc;
     fc.dv_dphi =
         est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
-    analysis::apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
+    apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
   }
-  std::vector<analysis::Sample> paper, batrig, raw;
+  std::vector<Sample> paper, batrig, raw;
   for (const auto& e : a.estimates) {
     const auto t = truth.at(e.t_s, 0.1);
     a.truth_at_estimate.push_back(t ? *t : NAN);
-    if (e.reject == analysis::Reject::kCalibrating) continue;
+    if (e.reject == Reject::kCalibrating) continue;
     paper.push_back({e.t_s, e.v_paper, e.paper_accepted()});
     raw.push_back({e.t_s, e.v_raw, e.accepted()});
-    // Filtered batrig is scored on every output (all_best: the filter bridges rejected pairs),
-    // but its rejection rate is that of the pairs underneath, so a limit on it means something.
+    // Filtered batrig counts where the pair underneath was accepted (the filter also bridges
+    // rejected pairs; headline() scores accepted estimates only, the same rule as every method),
+    // so its rejection rate is that of the pairs and a limit on it means something.
     batrig.push_back({e.t_s, e.v, std::isfinite(e.v) && e.accepted()});
   }
-  a.methods["paper"] = grade(analysis::score(paper, truth), sw, "paper", false);
-  a.methods["batrig_raw"] = grade(analysis::score(raw, truth), sw, "batrig_raw", false);
-  a.methods["batrig"] = grade(analysis::score(batrig, truth), sw, "batrig", true);
+  a.methods["paper"] = grade(score(paper, truth), sw, "paper");
+  a.methods["batrig_raw"] = grade(score(raw, truth), sw, "batrig_raw");
+  a.methods["batrig"] = grade(score(batrig, truth), sw, "batrig");
 
   // Optical flow (PMW3901 counts per 10 ms log period, scaled by the ToF height) and onboard.
-  std::vector<analysis::Sample> flow, onboard;
+  std::vector<Sample> flow, onboard;
   for (const auto& s : r.telemetry) {
     double dx = NAN, zr = NAN, w = 0, vx = NAN;
     for (const auto& [n, val] : s.values) {
@@ -146,12 +146,12 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   }
   for (const auto& s : flow) a.series["flow"].push_back({s.t, s.v});
   for (const auto& s : onboard) a.series["onboard"].push_back({s.t, s.v});
-  a.methods["flow"] = grade(analysis::score(flow, truth), sw, "flow", false);
-  a.methods["onboard"] = grade(analysis::score(onboard, truth), sw, "onboard", false);
+  a.methods["flow"] = grade(score(flow, truth), sw, "flow");
+  a.methods["onboard"] = grade(score(onboard, truth), sw, "onboard");
   for (const auto& [name, m] : a.methods) {
     if (m.graded && static_cast<int>(m.verdict) > static_cast<int>(a.verdict)) a.verdict = m.verdict;
   }
   return a;
 }
 
-}  // namespace rig::app
+}  // namespace rig::analysis

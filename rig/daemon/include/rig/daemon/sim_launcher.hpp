@@ -8,7 +8,7 @@
 
 #include "rig/core/result.hpp"
 
-namespace rig::app {
+namespace rig::daemon {
 
 class SimLauncher {
  public:
@@ -30,4 +30,4 @@ class SimLauncher {
 /// Simulated operator: performs a changeover through the simulator's control channel.
 Status sim_control(const std::string& socket, const nlohmann::json& request);
 
-}  // namespace rig::app
+}  // namespace rig::daemon

@@ -1,0 +1,7 @@
+# rig::api: the REST API's routes, the event stream, /metrics and the SQL queries behind them, on
+# rig::http's Beast-free router.
+rig_add_library(api
+  SOURCES src/api.cpp src/request.cpp src/routes_status.cpp src/routes_events.cpp src/routes_control.cpp
+          src/routes_query.cpp src/metrics.cpp src/queries.cpp src/point_queries.cpp src/export.cpp
+          src/query_params.cpp
+  DEPS rig::daemon rig::http rig::storage)

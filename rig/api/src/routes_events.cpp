@@ -1,0 +1,59 @@
+// The live event stream (Server-Sent Events) and its keep-alives.
+#include "request.hpp"
+
+#include <boost/asio/steady_timer.hpp>
+
+namespace rig::api {
+namespace asio = boost::asio;
+using daemon::Daemon;
+using daemon::Event;
+using daemon::SubmitOptions;
+using http::Access;
+using http::Exchange;
+using http::Request;
+using http::Response;
+
+namespace {
+
+std::string sse(const Event& e) {
+  return "id: " + std::to_string(e.id) + "\nevent: " + e.kind + "\ndata: " + e.to_json().dump() + "\n\n";
+}
+
+void send_heartbeats(ApiContext& ctx) {
+  ctx.heartbeat->expires_after(std::chrono::seconds(15));
+  ctx.heartbeat->async_wait([&ctx](boost::system::error_code ec) {
+    if (ec) return;
+    for (const auto& s : ctx.streams) s->send(": keep-alive\n\n");
+    send_heartbeats(ctx);
+  });
+}
+
+}  // namespace
+
+void add_event_routes(http::Router& r, ApiContext& ctx) {
+  Daemon& d = ctx.daemon;
+  ctx.heartbeat = std::make_unique<asio::steady_timer>(ctx.io);
+  send_heartbeats(ctx);
+  // Live events. A client that reconnects sends Last-Event-ID (EventSource does) and gets what
+  // it missed, as far as the last 256 events reach.
+  r.add("GET", "/api/v1/events", Access::kRead, [&ctx, &d](Request& rq, std::shared_ptr<Exchange> ex) {
+    uint64_t after = 0;
+    const std::string last =
+        rq.header("last-event-id").empty() ? rq.q("after").value_or("") : rq.header("last-event-id");
+    if (!last.empty()) after = std::strtoull(last.c_str(), nullptr, 10);
+    auto s = ex->stream("text/event-stream");
+    if (!s) return;
+    s->send("retry: 2000\n\nevent: status\ndata: " + d.status().dump() + "\n\n");
+    for (const auto& e : d.recent_events())
+      if (e.id > after) s->send(sse(e));
+    ctx.streams.insert(s);
+    const int id = d.subscribe([s](const Event& e) { s->send(sse(e)); });
+    std::weak_ptr<http::Stream> ws = s;
+    s->on_close([&ctx, &d, id, ws]() {
+      d.unsubscribe(id);
+      if (auto sp = ws.lock()) ctx.streams.erase(sp);
+    });
+  });
+}
+
+}  // namespace rig::api

@@ -1,0 +1,9 @@
+# rig::daemon: the daemon's parts (device set, sweep runner, manual control, event bus, console
+# reporter) behind a small facade, and the rig-sim launcher; rigd.
+rig_add_library(daemon
+  SOURCES src/event_bus.cpp src/device_set.cpp src/sweep_runner.cpp src/manual_control.cpp src/console_reporter.cpp
+          src/daemon.cpp src/sim_launcher.cpp
+  DEPS rig::devices rig::analysis rig::sweep rig::storage rig::timesync rig::version)
+
+rig_add_executable(rigd SOURCES rigd_main.cpp DEPS rig::daemon rig::api)
+target_compile_definitions(rigd PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,72 @@
+#include "rig/daemon/daemon.hpp"
+
+namespace rig::daemon {
+
+Daemon::Daemon(boost::asio::io_context& io, sweep::Bench bench, Endpoints ep, storage::Writer& writer, SimLauncher* sim)
+    : bench_(std::move(bench)),
+      writer_(writer),
+      store_(writer),
+      bus_(store_),
+      devices_(io, bench_, ep, store_, bus_, counters_),
+      runner_(io, bench_, devices_, store_, bus_, counters_, sim),
+      manual_(io, bench_, devices_, bus_, [this] { return runner_.running(); }) {
+  runner_.on_run_end = [this](int64_t run, int code) {
+    if (on_run_end) on_run_end(run, code);
+    if (auto f = std::move(after_run_)) f();
+  };
+}
+
+Daemon::~Daemon() = default;
+
+void Daemon::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(Result<nlohmann::json>)> done) {
+  if (manual_.leased() && !runner_.running()) {
+    done(Error{Errc::kRejected, "the stand is leased for manual control by " + manual_.holder()});
+    return;
+  }
+  runner_.submit(std::move(sw), std::move(opt), std::move(done));
+}
+
+void Daemon::stop_now(const char* why) {
+  bus_.emit("state", {{"event", "stopping"}, {"why", why}}, "rigd", false);
+  runner_.stop();
+  manual_.stop();
+  devices_.stop_motion();
+}
+
+Status Daemon::abort(const std::string& who) {
+  if (auto s = runner_.abort(who); !s) return s;
+  stop_now("abort");
+  return ok_status();
+}
+
+Status Daemon::estop(const std::string& who) {
+  devices_.drone().estop();
+  stop_now("e-stop");
+  ++counters_.estops;
+  bus_.emit("command", {{"cmd", "estop"}}, who);
+  return ok_status();
+}
+
+nlohmann::json Daemon::status() const {
+  nlohmann::json st = runner_.status();
+  st["bench"] = bench_.id;
+  st["simulated"] = bench_.simulated;
+  st["devices_up"] = devices_.up();
+  if (!devices_.bring_up_error().empty()) st["bring_up_error"] = devices_.bring_up_error();
+  st["devices"] = devices_.status();
+  st["lease"] = manual_.status();
+  st["writer_queue"] = writer_.queue_depth();
+  return st;
+}
+
+void Daemon::shutdown(std::function<void()> done) {
+  stop_now("shutdown");
+  auto finish = [this, done]() {
+    devices_.close_all();
+    done();
+  };
+  if (!runner_.running()) return finish();
+  after_run_ = finish;  // the sweep coroutine sees the stop at its next step and ends the run
+}
+
+}  // namespace rig::daemon

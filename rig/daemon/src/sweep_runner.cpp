@@ -1,0 +1,566 @@
+#include "rig/daemon/sweep_runner.hpp"
+
+#include <cmath>
+#include <set>
+
+#include <boost/asio/co_spawn.hpp>
+#include <boost/asio/detached.hpp>
+#include <boost/asio/post.hpp>
+
+#include "rig/daemon/await.hpp"
+#include "rig/daemon/offload.hpp"
+#include "rig/version.hpp"
+
+namespace rig::daemon {
+namespace asio = boost::asio;
+
+namespace {
+
+constexpr uint16_t kSupervisorLocked = 1 << 6;  // supervisor info bit 6, protocols/docs/crazyflie-behaviour.md
+
+// The longest stretch without a sample (host arrival times) between start and end [s].
+template <class Samples>
+double longest_gap(const Samples& samples, double start, double end) {
+  double gap = 0, prev = start;
+  for (const auto& s : samples) {
+    gap = std::max(gap, s.host_time_s - prev);
+    prev = s.host_time_s;
+  }
+  return std::max(gap, end - prev);
+}
+
+std::string secs(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.2f", s);
+  return b;
+}
+
+double pair_rate(const analysis::PointRecording& rec) {
+  if (rec.pulses.size() <= 2) return 0;
+  return 0.5 * static_cast<double>(rec.pulses.size() - 1) /
+         (static_cast<double>(rec.pulses.back().time_us - rec.pulses.front().time_us) * 1e-6);
+}
+
+}  // namespace
+
+struct SweepRunner::Run {
+  int64_t id = 0;
+  sweep::Sweep sweep;
+  sweep::Plan plan;
+  SubmitOptions opt;
+  std::set<int> done;
+  std::size_t current = 0;
+  int exit_code = 0;
+  double started_s = 0;
+  std::vector<std::string> prompt;
+  std::size_t points_done = 0, points_failed = 0;
+};
+
+// What the recording saw, for the checks after it.
+struct SweepRunner::Recorded {
+  Status motion = ok_status(), kit_stopped = ok_status();
+  double start_s = 0, end_s = 0;            ///< host clock
+  uint64_t stand_garbled = 0, kit_bad = 0;  ///< the drivers' counters when the recording began
+};
+
+SweepRunner::SweepRunner(asio::io_context& io, const sweep::Bench& bench, DeviceSet& devices, storage::RunWriter& store,
+                         EventBus& bus, DaemonCounters& counters, SimLauncher* sim)
+    : io_(io), bench_(bench), dev_(devices), store_(store), bus_(bus), counters_(counters), sim_(sim) {
+  height_ = bench_.stand.height_at_z_min_m;
+  wake_ = std::make_unique<asio::steady_timer>(io);
+}
+
+SweepRunner::~SweepRunner() {
+  workers_.join();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Commands
+
+nlohmann::json SweepRunner::dry_run(const sweep::Sweep& sw) const {
+  return sweep::plan(sw, bench_, surface_, height_).to_json();
+}
+
+void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(Result<nlohmann::json>)> done) {
+  if (running_) {
+    done(Error{Errc::kRejected, "a sweep is running (run " + std::to_string(run_ ? run_->id : 0) +
+                                    "); abort it or wait for it to finish"});
+    return;
+  }
+  auto run = std::make_shared<Run>();
+  run->plan = sweep::plan(sw, bench_, surface_, height_);
+  if (!run->plan.ok()) {
+    std::string all;
+    for (const auto& p : run->plan.problems) all += (all.empty() ? "" : "; ") + p;
+    done(Error{Errc::kInvalidArgument, "the sweep cannot run on this bench: " + all});
+    return;
+  }
+  if (!bench_.simulated) opt.sim_operator = false;
+  run->sweep = std::move(sw);
+  run->opt = opt;
+  running_ = true;
+  abort_ = paused_ = false;
+  state_ = "starting";
+  run_ = run;
+  const nlohmann::json prov = {{"batrig", kVersion},
+                               {"bench", bench_.id},
+                               {"sensor_model", bench_.kit.sensor_model},
+                               {"baseline_m", bench_.kit.baseline_m},
+                               {"phase_sign", bench_.kit.phase_sign}};
+  // The run row is created by the writer thread (SQLite's one writer); the sweep starts when it exists.
+  store_.open_run(run->sweep, bench_, prov, run->opt.resume, [this, run, done](Result<storage::RunInfo> info) {
+    asio::post(io_, [this, run, info, done]() {
+      if (!info) {
+        running_ = false;
+        state_ = "idle";
+        done(info.error());
+        return;
+      }
+      run->id = info->id;
+      run->done.insert(info->done.begin(), info->done.end());
+      ++counters_.runs_started;
+      bus_.set_run(run->id);
+      bus_.emit("state", {{"event", info->resumed ? "resumed" : "started"},
+                          {"run", run->id},
+                          {"sweep", run->sweep.name},
+                          {"points", run->plan.order.size()},
+                          {"already_done", info->done.size()},
+                          {"who", run->opt.who}});
+      done(nlohmann::json{{"run", run->id},
+                          {"resumed", info->resumed},
+                          {"points", run->plan.order.size()},
+                          {"already_done", info->done.size()},
+                          {"duration_s", run->plan.duration_s}});
+      asio::co_spawn(io_, run_sweep(run), asio::detached);
+    });
+  });
+}
+
+Status SweepRunner::pause(const std::string& who) {
+  if (!running_) return Error{Errc::kRejected, "no sweep is running"};
+  paused_ = true;
+  bus_.emit("command", {{"cmd", "pause"}}, who);
+  return ok_status();
+}
+
+Status SweepRunner::resume(const std::string& who) {
+  if (!running_) return Error{Errc::kRejected, "no sweep is running"};
+  paused_ = false;
+  wake_->cancel();
+  bus_.emit("command", {{"cmd", "resume"}}, who);
+  return ok_status();
+}
+
+Status SweepRunner::abort(const std::string& who) {
+  if (!running_) return Error{Errc::kRejected, "no sweep is running"};
+  bus_.emit("command", {{"cmd", "abort"}}, who);
+  return ok_status();
+}
+
+Status SweepRunner::confirm(const std::string& who) {
+  if (!run_ || run_->prompt.empty()) return Error{Errc::kRejected, "no changeover is waiting for confirmation"};
+  if (who.empty()) return Error{Errc::kInvalidArgument, "field 'who' (the operator's name) is required"};
+  confirmed_by_ = who;
+  wake_->cancel();
+  return ok_status();
+}
+
+void SweepRunner::stop() {
+  abort_ = running_;
+  wake_->cancel();
+}
+
+// Remaining time: the plan's estimate for the points not yet done, the current one included.
+double SweepRunner::eta_s(const Run& r) const {
+  double eta = 0;
+  for (std::size_t i = r.current; i < r.plan.point_duration_s.size(); ++i) {
+    if (!r.done.count(r.plan.order[i].index)) eta += r.plan.point_duration_s[i];
+  }
+  return eta;
+}
+
+nlohmann::json SweepRunner::status() const {
+  nlohmann::json st = {{"state", state_}, {"surface", surface_}, {"height_m", height_}};
+  if (!run_) return st;
+  const Run& r = *run_;
+  nlohmann::json run = {{"id", r.id},           {"sweep", r.sweep.name}, {"points", r.plan.order.size()},
+                        {"current", r.current}, {"done", r.points_done}, {"failed", r.points_failed},
+                        {"prompt", r.prompt},   {"running", running_}};
+  run["eta_s"] = running_ ? eta_s(r) : 0.0;
+  run["elapsed_s"] = steady_now_s() - r.started_s;
+  if (r.current < r.plan.order.size()) run["point"] = r.plan.order[r.current].to_json();
+  st["run"] = run;
+  return st;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The sweep
+
+asio::awaitable<void> SweepRunner::wait_for_wake() {
+  wake_->expires_at(asio::steady_timer::time_point::max());
+  boost::system::error_code ec;
+  co_await wake_->async_wait(asio::redirect_error(asio::use_awaitable, ec));
+}
+
+// The simulator's hands do the change (after the operator's confirmation, if any). Its control
+// socket is a blocking call: it runs on the worker, not on the I/O thread.
+asio::awaitable<Status> SweepRunner::sim_hands(const sweep::PointSpec& p) {
+  const std::string ctl = sim_->ready()["control"];
+  std::vector<nlohmann::json> requests;
+  if (p.surface != surface_) requests.push_back({{"cmd", "surface"}, {"name", p.surface}});
+  if (!bench_.stand.has_z && std::abs(p.height_m - height_) > 1e-6)
+    requests.push_back({{"cmd", "height"}, {"value", p.height_m}});
+  // Named, not a temporary in the co_await: GCC 12 destroys such temporaries with non-trivial
+  // captures twice.
+  auto job = [ctl, requests]() -> Status {
+    for (const auto& rq : requests)
+      if (auto s = sim_control(ctl, rq); !s) return s;
+    return ok_status();
+  };
+  auto done = offload(workers_, std::move(job));
+  co_return co_await std::move(done);
+}
+
+asio::awaitable<Status> SweepRunner::changeover(Run& run, const sweep::Changeover& c, const sweep::PointSpec& p) {
+  bus_.emit("changeover", {{"actions", c.actions}, {"point", p.index}}, "rigd", false);
+  if (!(bench_.simulated && run.opt.sim_operator)) {
+    run.prompt = c.actions;
+    confirmed_by_.reset();
+    state_ = "waiting_for_operator";
+    bus_.emit("prompt", {{"actions", c.actions}, {"point", p.index}, {"run", run.id}}, "rigd");
+    while (!confirmed_by_ && !abort_) co_await wait_for_wake();
+    run.prompt.clear();
+    state_ = "running";
+    if (abort_) co_return Error{Errc::kCancelled, "aborted while waiting for the operator"};
+  }
+  if (bench_.simulated) {
+    if (auto s = co_await sim_hands(p); !s) co_return s;
+  }
+  bus_.emit("operator", {{"actions", c.actions}, {"point", p.index}},
+            confirmed_by_ ? *confirmed_by_ : std::string("sim-operator"));
+  surface_ = p.surface;
+  height_ = p.height_m;
+  co_return ok_status();
+}
+
+// The readout window for this height: the echo (at 2h/c) and its tail, in a record that ends
+// right after it, so the physics (not the link) limits the pair rate.
+devices::KitSettings SweepRunner::kit_settings(const sweep::Sweep& sw, double height_m) const {
+  devices::KitSettings ks;
+  const auto& ps = sw.pulses;
+  ks.binary = ps.binary;
+  // ODR: the sweep's, or (0) the fastest one whose 340-sample record still holds this echo.
+  ks.odr_div = ps.odr_div;
+  if (ks.odr_div == 0) {
+    ks.odr_div = 8;
+    for (int n : {2, 4, 8}) {
+      if (static_cast<int>(2 * height_m / 343.0 * 175000.0 / n) + 40 <= 340) {
+        ks.odr_div = n;
+        break;
+      }
+    }
+  }
+  const double fs = 175000.0 / ks.odr_div;
+  const int echo = static_cast<int>(2 * height_m / 343.0 * fs);
+  if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height
+    ks.count = std::min(ps.count, 340);
+    ks.samples = std::clamp(echo - 12 + ks.count, ks.count, 340);
+    ks.first = ks.samples - ks.count;
+  } else {
+    ks.samples = ps.samples;
+    ks.first = ps.first;
+    ks.count = ps.count;
+  }
+  return ks;
+}
+
+// Kit window for the height, move to the start, supervisor check, motors up and settled.
+asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec) {
+  auto& kit = dev_.kit();
+  const auto& pr = run.sweep.profile;
+  const double feed = p.speed_mps * 60000;
+  const devices::KitSettings ks = kit_settings(run.sweep, p.height_m);
+  if (auto s = co_await await_status([&](auto d) { kit.configure(ks, d); }); !s) co_return s;
+  rec.height_m = p.height_m;
+  rec.kit_ready_s = kit.timing().min_gap_us * 1e-6;
+  for (auto& si : rec.header.sensors) {
+    si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
+    si.first_skipped = ks.first;
+    si.range_cm =
+        protocols::rs_range_labels(si.nb_samples * 343.0 / (si.fop_hz / static_cast<double>(ks.odr_div)) / 2 * 1000,
+                                   si.nb_samples, si.first_skipped, 1);
+  }
+  const double t0 = steady_now_s();
+  const double approach = std::min(feed * 2, bench_.stand.max_speed_mps * 60000);
+  if (auto s = co_await await_status([&](auto d) { dev_.stand().move_to(pr.x_from_mm, std::nullopt, approach, d); });
+      !s)
+    co_return s;
+  waited_s_ += steady_now_s() - t0;
+  if (p.thrust > 0) {
+    // A locked supervisor (e-stop, or its watchdog after a lost link) ignores thrust until the
+    // drone reboots: the point would silently run with the motors off.
+    uint16_t bits = 0;
+    const Status sv = co_await await_status([&](auto d) {
+      dev_.drone().supervisor_state([&bits, d](Result<uint16_t> r) mutable {
+        if (r) bits = *r;
+        d(r ? ok_status() : Status(r.error()));
+      });
+    });
+    if (!sv) co_return sv;
+    if (bits & kSupervisorLocked)
+      co_return Error{Errc::kPermanent, "crazyflie: locked by its supervisor (e-stop or watchdog): reboot the drone"};
+  }
+  dev_.drone().spin(p.thrust);
+  co_await sleep_for(pr.settle_s);
+  waited_s_ += pr.settle_s;
+  co_return ok_status();
+}
+
+// The recording: kit streaming, the static lead (zero-velocity calibration), the legs.
+asio::awaitable<Status> SweepRunner::record_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec,
+                                                  Recorded& out) {
+  const auto& pr = run.sweep.profile;
+  dev_.record_into(&rec);
+  store_.begin_point(run.id, p);
+  if (auto s = co_await await_status([&](auto d) { dev_.start_kit(d); }); !s) {
+    dev_.record_into(nullptr);
+    co_return s;
+  }
+  out.start_s = steady_now_s();
+  out.stand_garbled = dev_.stand().garbled_lines();
+  out.kit_bad = dev_.kit().stats().bad_frames + dev_.kit().stats().bad_lines;
+  co_await sleep_for(pr.static_s);
+  waited_s_ += pr.static_s;
+  rec.host_static_end = steady_now_s();
+  const double t0 = steady_now_s();
+  for (int leg = 0; leg < pr.legs && out.motion && !abort_; ++leg) {
+    const double to = leg % 2 == 0 ? pr.x_to_mm : pr.x_from_mm;
+    out.motion = co_await await_status([&](auto d) { dev_.stand().move_to(to, std::nullopt, p.speed_mps * 60000, d); });
+    bus_.emit("progress",
+              {{"run", run.id},
+               {"point", p.index},
+               {"position", run.current},
+               {"points", run.plan.order.size()},
+               {"leg", leg + 1},
+               {"legs", pr.legs},
+               {"eta_s", eta_s(run) - run.plan.point_duration_s[run.current] * (leg + 1) / pr.legs}},
+              "rigd", false);
+  }
+  waited_s_ += steady_now_s() - t0;
+  out.end_s = steady_now_s();
+  out.kit_stopped = co_await await_status([&](auto d) { dev_.kit().stop(d); });
+  dev_.record_into(nullptr);
+  dev_.drone().stop_motors();
+  co_return ok_status();
+}
+
+// After the recording: a device that failed, a hole in the raw data or the telemetry, garbage on
+// a link, or mocap trouble fails the point with the device and the reason.
+Status SweepRunner::check_point(const analysis::PointRecording& rec, const Recorded& r) {
+  auto& kit = dev_.kit();
+  for (const Health& h : {kit.health(), dev_.stand().health(), dev_.drone().health()}) {
+    if (h.level == HealthLevel::kFaulted) return Error{Errc::kDisconnected, h.reason};
+  }
+  if (!r.kit_stopped) return r.kit_stopped;
+  if (const double gap = longest_gap(rec.pulses, r.start_s, r.end_s); gap > 0.25)
+    return Error{Errc::kTimeout, "evalkit: records stopped for " + secs(gap) + " s during the point"};
+  // A Crazyflie link that dropped out and came back within the point: a hole in the telemetry
+  // (optical flow, the onboard estimate) longer than the 0.5 s that counts as a lost link.
+  if (const double gap = longest_gap(rec.telemetry, r.start_s, r.end_s); gap > 0.5)
+    return Error{Errc::kDisconnected, "crazyflie: link lost during the point (telemetry gap of " + secs(gap) + " s)"};
+  if (const uint64_t n = kit.stats().bad_frames + kit.stats().bad_lines - r.kit_bad; n > 0)
+    return Error{Errc::kTransient,
+                 "evalkit: " + std::to_string(n) + " corrupt records during the point (bad CRC or garbled line)"};
+  if (const uint64_t n = dev_.stand().garbled_lines() - r.stand_garbled; n > 0)
+    return Error{Errc::kTransient,
+                 "stand: " + std::to_string(n) + " garbled lines from the controller during the point"};
+  if (dev_.mocap().health().level != HealthLevel::kOk) return Error{Errc::kTransient, dev_.mocap().health().reason};
+  return ok_status();
+}
+
+asio::awaitable<Status> SweepRunner::run_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec) {
+  waited_s_ = 0;
+  if (auto s = co_await set_up_point(run, p, rec); !s) co_return s;
+  Recorded r;
+  if (auto s = co_await record_point(run, p, rec, r); !s) co_return s;
+  if (abort_) co_return Error{Errc::kCancelled, "aborted"};
+  if (!r.motion) {
+    dev_.stand().feed_hold();
+    co_return r.motion;
+  }
+  co_return check_point(rec, r);
+}
+
+// Commits the open point and waits until it is in the database, so that "point" events (and
+// the next point) follow a committed point. A failed commit is a fault of the run (exit 2).
+asio::awaitable<void> SweepRunner::commit(Run& r, const sweep::PointSpec& p, const std::string& status,
+                                          const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a) {
+  const Status stored = co_await await_status([&](auto d) {
+    store_.commit_point(r.id, p, status, reason, a,
+                        [this, d](Status s) mutable { asio::post(io_, [d, s]() mutable { d(s); }); });
+  });
+  if (!stored) {
+    bus_.emit("fault", {{"run", r.id}, {"error", "storage: " + stored.error().what()}});
+    r.exit_code = 2;
+  }
+}
+
+// A failed point is committed with its reason; returns true when the sweep stops here.
+asio::awaitable<bool> SweepRunner::point_failed(Run& r, const sweep::PointSpec& p, const Status& s) {
+  if (s.error().code == Errc::kCancelled) {
+    store_.abort_point();
+    co_return true;
+  }
+  bus_.emit("fault", {{"point", p.index}, {"error", s.error().what()}});
+  co_await commit(r, p, "failed", s.error().what(), nullptr);
+  ++r.points_failed;
+  ++counters_.points_failed;
+  r.done.insert(p.index);
+  bus_.emit("point", {{"run", r.id}, {"point", p.index}, {"status", "failed"}, {"reason", s.error().what()}}, "rigd",
+            false);
+  if (r.sweep.on_fault == sweep::FaultPolicy::kAbort) co_return true;
+  if (r.sweep.on_fault == sweep::FaultPolicy::kPause) {
+    // Without a way to resume this process, stop: the run stays resumable with rigd --resume.
+    bus_.emit("state", {{"event", "paused_after_fault"}, {"resumable_here", r.opt.controllable}}, "rigd", false);
+    if (!r.opt.controllable) co_return true;
+    paused_ = true;
+  }
+  co_return false;
+}
+
+// A recorded point: analysed on the worker, committed, reported.
+asio::awaitable<void> SweepRunner::point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
+                                              double t_point) {
+  dev_.fit_clocks(rec);
+  const sweep::Sweep& sw = r.sweep;
+  const sweep::Bench& bench = bench_;
+  auto a = co_await offload(workers_, [&rec, &sw, &bench]() {
+    return std::make_shared<const analysis::PointAnalysis>(analysis::analyse(rec, sw, bench));
+  });
+  co_await commit(r, p, "done", "", a);
+  r.done.insert(p.index);
+  ++r.points_done;
+  ++counters_.points_done;
+  const double overhead_ms = (steady_now_s() - t_point - waited_s_) * 1e3;
+  counters_.last_pair_rate = pair_rate(rec);
+  nlohmann::json mse;
+  for (const auto& [m, res] : a->methods) mse[m] = analysis::headline(res.score).best.mse;
+  if (a->verdict != sweep::Verdict::kPass) r.exit_code = std::max(r.exit_code, 1);
+  bus_.emit("point",
+            {{"run", r.id},
+             {"point", p.index},
+             {"status", "done"},
+             {"verdict", sweep::to_string(a->verdict)},
+             {"mse", mse},
+             {"notes", a->notes},
+             {"pair_rate", counters_.last_pair_rate},
+             {"kit_min_gap_us", dev_.kit().timing().min_gap_us},
+             {"overhead_ms", overhead_ms},
+             {"writer_queue_max", store_.writer().max_queue_depth()},
+             {"pulses", rec.pulses.size()},
+             {"mocap", rec.mocap.size()},
+             {"telemetry", rec.telemetry.size()}},
+            "rigd", false);
+}
+
+void SweepRunner::finish(Run& r, const std::string& status) {
+  dev_.drone().stop_motors();
+  running_ = false;
+  state_ = "idle";
+  if (r.exit_code == 0 && r.points_failed) r.exit_code = 1;
+  store_.finish_run(r.id, status, r.exit_code == 0 ? "pass" : "fail");
+  // The table is the stored one (storage::run_summary), read once the run's rows are committed,
+  // so the console, this event and the API show the same figures.
+  store_.writer().post([this, id = r.id, code = r.exit_code, status](storage::Db& db) {
+    nlohmann::json table = storage::run_summary(db, id);
+    asio::post(io_, [this, id, code, status, table]() {
+      bus_.emit("state", {{"event", status}, {"run", id}, {"exit_code", code}, {"table", table}});
+      if (on_run_end) on_run_end(id, code);
+    });
+  });
+}
+
+// Devices up, the kit's identity recorded; false when the run cannot start.
+asio::awaitable<bool> SweepRunner::start_run(Run& r) {
+  if (const Status s = co_await dev_.ensure_up(); !s) {
+    bus_.emit("fault", {{"run", r.id}, {"error", s.error().what()}});
+    r.exit_code = 2;
+    co_return false;
+  }
+  nlohmann::json fop;
+  std::map<int, uint32_t> by_id;
+  for (const auto& [id, f] : dev_.kit().identity().sensors) {
+    fop[std::to_string(id)] = f;
+    by_id[id] = f;
+  }
+  store_.record_sensors(r.id, by_id);
+  bus_.emit("state", {{"evalkit_firmware", dev_.kit().identity().firmware}, {"measured_fop_hz", fop}});
+  co_return true;
+}
+
+// One position of the plan: pause, changeover, recovery, the point. False: the sweep stops.
+asio::awaitable<bool> SweepRunner::run_position(Run& r, std::size_t i, std::size_t& next_changeover) {
+  const auto& p = r.plan.order[i];
+  r.current = i;
+  if (paused_) {
+    state_ = "paused";
+    bus_.emit("state", {{"event", "paused"}, {"before_point", p.index}});
+    while (paused_ && !abort_) co_await wait_for_wake();
+    state_ = "running";
+    if (abort_) co_return false;
+    bus_.emit("state", {{"event", "resumed"}});
+  }
+  while (next_changeover < r.plan.changeovers.size() && r.plan.changeovers[next_changeover].before < i)
+    ++next_changeover;
+  if (r.done.count(p.index)) {  // committed before a crash: resume skips it
+    surface_ = p.surface;
+    height_ = p.height_m;
+    co_return true;
+  }
+  Status co = ok_status();
+  if (next_changeover < r.plan.changeovers.size() && r.plan.changeovers[next_changeover].before == i) {
+    co = co_await changeover(r, r.plan.changeovers[next_changeover], p);
+  } else if (p.surface != surface_ || std::abs(p.height_m - height_) > 1e-6) {
+    // (A named value: GCC 12 cannot take a braced list of literals inside a co_await argument.)
+    const sweep::Changeover restore{i, {"restore the point's set-up after a resume"}};
+    co = co_await changeover(r, restore, p);
+  }
+  if (!co) {
+    bus_.emit("fault", {{"error", "changeover: " + co.error().what()}});
+    if (co.error().code != Errc::kCancelled) r.exit_code = 2;
+    co_return false;
+  }
+  bus_.emit("progress",
+            {{"run", r.id},
+             {"point", p.index},
+             {"position", i},
+             {"points", r.plan.order.size()},
+             {"eta_s", eta_s(r)},
+             {"spec", p.to_json()}},
+            "rigd", false);
+  co_await dev_.recover(i, [this] { return abort_; });
+  analysis::PointRecording rec = dev_.new_recording();
+  const double t_point = steady_now_s();
+  if (const Status s = co_await run_point(r, p, rec); !s) co_return !co_await point_failed(r, p, s);
+  co_await point_done(r, p, rec, t_point);
+  co_return true;
+}
+
+asio::awaitable<void> SweepRunner::run_sweep(std::shared_ptr<Run> rp) {
+  Run& r = *rp;
+  r.started_s = steady_now_s();
+  state_ = "starting";
+  if (!co_await start_run(r)) {
+    finish(r, "aborted");
+    co_return;
+  }
+  std::size_t next_changeover = 0;
+  state_ = "running";
+  for (std::size_t i = 0; i < r.plan.order.size() && !abort_; ++i) {
+    if (!co_await run_position(r, i, next_changeover)) break;
+  }
+  if (abort_) r.exit_code = 2;  // aborted: the run stays resumable
+  finish(r, abort_ ? "aborted" : "finished");
+}
+
+}  // namespace rig::daemon

@@ -1,0 +1,297 @@
+#include "rig/storage/run_writer.hpp"
+
+#include <ctime>
+#include <optional>
+
+#include "rig/storage/statement.hpp"
+
+namespace rig::storage {
+namespace {
+
+std::string now_iso() {
+  const std::time_t t = std::time(nullptr);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return b;
+}
+
+Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& bench) {
+  RunInfo info;
+  Statement q(db,  // names come from submitted files: bound, never spliced into the SQL
+              "SELECT id FROM runs WHERE status IN ('running','paused','aborted') AND sweep_name = ? AND bench_id = ? "
+              "ORDER BY id DESC LIMIT 1");
+  q.bind(1, sw.name).bind(2, bench.id);
+  if (q.step()) info.id = q.integer(0);
+  if (info.id == 0)
+    return Error{Errc::kInvalidArgument,
+                 "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};
+  info.resumed = true;
+  Statement(db, "UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = ?").bind(1, info.id).run();
+  // Rows of a point that was open when rigd died were rolled back with its transaction.
+  Statement d(db, "SELECT idx FROM points WHERE run_id = ? AND status IN ('done','failed','skipped')");
+  d.bind(1, info.id);
+  while (d.step()) info.done.push_back(static_cast<int>(d.integer(0)));
+  return info;
+}
+
+Result<RunInfo> create_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& bench, const nlohmann::json& prov) {
+  const nlohmann::json cfg = {{"origin", bench.origin}, {"id", bench.id}, {"simulated", bench.simulated}};
+  Statement(db,
+            "INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
+            "VALUES (?,?,?,?,?,?,'running')")
+      .bind(1, now_iso())
+      .bind(2, sw.name)
+      .bind(3, sw.source.dump())
+      .bind(4, bench.id)
+      .bind(5, cfg.dump())
+      .bind(6, prov.dump())
+      .run();
+  RunInfo info;
+  info.id = db.last_insert_id();
+  return info;
+}
+
+void insert_estimates(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
+  Statement e(db,
+              "INSERT INTO estimates(point_id, seq, t, v_paper, v_raw, v, coherence, snr_db, height_m, reject, "
+              "paper_reject, v_truth, phase_a, phase_b) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  for (std::size_t i = 0; i < a.estimates.size(); ++i) {
+    const auto& x = a.estimates[i];
+    e.bind(1, pid)
+        .bind(2, static_cast<int64_t>(x.index))
+        .bind(3, x.t_s)
+        .bind(4, x.v_paper)
+        .bind(5, x.v_raw)
+        .bind(6, x.v)
+        .bind(7, x.coherence)
+        .bind(8, x.snr_db)
+        .bind(9, x.height_m)
+        .bind(10, analysis::to_string(x.reject))
+        .bind(11, analysis::to_string(x.paper_reject))
+        .bind(12, a.truth_at_estimate[i])
+        .bind(13, x.phase_a)
+        .bind(14, x.phase_b)
+        .run();
+  }
+  Statement se(db, "INSERT INTO series(point_id, kind, t, v) VALUES (?,?,?,?)");
+  for (const auto& [kind, pts] : a.series)
+    for (const auto& [t, v] : pts) se.bind(1, pid).bind(2, kind).bind(3, t).bind(4, v).run();
+}
+
+// The stored metrics are the headline (analysis::headline): the figures every report shows.
+void insert_metrics(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
+  Statement m(db,
+              "INSERT INTO metrics(point_id, method, n, rejected, mse, rmse, bias, std, mse_all, shift_s, verdict, "
+              "mse_zero_shift) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
+  for (const auto& [name, r] : a.methods) {
+    const analysis::Headline h = analysis::headline(r.score);
+    m.bind(1, pid)
+        .bind(2, name)
+        .bind(3, static_cast<int64_t>(h.best.n))
+        .bind(4, static_cast<int64_t>(h.rejected))
+        .bind(5, h.best.mse)
+        .bind(6, h.best.rmse)
+        .bind(7, h.best.bias)
+        .bind(8, h.best.std)
+        .bind(9, r.score.all_best.mse)
+        .bind(10, h.shift_s)
+        .bind(11, r.graded ? sweep::to_string(r.verdict) : "")
+        .bind(12, h.mse_zero_shift)
+        .run();
+  }
+  Statement al(db, "INSERT INTO alignment VALUES (?,?,?,?,?,?,?)");
+  for (auto [dev, f] :
+       {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
+    al.bind(1, pid)
+        .bind(2, dev)
+        .bind(3, f->offset_s)
+        .bind(4, f->drift * 1e6)
+        .bind(5, f->residual_rms_s)
+        .bind(6, static_cast<int64_t>(f->n))
+        .bind(7, static_cast<int64_t>(f->poor ? 1 : 0))
+        .run();
+  }
+}
+
+int64_t insert_point_row(Db& db, int64_t run, const sweep::PointSpec& p) {
+  Statement(db,
+            "INSERT OR REPLACE INTO points(run_id, idx, params_json, status, started_at) VALUES (?,?,?,'recording',?)")
+      .bind(1, run)
+      .bind(2, static_cast<int64_t>(p.index))
+      .bind(3, p.to_json().dump())
+      .bind(4, now_iso())
+      .run();
+  return db.last_insert_id();
+}
+
+}  // namespace
+
+// Writer-thread state of the open point. The streamed rows reuse prepared statements.
+struct RunWriter::Open {
+  int64_t point = 0;  ///< 0: no point open
+  std::string error;  ///< the first failed row of the open point
+  std::unique_ptr<Statement> pulse, mocap, telemetry;
+
+  // Runs one streamed row; the first failure marks the point, and later rows are skipped.
+  template <class F>
+  void row(F f) {
+    if (point == 0 || !error.empty()) return;
+    try {
+      f();
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  void close(Db& db, bool commit) {
+    if (point != 0) db.exec(commit ? "COMMIT" : "ROLLBACK");
+    point = 0;
+    error.clear();
+  }
+};
+
+RunWriter::RunWriter(Writer& w) : w_(w), open_(std::make_shared<Open>()) {}
+RunWriter::~RunWriter() = default;
+
+void RunWriter::open_run(const sweep::Sweep& sw, const sweep::Bench& bench, const nlohmann::json& provenance,
+                         bool resume, std::function<void(Result<RunInfo>)> done) {
+  w_.post([sw, bench, provenance, resume, done](Db& db) {
+    Result<RunInfo> r = Error{Errc::kPermanent, "not run"};
+    try {
+      r = resume ? reopen_run(db, sw, bench) : create_run(db, sw, bench, provenance);
+    } catch (const SqlError& e) {
+      r = Error{Errc::kPermanent, e.what()};
+    }
+    done(std::move(r));
+  });
+}
+
+void RunWriter::record_sensors(int64_t run, const std::map<int, uint32_t>& fop_hz) {
+  w_.post([run, fop_hz](Db& db) {
+    Statement s(db, "INSERT OR REPLACE INTO run_sensors(run_id, sensor_id, fop_hz) VALUES (?,?,?)");
+    for (const auto& [id, f] : fop_hz) s.bind(1, run).bind(2, id).bind(3, static_cast<int64_t>(f)).run();
+  });
+}
+
+void RunWriter::log_event(int64_t run, const std::string& kind, const std::string& who, const nlohmann::json& detail) {
+  w_.post([=](Db& db) {
+    Statement(db, "INSERT INTO events(run_id, at, kind, who, detail_json) VALUES (?,?,?,?,?)")
+        .bind(1, run)
+        .bind(2, now_iso())
+        .bind(3, kind)
+        .bind(4, who)
+        .bind(5, detail.dump())
+        .run();
+  });
+}
+
+void RunWriter::begin_point(int64_t run, const sweep::PointSpec& p) {
+  w_.post([o = open_, run, p](Db& db) {
+    o->close(db, false);  // a point left open by a lost abort is not kept
+    if (auto s = db.exec("BEGIN"); !s) throw SqlError(s.error().message);
+    o->point = -1;  // open, but the row is not in yet
+    o->row([&] { o->point = insert_point_row(db, run, p); });
+  });
+}
+
+void RunWriter::pulse(int seq, const devices::KitRecord& r) {
+  w_.post([o = open_, seq, r](Db& db) {
+    o->row([&] {
+      if (!o->pulse) o->pulse = std::make_unique<Statement>(db, "INSERT INTO pulses VALUES (?,?,?,?,?,?,?,?)");
+      o->pulse->bind(1, o->point)
+          .bind(2, static_cast<int64_t>(seq))
+          .bind(3, static_cast<int64_t>(r.record.tx_id))
+          .bind(4, static_cast<int64_t>(r.record.rx_id))
+          .bind(5, static_cast<int64_t>(r.time_us))
+          .bind(6, r.host_time_s)
+          .bind(7, static_cast<int64_t>(r.first_sample))
+          .bind_blob(8, r.record.iq.data(), r.record.iq.size() * sizeof(protocols::IqSample))
+          .run();
+    });
+  });
+}
+
+void RunWriter::mocap(const devices::MocapSample& m) {
+  w_.post([o = open_, m](Db& db) {
+    o->row([&] {
+      if (!o->mocap) o->mocap = std::make_unique<Statement>(db, "INSERT INTO mocap VALUES (?,?,?,?,?,?,?)");
+      o->mocap->bind(1, o->point)
+          .bind(2, m.t_exposure_s)
+          .bind(3, m.host_time_s)
+          .bind(4, m.pos[0])
+          .bind(5, m.pos[1])
+          .bind(6, m.pos[2])
+          .bind(7, static_cast<int64_t>(m.tracked ? 1 : 0))
+          .run();
+    });
+  });
+}
+
+void RunWriter::telemetry(const devices::TelemetrySample& s) {
+  w_.post([o = open_, s](Db& db) {
+    o->row([&] {
+      if (!o->telemetry) o->telemetry = std::make_unique<Statement>(db, "INSERT INTO telemetry VALUES (?,?,?,?,?)");
+      for (const auto& [n, v] : s.values)
+        o->telemetry->bind(1, o->point).bind(2, s.t_drone_s).bind(3, s.host_time_s).bind(4, n).bind(5, v).run();
+    });
+  });
+}
+
+void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::string& status,
+                             const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a,
+                             Writer::Done done) {
+  auto job = [o = open_, run, p, status, reason, a](Db& db) {
+    if (o->point == 0) {  // no recording (the point failed before it started): open it now
+      if (auto s = db.exec("BEGIN"); !s) throw SqlError(s.error().message);
+      o->point = -1;
+      o->row([&] { o->point = insert_point_row(db, run, p); });
+    }
+    o->row([&] {
+      Statement(db, "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ? WHERE id = ?")
+          .bind(1, status)
+          .bind(2, a ? sweep::to_string(a->verdict) : "")
+          .bind(3, reason)
+          .bind(4, now_iso())
+          .bind(5, o->point)
+          .run();
+      if (a) {
+        insert_estimates(db, o->point, *a);
+        insert_metrics(db, o->point, *a);
+      }
+    });
+    if (!o->error.empty()) {
+      const std::string e = "point " + std::to_string(p.index) + " not stored (rolled back): " + o->error;
+      o->close(db, false);
+      throw SqlError(e);
+    }
+    o->close(db, true);
+  };
+  w_.post(std::move(job), std::move(done));
+}
+
+void RunWriter::abort_point() {
+  w_.post([o = open_](Db& db) { o->close(db, false); });
+}
+
+void RunWriter::finish_run(int64_t run, const std::string& status, const std::string& outcome) {
+  w_.post([=](Db& db) {
+    Statement(db, "UPDATE runs SET status = ?, outcome = ?, finished_at = ? WHERE id = ?")
+        .bind(1, status)
+        .bind(2, outcome)
+        .bind(3, now_iso())
+        .bind(4, run)
+        .run();
+  });
+}
+
+nlohmann::json run_summary(Db& db, int64_t run) {
+  Statement q(db,
+              "SELECT m.method, json_extract(p.params_json, '$.surface'), AVG(m.mse), COUNT(*) FROM metrics m "
+              "JOIN points p ON p.id = m.point_id WHERE p.run_id = ? AND p.status = 'done' AND m.mse IS NOT NULL "
+              "GROUP BY 1, 2 ORDER BY 1, 2");
+  q.bind(1, run);
+  nlohmann::json out = nlohmann::json::object();
+  while (q.step()) out[q.text(0)][q.is_null(1) ? "?" : q.text(1)] = {{"mse", q.num(2)}, {"points", q.integer(3)}};
+  return out;
+}
+
+}  // namespace rig::storage
