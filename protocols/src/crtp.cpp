@@ -162,7 +162,7 @@ std::optional<double> unpack_param_value(std::string_view b, uint8_t t) {
 }
 
 std::string encode_toc_item(const TocItem& t) {
-  std::string o(1, '\x02');
+  std::string o(1, static_cast<char>(toc::kGetItemV2));
   put<uint16_t>(o, t.id);
   o += static_cast<char>(t.type);
   o += t.group;
@@ -173,7 +173,7 @@ std::string encode_toc_item(const TocItem& t) {
 }
 
 std::optional<TocItem> decode_toc_item(std::string_view d) {
-  if (d.size() < 6 || d[0] != 2) return std::nullopt;
+  if (d.size() < 6 || static_cast<uint8_t>(d[0]) != toc::kGetItemV2) return std::nullopt;
   TocItem t;
   t.id = get<uint16_t>(d.substr(1));
   t.type = static_cast<uint8_t>(d[3]);

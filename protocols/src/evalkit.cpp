@@ -104,9 +104,9 @@ std::variant<Command, EvalKitError> parse_command(std::string_view line) {
         if (*c.odr_div != 2 && *c.odr_div != 4 && *c.odr_div != 8) return bad("odr must be 2, 4 or 8 (f_op/2, /4, /8)");
         return std::nullopt;
       }
-      if (k == "samples") return int_arg(k, v, 1, 340, c.samples);
+      if (k == "samples") return int_arg(k, v, 1, kRsMaxSamples, c.samples);
       if (k == "first") return int_arg(k, v, 0, 339, c.first);
-      if (k == "count") return int_arg(k, v, 0, 340, c.count);
+      if (k == "count") return int_arg(k, v, 0, kRsMaxSamples, c.count);
       if (k == "txcycles") return int_arg(k, v, 1, 200, c.tx_cycles);
       if (k == "pretrig") {
         std::optional<int> p;

@@ -14,7 +14,7 @@ namespace rig::sim {
 namespace {
 
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
-constexpr double kKitSoundSpeed = 343.0;  // what SonicLib assumes when it converts to range
+constexpr double kKitSoundSpeed = protocols::kRsSoundSpeedMps;  // what SonicLib assumes when it converts to range
 using cf = std::complex<float>;
 
 // e^{-j2π·f·τ} with the argument reduced in double before the float sincos.
@@ -130,7 +130,7 @@ double IqModel::diffuse_gain(double h, double c, double alpha, double f, const E
 void IqModel::synthesize(const Motion& motion, const PulseConditions& cond, int tx, int rx, double t_trig, int odr,
                          int n, SynthRecord& out) {
   if (odr != 2 && odr != 4 && odr != 8) throw std::invalid_argument("ODR divider must be 2, 4 or 8");
-  if (n < 1 || n > 340) throw std::invalid_argument("record length must be 1..340 samples");
+  if (n < 1 || n > protocols::kRsMaxSamples) throw std::invalid_argument("record length must be 1..340 samples");
   const SensorDevice& dt = device(tx);
   const SensorDevice& dr = device(rx);
   const Envelope& env = envelope(tx, rx, odr);

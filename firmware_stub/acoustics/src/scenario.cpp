@@ -194,7 +194,6 @@ std::size_t generate_recording(const Scenario& s, const RecordingSinks& out) {
   auto motion = make_motion(s);
   IqModel model(s.acoustics, make_sensors(s), s.surface, s.seed);
   const PulseConditions cond = s.airflow.conditions(s.thrust, s.air);
-  const double fs = s.acoustics.fop_hz / s.pulses.odr_div;
   const double interval = s.record_interval_s();
 
   protocols::RsHeader h;
@@ -204,8 +203,8 @@ std::size_t generate_recording(const Scenario& s, const RecordingSinks& out) {
     si.id = d.spec.id;
     si.fop_hz = static_cast<uint32_t>(std::lround(d.fop_hz));
     si.nb_samples = s.pulses.samples;
-    const double max_range_mm = s.pulses.samples * 343.0 / fs / 2.0 * 1000.0;
-    si.range_cm = protocols::rs_range_labels(max_range_mm, s.pulses.samples, 0, 1);
+    si.range_cm = protocols::rs_range_labels(
+        protocols::rs_max_range_mm(s.pulses.samples, s.acoustics.fop_hz, s.pulses.odr_div), s.pulses.samples, 0, 1);
     h.sensors.push_back(std::move(si));
   }
   std::string buf;

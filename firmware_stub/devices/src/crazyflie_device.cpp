@@ -12,7 +12,7 @@ using crtp::Packet;
 namespace {
 constexpr double kSensorDt = 0.01;                 // flow deck and estimator task: 100 Hz
 constexpr double kNpix = 35, kThetaPix = 0.71674;  // PMW3901: pixels across its 42° field of view
-constexpr double kCountsPerPx = 10;                 // motion counts are 1/10 pixel (BatDeck paper, §V)
+constexpr double kCountsPerPx = 10;                // motion counts are 1/10 pixel (BatDeck paper, §V)
 constexpr double kRad2Deg = 180.0 / std::numbers::pi;
 constexpr double kG = 9.81;
 
@@ -24,6 +24,22 @@ T le(const std::string& d, std::size_t off) {
 }
 std::string u16(uint16_t v) {
   return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)};
+}
+std::string bytes(std::initializer_list<uint8_t> b) {
+  std::string s;
+  for (uint8_t c : b) s += static_cast<char>(c);
+  return s;
+}
+/// The command byte of a request; -1 when the packet is empty.
+int first_byte(const Packet& p) {
+  return p.data.empty() ? -1 : static_cast<uint8_t>(p.data[0]);
+}
+/// A TOC info V2 reply: command, count, CRC, then any port-specific bytes.
+std::string toc_info(std::size_t count, uint32_t crc) {
+  std::string r(1, static_cast<char>(crtp::toc::kGetInfoV2));
+  r += u16(static_cast<uint16_t>(count));
+  r.append(reinterpret_cast<const char*>(&crc), 4);
+  return r;
 }
 
 uint32_t crc32(const std::string& s) {
@@ -84,8 +100,9 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
 
 uint16_t Crazyflie::supervisor_bits() const {
   const bool can_fly = armed_ && !locked_;
-  return static_cast<uint16_t>((!armed_ && !locked_ ? 1 : 0) | (armed_ ? 2 : 0) | 4 | (can_fly ? 8 : 0) |
-                               (flying_ ? 16 : 0) | (locked_ ? 64 : 0));
+  namespace S = crtp::supervisor;
+  return static_cast<uint16_t>((!armed_ && !locked_ ? S::kCanBeArmed : 0) | (armed_ ? S::kIsArmed : 0) | S::kAutoArm |
+                               (can_fly ? S::kCanFly : 0) | (flying_ ? S::kIsFlying : 0) | (locked_ ? S::kLocked : 0));
 }
 
 uint32_t Crazyflie::toc_crc(bool log) const {
@@ -116,31 +133,12 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
   last_rx_ = now;
   switch (p.port) {
     case crtp::port::kLink:
-      if (p.channel == 1 && !p.data.empty() && p.data[0] == 0) {
-        std::string src = "Bitcraze Crazyflie";
-        src.resize(30, '\0');
-        return send(15, 1, src);
-      }
-      if (p.channel == 0) return send(15, 0, p.data, true);  // echo, unchanged
-      return;                                                // sink, null packets
+      return link_port(p);
     case crtp::port::kPlatform:
-      if (p.channel == 1 && !p.data.empty() && p.data[0] == 0) {
-        std::string v(1, '\0');
-        v += static_cast<char>(cfg_.protocol_version);
-        v += std::string(3, '\0');
-        return send(13, 1, v, true);  // getProtocolVersion: int32
-      }
-      if (p.channel == 0 && p.data.size() >= 2 && p.data[0] == 1) {  // armSystem (deprecated path)
-        const bool arm = p.data[1] != 0;
-        const bool ok = !locked_ && !flying_;
-        if (ok) armed_ = arm;
-        return send(13, 0, std::string{'\x01', static_cast<char>(ok ? 1 : 0)}, true);  // size 2: isArmed cut off
-      }
-      if (p.channel == 0) return send(13, 0, p.data, true);
-      return;
+      return platform_port(p);
     case crtp::port::kMem:
-      if (p.channel == 0 && !p.data.empty() && p.data[0] == 1)
-        return send(4, 0, std::string{'\x01', '\x00'});  // GET_NBR: no memories
+      if (p.channel == crtp::mem::kInfoChannel && first_byte(p) == crtp::mem::kGetNumber)
+        return send(crtp::port::kMem, crtp::mem::kInfoChannel, bytes({crtp::mem::kGetNumber, 0}));  // no memories
       return;
     case crtp::port::kParam:
       return param_port(p);
@@ -149,16 +147,16 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
     case crtp::port::kSupervisor:
       return supervisor_port(p);
     case crtp::port::kLocalization:
-      if (p.channel == 1 && !p.data.empty()) {
-        if (p.data[0] == 3) locked_ = true;  // emergency stop: latching
-        if (p.data[0] == 4) {
+      if (p.channel == crtp::localization::kGenericChannel) {
+        if (first_byte(p) == crtp::localization::kEmergencyStop) locked_ = true;  // latching
+        if (first_byte(p) == crtp::localization::kEmergencyStopWatchdog) {
           estop_wd_armed_ = true;
           estop_wd_last_ = now;
         }
       }
       return;
     case crtp::port::kCommander:
-      if (p.channel == 0 && p.data.size() >= 14) {
+      if (p.channel == crtp::commander::kRpytChannel && p.data.size() >= crtp::commander::kRpytSize) {
         const double thrust = le<uint16_t>(p.data, 12);
         if (thrust == 0) thrust_unlocked_ = true;
         setpoint_thrust_ = thrust_unlocked_ ? thrust : 0.0;
@@ -171,90 +169,119 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
   }
 }
 
+void Crazyflie::link_port(const Packet& p) {
+  namespace L = crtp::link;
+  if (p.channel == L::kSource && first_byte(p) == L::kSourceRequest) {
+    std::string src(L::kSourceMagic);
+    src.resize(L::kSourceReplySize, '\0');
+    return send(crtp::port::kLink, L::kSource, src);
+  }
+  if (p.channel == L::kEcho) return send(crtp::port::kLink, L::kEcho, p.data, true);  // unchanged
+  // sink and null packets: nothing
+}
+
+void Crazyflie::platform_port(const Packet& p) {
+  namespace P = crtp::platform;
+  if (p.channel == P::kVersionChannel && first_byte(p) == P::kGetProtocolVersion) {
+    std::string v(1, static_cast<char>(P::kGetProtocolVersion));
+    v += static_cast<char>(cfg_.protocol_version);
+    v += std::string(3, '\0');
+    return send(crtp::port::kPlatform, P::kVersionChannel, v, true);  // int32
+  }
+  if (p.channel != P::kCommandChannel) return;
+  if (first_byte(p) == P::kArmSystem && p.data.size() >= 2) {  // the deprecated arming path
+    const bool arm = p.data[1] != 0;
+    const bool ok = !locked_ && !flying_;
+    if (ok) armed_ = arm;
+    // Size 2: the firmware cuts isArmed off.
+    return send(crtp::port::kPlatform, P::kCommandChannel, bytes({P::kArmSystem, ok ? uint8_t{1} : uint8_t{0}}), true);
+  }
+  send(crtp::port::kPlatform, P::kCommandChannel, p.data, true);
+}
+
 void Crazyflie::param_port(const Packet& p) {
+  namespace P = crtp::param;
   const auto& d = p.data;
-  if (p.channel == 0) {  // TOC
-    if (d.empty()) return;
-    if (d[0] == 3) {  // info V2
-      std::string r(1, 3);
-      r += u16(static_cast<uint16_t>(params_.size()));
-      const uint32_t crc = toc_crc(false);
-      r.append(reinterpret_cast<const char*>(&crc), 4);
-      return send(2, 0, r);
-    }
-    if (d[0] == 2 && d.size() >= 3) {
+  const uint8_t port = crtp::port::kParam;
+  if (p.channel == P::kTocChannel) {
+    if (first_byte(p) == crtp::toc::kGetInfoV2)
+      return send(port, P::kTocChannel, toc_info(params_.size(), toc_crc(false)));
+    if (first_byte(p) == crtp::toc::kGetItemV2 && d.size() >= 3) {
       const uint16_t id = le<uint16_t>(d, 1);
-      if (id >= params_.size()) return send(2, 0, std::string(1, 2));
+      if (id >= params_.size()) return send(port, P::kTocChannel, bytes({crtp::toc::kGetItemV2}));
       const auto& e = params_[id];
-      return send(2, 0, crtp::encode_toc_item({id, e.type, e.group, e.name}));
+      return send(port, P::kTocChannel, crtp::encode_toc_item({id, e.type, e.group, e.name}));
     }
     return;
   }
-  if (p.channel == 1 && d.size() >= 2) {  // read V2
+  if (p.channel == P::kReadChannel && d.size() >= 2) {
     const uint16_t id = le<uint16_t>(d, 0);
-    if (id >= params_.size()) return send(2, 1, u16(id) + std::string(1, crtp::errno_::kNoEnt), true);
-    std::string r = u16(id) + std::string(1, 0);
+    if (id >= params_.size()) return send(port, P::kReadChannel, u16(id) + bytes({crtp::errno_::kNoEnt}), true);
+    std::string r = u16(id) + bytes({crtp::errno_::kOk});
     crtp::pack_param_value(r, params_[id].type, params_[id].value);
-    return send(2, 1, r, true);
+    return send(port, P::kReadChannel, r, true);
   }
-  if (p.channel == 2 && d.size() >= 2) {  // write V2: echoed unchanged; read-only gets no reply
-    const uint16_t id = le<uint16_t>(d, 0);
-    if (id >= params_.size()) return send(2, 2, u16(id) + std::string(1, crtp::errno_::kNoEnt), true);
-    auto& e = params_[id];
-    if (e.type & crtp::ptype::kReadOnly) return;
-    const auto v = crtp::unpack_param_value(std::string_view(d).substr(2), e.type);
-    if (!v) return;  // wrong length: the firmware copies what it gets; we ignore it
-    e.value = *v;
-    if (e.group == "stabilizer" && e.name == "stop" && *v != 0) locked_ = true;
-    send(2, 2, d, true);
-    return update_motors(time_.now());
+  if (p.channel == P::kWriteChannel && d.size() >= 2) return param_write(p);
+  if (p.channel == P::kMiscChannel && first_byte(p) == P::kSetByName) return param_set_by_name(p);
+}
+
+void Crazyflie::param_write(const Packet& p) {
+  // Echoed unchanged; a read-only parameter gets no reply at all.
+  const auto& d = p.data;
+  const uint16_t id = le<uint16_t>(d, 0);
+  if (id >= params_.size())
+    return send(crtp::port::kParam, crtp::param::kWriteChannel, u16(id) + bytes({crtp::errno_::kNoEnt}), true);
+  auto& e = params_[id];
+  if (e.type & crtp::ptype::kReadOnly) return;
+  const auto v = crtp::unpack_param_value(std::string_view(d).substr(2), e.type);
+  if (!v) return;  // wrong length: the firmware copies what it gets; we ignore it
+  e.value = *v;
+  if (e.group == "stabilizer" && e.name == "stop" && *v != 0) locked_ = true;
+  send(crtp::port::kParam, crtp::param::kWriteChannel, d, true);
+  update_motors(time_.now());
+}
+
+void Crazyflie::param_set_by_name(const Packet& p) {
+  const auto& d = p.data;
+  const auto g_end = d.find('\0', 1);
+  if (g_end == std::string::npos) return;
+  const auto n_end = d.find('\0', g_end + 1);
+  if (n_end == std::string::npos || n_end + 1 >= d.size()) return;
+  const std::string g = d.substr(1, g_end - 1), n = d.substr(g_end + 1, n_end - g_end - 1);
+  const uint8_t type = static_cast<uint8_t>(d[n_end + 1]);
+  const int i = find_param(g, n);
+  uint8_t err = crtp::errno_::kOk;
+  if (i < 0) {
+    err = crtp::errno_::kNoEnt;
+  } else if (params_[static_cast<std::size_t>(i)].type & crtp::ptype::kReadOnly) {
+    err = crtp::errno_::kAccess;
+  } else if ((params_[static_cast<std::size_t>(i)].type & ~(crtp::ptype::kCore | crtp::ptype::kReadOnly)) != type) {
+    err = crtp::errno_::kInval;
+  } else if (auto v = crtp::unpack_param_value(std::string_view(d).substr(n_end + 2), type)) {
+    params_[static_cast<std::size_t>(i)].value = *v;
+    update_motors(time_.now());
+  } else {
+    err = crtp::errno_::kInval;
   }
-  if (p.channel == 3 && !d.empty() && d[0] == 0) {  // set by name
-    const auto g_end = d.find('\0', 1);
-    if (g_end == std::string::npos) return;
-    const auto n_end = d.find('\0', g_end + 1);
-    if (n_end == std::string::npos || n_end + 1 >= d.size()) return;
-    const std::string g = d.substr(1, g_end - 1), n = d.substr(g_end + 1, n_end - g_end - 1);
-    const uint8_t type = static_cast<uint8_t>(d[n_end + 1]);
-    const int i = find_param(g, n);
-    uint8_t err = crtp::errno_::kOk;
-    if (i < 0) {
-      err = crtp::errno_::kNoEnt;
-    } else if (params_[static_cast<std::size_t>(i)].type & crtp::ptype::kReadOnly) {
-      err = crtp::errno_::kAccess;
-    } else if ((params_[static_cast<std::size_t>(i)].type & ~(crtp::ptype::kCore | crtp::ptype::kReadOnly)) != type) {
-      err = crtp::errno_::kInval;
-    } else if (auto v = crtp::unpack_param_value(std::string_view(d).substr(n_end + 2), type)) {
-      params_[static_cast<std::size_t>(i)].value = *v;
-      update_motors(time_.now());
-    } else {
-      err = crtp::errno_::kInval;
-    }
-    return send(2, 3, d.substr(0, n_end + 1) + std::string(1, static_cast<char>(err)), true);
-  }
+  send(crtp::port::kParam, crtp::param::kMiscChannel, d.substr(0, n_end + 1) + bytes({err}), true);
 }
 
 void Crazyflie::log_port(const Packet& p) {
+  namespace L = crtp::logging;
   const auto& d = p.data;
-  if (p.channel == 0 && !d.empty()) {
-    if (d[0] == 3) {
-      std::string r(1, 3);
-      r += u16(static_cast<uint16_t>(logs_.size()));
-      const uint32_t crc = toc_crc(true);
-      r.append(reinterpret_cast<const char*>(&crc), 4);
-      r += '\x10';
-      r += '\x80';
-      return send(5, 0, r);
-    }
-    if (d[0] == 2 && d.size() >= 3) {
+  const uint8_t port = crtp::port::kLog;
+  if (p.channel == L::kTocChannel) {
+    if (first_byte(p) == crtp::toc::kGetInfoV2)
+      return send(port, L::kTocChannel, toc_info(logs_.size(), toc_crc(true)) + bytes({L::kMaxBlocks, L::kMaxOps}));
+    if (first_byte(p) == crtp::toc::kGetItemV2 && d.size() >= 3) {
       const uint16_t id = le<uint16_t>(d, 1);
-      if (id >= logs_.size()) return send(5, 0, std::string(1, 2));
+      if (id >= logs_.size()) return send(port, L::kTocChannel, bytes({crtp::toc::kGetItemV2}));
       const auto& v = logs_[id];
-      return send(5, 0, crtp::encode_toc_item({id, v.type, v.group, v.name}));
+      return send(port, L::kTocChannel, crtp::encode_toc_item({id, v.type, v.group, v.name}));
     }
     return;
   }
-  if (p.channel == 1) log_control(p);
+  if (p.channel == L::kControlChannel) log_control(p);
 }
 
 void Crazyflie::log_control(const Packet& p) {
@@ -270,21 +297,23 @@ void Crazyflie::log_control(const Packet& p) {
     for (std::size_t k = 2; k + 3 <= d.size(); k += 3) {
       const uint8_t type = static_cast<uint8_t>(d[k]);
       const uint16_t var = le<uint16_t>(d, k + 1);
-      if (var == 0xFFFF || var >= logs_.size()) return crtp::errno_::kNoEnt;  // raw memory: not simulated
+      if (var == crtp::logging::kRawMemoryVar || var >= logs_.size())
+        return crtp::errno_::kNoEnt;  // raw memory: not simulated
       const uint8_t fetch = type & 0x0F;
       if (crtp::log_size(fetch) == 0) return crtp::errno_::kNoEnt;
       size += crtp::log_size(fetch);
-      if (size > 26) return crtp::errno_::kTooBig;  // LOG_MAX_LEN
+      if (size > crtp::logging::kMaxBlockBytes) return crtp::errno_::kTooBig;
       add.emplace_back(var, fetch);
     }
     b.ops.insert(b.ops.end(), add.begin(), add.end());
     return crtp::errno_::kOk;
   };
+  namespace L = crtp::logging;
   switch (cmd) {
-    case 0x06:  // CREATE_BLOCK_V2
+    case L::kCreateBlockV2:
       if (blocks_.count(id)) {
         ret = crtp::errno_::kExist;
-      } else if (blocks_.size() >= 16) {
+      } else if (blocks_.size() >= L::kMaxBlocks) {
         ret = crtp::errno_::kNoMem;
       } else {
         Block b;
@@ -292,20 +321,21 @@ void Crazyflie::log_control(const Packet& p) {
         if (ret == crtp::errno_::kOk) blocks_.emplace(id, std::move(b));
       }
       break;
-    case 0x07:  // APPEND_BLOCK_V2
+    case L::kAppendBlockV2:
       ret = blocks_.count(id) ? append(blocks_.at(id)) : crtp::errno_::kNoEnt;
       break;
-    case 0x02:  // DELETE
+    case L::kDeleteBlock:
       ret = blocks_.erase(id) ? crtp::errno_::kOk : crtp::errno_::kNoEnt;
       break;
-    case 0x03:    // START: period in 10 ms units
-    case 0x08: {  // START_V2: period in ms (u16)
+    case L::kStartBlock:      // period in 10 ms units
+    case L::kStartBlockV2: {  // period in ms (u16)
       auto it = blocks_.find(id);
       if (it == blocks_.end()) {
         ret = crtp::errno_::kNoEnt;
         break;
       }
-      const int period = cmd == 0x03 ? (d.size() > 2 ? static_cast<uint8_t>(d[2]) * 10 : 0) : le<uint16_t>(d, 2);
+      const int period = cmd == L::kStartBlock ? (d.size() > 2 ? static_cast<uint8_t>(d[2]) * L::kPeriodUnitMs : 0)
+                                               : le<uint16_t>(d, 2);
       it->second.period_ms = period;
       it->second.running = true;
       it->second.timer = std::make_unique<boost::asio::steady_timer>(io_);
@@ -313,7 +343,7 @@ void Crazyflie::log_control(const Packet& p) {
       ret = crtp::errno_::kOk;
       break;
     }
-    case 0x04: {  // STOP
+    case L::kStopBlock: {
       auto it = blocks_.find(id);
       if (it == blocks_.end()) {
         ret = crtp::errno_::kNoEnt;
@@ -324,14 +354,14 @@ void Crazyflie::log_control(const Packet& p) {
       }
       break;
     }
-    case 0x05:  // RESET
+    case L::kReset:
       blocks_.clear();
       ret = crtp::errno_::kOk;
       break;
     default:
       break;
   }
-  send(5, 1, std::string{static_cast<char>(cmd), static_cast<char>(id), static_cast<char>(ret)}, true);
+  send(crtp::port::kLog, L::kControlChannel, bytes({cmd, id, ret}), true);
 }
 
 void Crazyflie::run_block(uint8_t id, uint64_t gen) {
@@ -343,7 +373,7 @@ void Crazyflie::run_block(uint8_t id, uint64_t gen) {
   ld.block = id;
   ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(now) * 1000)) & 0xFFFFFF;
   for (const auto& [var, fetch] : b.ops) crtp::pack_log_value(ld.values, fetch, logs_[var].value());
-  send(5, 2, crtp::encode_log_data(ld));
+  send(crtp::port::kLog, crtp::logging::kDataChannel, crtp::encode_log_data(ld));
   if (b.period_ms <= 0) {
     b.running = false;  // one shot
     return;
@@ -355,27 +385,30 @@ void Crazyflie::run_block(uint8_t id, uint64_t gen) {
 }
 
 void Crazyflie::supervisor_port(const Packet& p) {
+  namespace S = crtp::supervisor;
   const auto& d = p.data;
   if (d.empty()) return;
   const uint8_t cmd = static_cast<uint8_t>(d[0]);
-  if (p.channel == 0) {
-    if (cmd == 0x0C) return send(9, 0, std::string(1, static_cast<char>(0x8C)) + u16(supervisor_bits()));
-    if (cmd >= 1 && cmd <= 0x0B) {
+  const uint8_t reply = S::kReplyBit | cmd;
+  if (p.channel == S::kInfoChannel) {
+    if (cmd == S::kGetStateBitfield)
+      return send(crtp::port::kSupervisor, S::kInfoChannel, bytes({reply}) + u16(supervisor_bits()));
+    if (cmd >= 1 && cmd < S::kGetStateBitfield) {  // one bit each, canBeArmed first
       const bool bit = (supervisor_bits() >> (cmd - 1)) & 1;
-      return send(9, 0, std::string{static_cast<char>(0x80 | cmd), static_cast<char>(bit ? 1 : 0)});
+      return send(crtp::port::kSupervisor, S::kInfoChannel, bytes({reply, bit ? uint8_t{1} : uint8_t{0}}));
     }
     return;
   }
-  if (cmd == 0x01 && d.size() >= 2) {  // ARM_SYSTEM
+  if (cmd == S::kArmSystem && d.size() >= 2) {
     const bool arm = d[1] != 0;
     const bool ok = !locked_ && !flying_;
     if (ok) armed_ = arm;
-    return send(9, 1,
-                std::string{static_cast<char>(0x81), static_cast<char>(ok ? 1 : 0), static_cast<char>(armed_ ? 1 : 0)});
+    return send(crtp::port::kSupervisor, S::kCommandChannel,
+                bytes({reply, ok ? uint8_t{1} : uint8_t{0}, armed_ ? uint8_t{1} : uint8_t{0}}));
   }
-  if (cmd == 0x02) return send(9, 1, std::string{static_cast<char>(0x82), 0, static_cast<char>(1)});
-  if (cmd == 0x03) locked_ = true;
-  if (cmd == 0x04) {
+  if (cmd == S::kRecoverSystem) return send(crtp::port::kSupervisor, S::kCommandChannel, bytes({reply, 0, 1}));
+  if (cmd == S::kEmergencyStop) locked_ = true;
+  if (cmd == S::kEmergencyStopWatchdog) {
     estop_wd_armed_ = true;
     estop_wd_last_ = time_.now();
   }
@@ -384,7 +417,7 @@ void Crazyflie::supervisor_port(const Packet& p) {
 
 void Crazyflie::update_motors(double now) {
   // Supervisor conditions.
-  if (estop_wd_armed_ && now - estop_wd_last_ > 1.0) locked_ = true;
+  if (estop_wd_armed_ && now - estop_wd_last_ > crtp::kEmergencyStopWatchdogMs / 1000.0) locked_ = true;
   const double age = now - setpoint_t_;
   if (flying_ && age > 2.0) locked_ = true;  // commander watchdog: free fall, then Locked
   const bool allowed = armed_ && !locked_;

@@ -185,7 +185,7 @@ void EvalKitDevice::write_header() {
     s.fop_hz = static_cast<uint32_t>(std::lround(d.fop_hz));
     s.nb_samples = n;
     s.first_skipped = first_;
-    s.range_cm = protocols::rs_range_labels(n * 343.0 / (d.fop_hz / odr_) / 2.0 * 1000.0, n, first_, 1);
+    s.range_cm = protocols::rs_range_labels(protocols::rs_max_range_mm(n, d.fop_hz, odr_), n, first_, 1);
     h.sensors.push_back(std::move(s));
   }
   std::string out;

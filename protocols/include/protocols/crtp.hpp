@@ -18,6 +18,68 @@ namespace port {
 inline constexpr uint8_t kConsole = 0, kParam = 2, kCommander = 3, kMem = 4, kLog = 5, kLocalization = 6,
                          kSupervisor = 9, kPlatform = 13, kLink = 15;
 }
+/// Channels and command bytes per port, as the firmware names them (protocols/docs/crtp-notes.md).
+/// Replies on the supervisor port carry the command with kReplyBit set.
+namespace link {
+inline constexpr uint8_t kEcho = 0, kSource = 1, kSink = 2, kNull = 3;
+inline constexpr uint8_t kSourceRequest = 0;  ///< payload of the request on kSource
+/// The first 18 bytes of the source reply: cflib's check that the peer is a Crazyflie.
+inline constexpr std::string_view kSourceMagic = "Bitcraze Crazyflie";
+inline constexpr std::size_t kSourceReplySize = 30;  ///< the magic padded with NULs
+}  // namespace link
+namespace platform {
+inline constexpr uint8_t kCommandChannel = 0, kVersionChannel = 1;
+inline constexpr uint8_t kArmSystem = 1;           ///< on kCommandChannel (deprecated arming path)
+inline constexpr uint8_t kGetProtocolVersion = 0;  ///< on kVersionChannel; reply: cmd, int32 version
+/// The oldest protocol version with the V2 TOC commands the drivers use.
+inline constexpr uint8_t kMinProtocolVersion = 4;
+}  // namespace platform
+namespace mem {
+inline constexpr uint8_t kInfoChannel = 0;
+inline constexpr uint8_t kGetNumber = 1;  ///< reply: cmd, number of memories
+}  // namespace mem
+/// TOC commands, the same on the param and log ports' channel 0.
+namespace toc {
+inline constexpr uint8_t kChannel = 0;
+inline constexpr uint8_t kGetItemV2 = 2, kGetInfoV2 = 3;
+}  // namespace toc
+namespace param {
+inline constexpr uint8_t kTocChannel = toc::kChannel, kReadChannel = 1, kWriteChannel = 2, kMiscChannel = 3;
+inline constexpr uint8_t kSetByName = 0;  ///< on kMiscChannel
+}  // namespace param
+namespace logging {
+inline constexpr uint8_t kTocChannel = toc::kChannel, kControlChannel = 1, kDataChannel = 2;
+// Control commands; every reply is cmd, block id, errno.
+inline constexpr uint8_t kDeleteBlock = 0x02, kStartBlock = 0x03, kStopBlock = 0x04, kReset = 0x05,
+                         kCreateBlockV2 = 0x06, kAppendBlockV2 = 0x07, kStartBlockV2 = 0x08;
+inline constexpr int kMaxBlockBytes = 26;  ///< LOG_MAX_LEN: value bytes in one data packet
+inline constexpr uint8_t kMaxBlocks = 16, kMaxOps = 128;
+inline constexpr int kPeriodUnitMs = 10;  ///< kStartBlock's period byte counts these
+inline constexpr uint16_t kRawMemoryVar = 0xFFFF;
+}  // namespace logging
+namespace commander {
+inline constexpr uint8_t kRpytChannel = 0;
+inline constexpr std::size_t kRpytSize = 14;  ///< roll, pitch, yaw float32, thrust u16
+inline constexpr double kMaxThrust = 60000;   ///< the firmware clamps above this
+}  // namespace commander
+namespace localization {
+inline constexpr uint8_t kGenericChannel = 1;
+inline constexpr uint8_t kEmergencyStop = 3, kEmergencyStopWatchdog = 4;  ///< no replies
+}  // namespace localization
+namespace supervisor {
+inline constexpr uint8_t kInfoChannel = 0, kCommandChannel = 1;
+inline constexpr uint8_t kGetStateBitfield = 0x0C;  ///< on kInfoChannel; 0x01..0x0B read single bits
+inline constexpr uint8_t kArmSystem = 0x01, kRecoverSystem = 0x02, kEmergencyStop = 0x03,
+                         kEmergencyStopWatchdog = 0x04;  ///< on kCommandChannel
+inline constexpr uint8_t kReplyBit = 0x80;
+/// State bitfield (supervisor.c updateLogData).
+inline constexpr uint16_t kCanBeArmed = 1 << 0, kIsArmed = 1 << 1, kAutoArm = 1 << 2, kCanFly = 1 << 3,
+                          kIsFlying = 1 << 4, kTumbled = 1 << 5, kLocked = 1 << 6, kCrashed = 1 << 7;
+}  // namespace supervisor
+/// After the first watchdog packet (supervisor or localization), the drone locks if the next one
+/// is later than this.
+inline constexpr int kEmergencyStopWatchdogMs = 1000;
+
 namespace errno_ {
 inline constexpr uint8_t kOk = 0, kNoEnt = 2, kTooBig = 7, kNoExec = 8, kNoMem = 12, kAccess = 13, kExist = 17,
                          kInval = 22;
@@ -32,7 +94,7 @@ struct Packet {
   uint8_t header() const {
     return static_cast<uint8_t>((port & 0x0F) << 4 | (link_bits ? 0x0C : 0) | (channel & 0x03));
   }
-  bool is_null() const { return port == port::kLink && channel == 3; }
+  bool is_null() const { return port == port::kLink && channel == link::kNull; }
   std::string bytes() const { return std::string(1, static_cast<char>(header())) + data; }
   friend bool operator==(const Packet&, const Packet&) = default;
 };

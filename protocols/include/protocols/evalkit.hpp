@@ -95,7 +95,7 @@ struct StatusReply {
   bool running = false;
   uint32_t log_id = 0;
   uint64_t records = 0, overruns = 0;
-  int odr_div = 2, samples = 340, first = 0, count = 0;
+  int odr_div = 2, samples = kRsMaxSamples, first = 0, count = 0;
   bool binary = false;
   std::string fault;  ///< empty when healthy, e.g. "no-echo:1"
 };
@@ -120,7 +120,7 @@ std::optional<Reply> parse_reply(std::string_view line);
 inline constexpr uint8_t kFrameMagic0 = 0xA5, kFrameMagic1 = 0x5A;
 inline constexpr uint8_t kFrameVersion = 1;
 inline constexpr uint8_t kFrameRecord = 1;  ///< payload: BinaryRecord
-inline constexpr std::size_t kMaxPayload = 24 + 4 * 340;
+inline constexpr std::size_t kMaxPayload = 24 + 4 * kRsMaxSamples;
 
 /// A record in binary mode: exact µs time (no float32 loss) and only the windowed samples.
 struct BinaryRecord {

@@ -130,6 +130,17 @@ class RedSwallowParser {
   RsParserStats stats_;
 };
 
+/// The speed of sound SonicLib assumes when it turns sample indices into ranges [m/s].
+inline constexpr double kRsSoundSpeedMps = 343.0;
+/// The most IQ samples one ICU-x0201 record holds.
+inline constexpr int kRsMaxSamples = 340;
+
+/// The range the last of `n_samples` samples stands for, as the kit labels its columns:
+/// n·c/(f_op/odr)/2 in mm (half the round trip at SonicLib's speed of sound).
+inline double rs_max_range_mm(int n_samples, double fop_hz, double odr_div) {
+  return n_samples * kRsSoundSpeedMps / (fop_hz / odr_div) / 2.0 * 1000.0;
+}
+
 /// Column labels for a sensor, as ch_log_init prints them: max_range·(k+1)/(N·10) cm.
 std::vector<double> rs_range_labels(double max_range_mm, int nb_samples, int first_skipped, int decimation);
 

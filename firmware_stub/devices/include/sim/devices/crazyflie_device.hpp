@@ -79,7 +79,11 @@ class Crazyflie {
     std::unique_ptr<boost::asio::steady_timer> timer;
   };
 
+  void link_port(const Packet& p);
+  void platform_port(const Packet& p);
   void param_port(const Packet& p);
+  void param_write(const Packet& p);
+  void param_set_by_name(const Packet& p);
   void log_port(const Packet& p);
   void supervisor_port(const Packet& p);
   /// `reuse`: the firmware answers by editing the received packet, so its header bits stay.

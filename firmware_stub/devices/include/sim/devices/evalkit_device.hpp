@@ -86,7 +86,7 @@ class EvalKitDevice {
   Rng garbage_rng_{99};
 
   // Configuration.
-  int odr_ = 2, samples_ = 340, first_ = 0, count_ = 0, tx_cycles_ = 40;
+  int odr_ = 2, samples_ = protocols::kRsMaxSamples, first_ = 0, count_ = 0, tx_cycles_ = 40;
   bool pretrig_ = false, binary_ = false;
   protocols::evalkit::Sequence seq_{{{0, 1, 0}, {1, 0, 0}}};
 

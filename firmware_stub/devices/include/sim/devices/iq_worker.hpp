@@ -18,7 +18,7 @@ struct IqJob {
   std::shared_ptr<const Motion> motion;  ///< immutable snapshot
   PulseConditions cond;
   Surface surface;
-  int tx = 0, rx = 0, odr = 2, samples = 340;
+  int tx = 0, rx = 0, odr = 2, samples = protocols::kRsMaxSamples;
   double t_trig = 0;
 };
 
