@@ -24,10 +24,10 @@
 #include <nlohmann/json.hpp>
 
 #include "point_analysis.hpp"
-#include "rig/devices/drone.hpp"
+#include "rig/devices/crtp_drone.hpp"
 #include "rig/devices/grbl_linear_stage.hpp"
-#include "rig/devices/mocap_source.hpp"
-#include "rig/devices/ultrasonic_kit.hpp"
+#include "rig/devices/natnet_mocap_source.hpp"
+#include "rig/devices/redswallow_kit.hpp"
 #include "rig/storage/store.hpp"
 #include "rig/sweep/sweep.hpp"
 #include "rig/timesync/clock_fit.hpp"

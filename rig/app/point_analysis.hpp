@@ -10,9 +10,9 @@
 
 #include "rig/analysis/estimator.hpp"
 #include "rig/analysis/scoring.hpp"
-#include "rig/devices/drone.hpp"
-#include "rig/devices/mocap_source.hpp"
-#include "rig/devices/ultrasonic_kit.hpp"
+#include "rig/devices/crtp_drone.hpp"
+#include "rig/devices/natnet_mocap_source.hpp"
+#include "rig/devices/redswallow_kit.hpp"
 #include "rig/sweep/sweep.hpp"
 #include "rig/timesync/clock_fit.hpp"
 

@@ -6,7 +6,7 @@
 #include <boost/asio/io_context.hpp>
 
 #include "io_harness.hpp"
-#include "rig/devices/ultrasonic_kit.hpp"
+#include "rig/devices/redswallow_kit.hpp"
 #include "sim_process.hpp"
 
 using namespace rig;

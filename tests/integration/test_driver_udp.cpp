@@ -7,8 +7,8 @@
 #include <boost/asio/io_context.hpp>
 
 #include "io_harness.hpp"
-#include "rig/devices/drone.hpp"
-#include "rig/devices/mocap_source.hpp"
+#include "rig/devices/crtp_drone.hpp"
+#include "rig/devices/natnet_mocap_source.hpp"
 #include "sim_process.hpp"
 
 using namespace rig;

@@ -1,30 +1,35 @@
 #include "rig/devices/grbl_linear_stage.hpp"
 
-#include <chrono>
-
 #include <cmath>
 #include <cstdio>
+
 #include "rig/core/time.hpp"
+#include "rig/transport/serial_stream.hpp"
 
 namespace rig::devices {
 namespace g = protocols::grbl;
-using namespace std::chrono;
 
 namespace {
-double now_s() {
-  return duration<double>(steady_clock::now().time_since_epoch()).count();
-}
 std::string num(double v) {
   return g::format_number(v, 3);
 }
 }  // namespace
 
 GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg)
-    : io_(io), cfg_(std::move(cfg)), link_(io), timeout_(io), poll_timer_(io), sync_timer_(io) {}
+    : GrblLinearStage(io, std::move(cfg), std::make_unique<transport::SerialStream>(io)) {}
+
+GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg,
+                                 std::unique_ptr<transport::ByteStream> link)
+    : io_(io),
+      cfg_(std::move(cfg)),
+      link_(std::move(link)),
+      requests_(io, [this](const Requests::Request& r) { return timed_out(r); }),
+      poll_timer_(io),
+      sync_timer_(io) {}
 
 GrblLinearStage::~GrblLinearStage() {
   *alive_ = false;
-  link_.close();
+  link_->close();
 }
 
 void GrblLinearStage::fault(std::string reason) {
@@ -33,32 +38,47 @@ void GrblLinearStage::fault(std::string reason) {
 
 void GrblLinearStage::connect(Done done) {
   synced_ = false;  // until Grbl's banner, the stream may start in the middle of a line
-  if (auto s = link_.open(cfg_.path, cfg_.baud); !s) {
+  if (auto s = link_->open(cfg_.path, cfg_.baud); !s) {
     fault(s.error().message);
     return done(s.error());
   }
-  link_.start([this](std::string_view b) { on_data(b); },
-              [this](const Error& e) {
-                fault(e.message);
-                lifecycle_ = Lifecycle::kUnconfigured;
-                fail_all(e);
-              });
-  // Synchronise on the banner that answers our own soft reset.
-  on_banner_ = [this, done = std::move(done)](Status s) {
-    if (!s) return done(s);
-    lifecycle_ = Lifecycle::kInactive;
-    health_ = {};
-    poll();
-    done(ok_status());
-  };
+  link_->start([this](std::string_view b) { on_data(b); },
+               [this](const Error& e) {
+                 fault(e.message);
+                 lifecycle_ = Lifecycle::kUnconfigured;
+                 sync_timer_.cancel();
+                 if (on_banner_) banner_done(e);  // a connect or reset waiting for the banner
+                 requests_.fail_all(e);
+               });
   rx_.clear();
-  link_.write(std::string(1, static_cast<char>(g::rt::kReset)));
+  // Synchronise on the banner that answers our own soft reset.
+  soft_reset(
+      [this, done = std::move(done)](Status s) {
+        if (!s) return done(s);
+        lifecycle_ = Lifecycle::kInactive;
+        health_ = {};
+        poll();
+        done(ok_status());
+      },
+      "no Grbl banner within 3 s of a soft reset on " + cfg_.path);
+}
+
+void GrblLinearStage::soft_reset(Done on_banner, std::string timeout_reason) {
+  on_banner_ = std::move(on_banner);
+  requests_.hold();  // nothing goes out until the banner
+  link_->write(std::string(1, static_cast<char>(g::rt::kReset)));
   sync_timer_.expires_after(rig::seconds(3.0));
-  sync_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+  sync_timer_.async_wait([this, alive = alive_, why = std::move(timeout_reason)](boost::system::error_code ec) {
     if (ec || !*alive || !on_banner_) return;
-    fault("no Grbl banner within 3 s of a soft reset on " + cfg_.path);
-    std::exchange(on_banner_, nullptr)(Error{Errc::kTimeout, health_.reason});
+    fault(why);
+    banner_done(Error{Errc::kTimeout, health_.reason});
   });
+}
+
+void GrblLinearStage::banner_done(Status s) {
+  Done d = std::exchange(on_banner_, nullptr);
+  requests_.release();
+  d(std::move(s));
 }
 
 void GrblLinearStage::on_data(std::string_view b) {
@@ -75,17 +95,22 @@ void GrblLinearStage::on_data(std::string_view b) {
 
 void GrblLinearStage::on_line(std::string_view line) {
   const auto r = g::classify(line);
-  if (std::holds_alternative<g::Ok>(r)) return complete_head(ok_status());
+  if (std::holds_alternative<g::Ok>(r)) {
+    requests_.complete(ok_status());  // no request in flight: the ok after a reset for a line we dropped
+    return;
+  }
   if (auto* e = std::get_if<g::Error>(&r)) {
-    const std::string head = queue_.empty() ? "" : queue_.front().line;
-    return complete_head(Error{Errc::kRejected, "stand: '" + head + "': error:" + std::to_string(e->code) + " (" +
-                                                    g::error_text(e->code) + ")"});
+    if (const auto* head = requests_.in_flight()) {
+      requests_.complete(Error{Errc::kRejected, "stand: '" + head->label + "': error:" + std::to_string(e->code) +
+                                                    " (" + g::error_text(e->code) + ")"});
+    }
+    return;
   }
   if (auto* a = std::get_if<g::Alarm>(&r)) {
     fault("ALARM:" + std::to_string(a->code) + " (" + g::alarm_text(a->code) + ")");
     state_.state = "Alarm";
     lifecycle_ = Lifecycle::kInactive;
-    return fail_all(Error{Errc::kRejected, health_.reason});
+    return requests_.fail_all(Error{Errc::kRejected, health_.reason});
   }
   if (auto* s = std::get_if<g::Status>(&r)) {
     state_.state = s->state;
@@ -94,27 +119,26 @@ void GrblLinearStage::on_line(std::string_view line) {
     state_.z_mm = s->pos[2];
     state_.feed_mm_min = s->feed;
     state_.pins = s->pins;
-    state_.stamp_s = now_s();
+    state_.stamp_s = steady_now_s();
     return;
   }
   if (std::holds_alternative<g::Banner>(r)) {
     synced_ = true;
     if (on_banner_) {
       sync_timer_.cancel();
-      in_flight_ = false;
-      queue_.clear();
-      std::exchange(on_banner_, nullptr)(ok_status());
-      return;
+      // Grbl discarded whatever was sent before the reset; nothing was sent since (held).
+      requests_.fail_all(Error{Errc::kCancelled, "stand: soft reset"});
+      return banner_done(ok_status());
     }
     // Nobody asked for a reset: the controller rebooted (power, USB re-enumeration, watchdog).
     lifecycle_ = Lifecycle::kInactive;
     fault("controller reset unexpectedly (banner received)");
-    return fail_all(Error{Errc::kDisconnected, health_.reason});
+    return requests_.fail_all(Error{Errc::kDisconnected, health_.reason});
   }
   if (auto* u = std::get_if<g::Unknown>(&r)) {
     if (!synced_) return;  // the tail of a line sent before we opened the port
     ++garbled_;
-    last_garbled_s_ = now_s();
+    last_garbled_s_ = steady_now_s();
     last_garbled_.clear();
     for (char ch : u->text.substr(0, 24)) last_garbled_ += std::isprint(static_cast<unsigned char>(ch)) ? ch : '?';
     return;
@@ -123,7 +147,7 @@ void GrblLinearStage::on_line(std::string_view line) {
 }
 
 Health GrblLinearStage::health() const {
-  if (health_.level == HealthLevel::kOk && now_s() - last_garbled_s_ < 5) {
+  if (health_.level == HealthLevel::kOk && steady_now_s() - last_garbled_s_ < 5) {
     return {HealthLevel::kDegraded, "stand: garbled line from the controller: '" + last_garbled_ + "' (" +
                                         std::to_string(garbled_) + " so far)"};
   }
@@ -131,48 +155,25 @@ Health GrblLinearStage::health() const {
 }
 
 void GrblLinearStage::command(std::string line, Done done, double timeout_s) {
-  if (!link_.is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
+  if (!link_->is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
   if (line.size() >= g::kLineBuffer)
     return done(Error{Errc::kInvalidArgument, "stand: line longer than 79 characters"});
-  queue_.push_back({std::move(line), std::move(done), timeout_s > 0 ? timeout_s : cfg_.command_timeout_s});
-  send_next();
+  Requests::Request r;
+  r.label = line;
+  r.send = [this, l = std::move(line)] { link_->write(l + "\n"); };
+  r.timeout_s = timeout_s > 0 ? timeout_s : cfg_.command_timeout_s;
+  r.done = std::move(done);
+  requests_.push(std::move(r));
 }
 
-void GrblLinearStage::send_next() {
-  if (in_flight_ || queue_.empty() || on_banner_) return;
-  in_flight_ = true;
-  const Pending& p = queue_.front();
-  link_.write(p.line + "\n");
-  timeout_.expires_after(rig::seconds(p.timeout_s));
-  timeout_.async_wait([this, alive = alive_](boost::system::error_code ec) {
-    if (ec || !*alive || !in_flight_) return;
-    health_ = {HealthLevel::kDegraded,
-               "stand: no reply to '" + queue_.front().line + "' within " + num(queue_.front().timeout_s) + " s"};
-    complete_head(Error{Errc::kTimeout, health_.reason});
-  });
-}
-
-void GrblLinearStage::complete_head(Status s) {
-  if (!in_flight_ || queue_.empty()) return;  // e.g. the ok after a reset for a line we dropped
-  timeout_.cancel();
-  in_flight_ = false;
-  Done d = std::move(queue_.front().done);
-  queue_.pop_front();
-  d(std::move(s));
-  send_next();
-}
-
-void GrblLinearStage::fail_all(const Error& e) {
-  timeout_.cancel();
-  in_flight_ = false;
-  auto q = std::move(queue_);
-  queue_.clear();
-  for (auto& p : q) p.done(e);
+Error GrblLinearStage::timed_out(const Requests::Request& r) {
+  health_ = {HealthLevel::kDegraded, "stand: no reply to '" + r.label + "' within " + num(r.timeout_s) + " s"};
+  return Error{Errc::kTimeout, health_.reason};
 }
 
 void GrblLinearStage::poll() {
-  if (!link_.is_open()) return;
-  link_.write("?");
+  if (!link_->is_open()) return;
+  link_->write("?");
   poll_timer_.expires_after(rig::seconds(cfg_.poll_period_s));
   poll_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
     if (!ec && *alive) poll();
@@ -232,32 +233,27 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
 }
 
 void GrblLinearStage::feed_hold() {
-  link_.write(std::string(1, static_cast<char>(g::rt::kFeedHold)));
-  fail_all(Error{Errc::kCancelled, "stand: feed hold"});
+  link_->write(std::string(1, static_cast<char>(g::rt::kFeedHold)));
+  requests_.fail_all(Error{Errc::kCancelled, "stand: feed hold"});
 }
 
 void GrblLinearStage::reset(Done done) {
-  if (!link_.is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
-  fail_all(Error{Errc::kCancelled, "stand: soft reset"});
-  on_banner_ = [this, done = std::move(done)](Status s) {
-    lifecycle_ = Lifecycle::kInactive;
-    done(std::move(s));
-  };
-  link_.write(std::string(1, static_cast<char>(g::rt::kReset)));
-  sync_timer_.expires_after(rig::seconds(3.0));
-  sync_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
-    if (ec || !*alive || !on_banner_) return;
-    fault("no banner within 3 s of a soft reset");
-    std::exchange(on_banner_, nullptr)(Error{Errc::kTimeout, health_.reason});
-  });
+  if (!link_->is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
+  requests_.fail_all(Error{Errc::kCancelled, "stand: soft reset"});
+  soft_reset(
+      [this, done = std::move(done)](Status s) {
+        lifecycle_ = Lifecycle::kInactive;
+        done(std::move(s));
+      },
+      "no banner within 3 s of a soft reset");
 }
 
 void GrblLinearStage::close() {
   poll_timer_.cancel();
-  timeout_.cancel();
   sync_timer_.cancel();
-  fail_all(Error{Errc::kCancelled, "stand: closed"});
-  link_.close();
+  if (on_banner_) banner_done(Error{Errc::kCancelled, "stand: closed"});
+  requests_.fail_all(Error{Errc::kCancelled, "stand: closed"});
+  link_->close();
   lifecycle_ = Lifecycle::kUnconfigured;
 }
 

@@ -1,4 +1,4 @@
-#include "rig/devices/mocap_source.hpp"
+#include "rig/devices/natnet_mocap_source.hpp"
 
 #include <memory>
 

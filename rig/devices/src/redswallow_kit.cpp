@@ -1,74 +1,83 @@
-#include "rig/devices/ultrasonic_kit.hpp"
-
-#include <chrono>
+#include "rig/devices/redswallow_kit.hpp"
 
 #include <cmath>
+#include <cstdio>
+
+#include "rig/core/await.hpp"
 #include "rig/core/time.hpp"
+#include "rig/transport/serial_stream.hpp"
 
 namespace rig::devices {
 namespace ek = protocols::evalkit;
-using namespace std::chrono;
-
-namespace {
-constexpr double kCommandTimeoutS = 2.0;
-double now_s() {
-  return duration<double>(steady_clock::now().time_since_epoch()).count();
-}
-}  // namespace
+using boost::asio::awaitable;
 
 RedSwallowKit::RedSwallowKit(boost::asio::io_context& io, std::string path, unsigned baud)
-    : io_(io), path_(std::move(path)), baud_(baud), link_(io), timeout_(io) {}
+    : RedSwallowKit(io, std::make_unique<transport::SerialStream>(io), std::move(path), baud) {}
+
+RedSwallowKit::RedSwallowKit(boost::asio::io_context& io, std::unique_ptr<transport::ByteStream> link, std::string path,
+                             unsigned baud, double command_timeout_s)
+    : io_(io),
+      path_(std::move(path)),
+      baud_(baud),
+      link_(std::move(link)),
+      command_timeout_s_(command_timeout_s),
+      requests_(io, [this](const Requests::Request& r) { return timed_out(r); }) {}
 
 RedSwallowKit::~RedSwallowKit() {
   *alive_ = false;
-  link_.close();
+  link_->close();
 }
 
 void RedSwallowKit::connect(Done done) {
-  if (auto s = link_.open(path_, baud_); !s) {
+  if (auto s = link_->open(path_, baud_); !s) {
     health_ = {HealthLevel::kFaulted, "evalkit: " + s.error().message};
     return done(s.error());
   }
-  link_.start([this](std::string_view b) { on_data(b); },
-              [this](const Error& e) {
-                health_ = {HealthLevel::kFaulted, "evalkit: " + e.message};
-                lifecycle_ = Lifecycle::kUnconfigured;
-                fail_all(e);
-              });
-  request("!stop", [this, done = std::move(done)](Result<ek::Reply> r) {
-    if (!r) return done(r.error());
-    request("!hello", [this, done](Result<ek::Reply> h) {
-      if (!h) return done(h.error());
-      const auto* hello = std::get_if<ek::HelloReply>(&*h);
-      if (!hello) return done(Error{Errc::kPermanent, "evalkit: unexpected reply to !hello"});
-      hello_ = *hello;
-      lifecycle_ = Lifecycle::kInactive;
-      health_ = {};
-      done(ok_status());
-    });
-  });
+  link_->start([this](std::string_view b) { on_data(b); },
+               [this](const Error& e) {
+                 health_ = {HealthLevel::kFaulted, "evalkit: " + e.message};
+                 lifecycle_ = Lifecycle::kUnconfigured;
+                 requests_.fail_all(e);
+               });
+  run_sequence(io_, connect_sequence(alive_), std::move(done), "evalkit: connect");
+}
+
+// Each step returns at the first error without touching the driver: close() and destruction
+// fail every pending request, so a dead driver is never dereferenced.
+awaitable<Status> RedSwallowKit::connect_sequence(std::shared_ptr<bool> alive) {
+  if (!*alive) co_return Error{Errc::kCancelled, "evalkit: closed"};
+  // Named, not temporaries: GCC 12 destroys temporaries in a co_await expression twice.
+  const std::string stop = "!stop", hello_line = "!hello";
+  if (const auto stopped = co_await ask(stop); !stopped) co_return stopped.error();  // a stream left running
+  const auto h = co_await ask(hello_line);
+  if (!h) co_return h.error();
+  const auto* hello = std::get_if<ek::HelloReply>(&*h);
+  if (!hello) co_return Error{Errc::kPermanent, "evalkit: unexpected reply to !hello"};
+  hello_ = *hello;
+  lifecycle_ = Lifecycle::kInactive;
+  health_ = {};
+  co_return ok_status();
+}
+
+awaitable<Result<ek::Reply>> RedSwallowKit::ask(const std::string& line) {
+  return await_result<ek::Reply>([this, line](Requests::Done done) { request(line, std::move(done)); });
 }
 
 void RedSwallowKit::request(std::string line, std::function<void(Result<ek::Reply>)> done) {
-  if (!link_.is_open()) return done(Error{Errc::kDisconnected, "evalkit: not connected"});
-  queue_.push_back({std::move(line), std::move(done)});
-  send_next();
+  if (!link_->is_open()) return done(Error{Errc::kDisconnected, "evalkit: not connected"});
+  Requests::Request r;
+  r.label = line;
+  r.send = [this, l = std::move(line)] { link_->write(l + "\n"); };
+  r.timeout_s = command_timeout_s_;
+  r.done = std::move(done);
+  requests_.push(std::move(r));
 }
 
-void RedSwallowKit::send_next() {
-  if (in_flight_ || queue_.empty()) return;
-  in_flight_ = true;
-  link_.write(queue_.front().line + "\n");
-  timeout_.expires_after(rig::seconds(kCommandTimeoutS));
-  timeout_.async_wait([this, alive = alive_](boost::system::error_code ec) {
-    if (ec || !*alive || !in_flight_) return;
-    health_ = {HealthLevel::kDegraded, "evalkit: no reply to '" + queue_.front().line + "' within 2 s"};
-    in_flight_ = false;
-    auto p = std::move(queue_.front());
-    queue_.pop_front();
-    p.done(Error{Errc::kTimeout, health_.reason});
-    send_next();
-  });
+Error RedSwallowKit::timed_out(const Requests::Request& r) {
+  char within[32];
+  std::snprintf(within, sizeof within, "%g", r.timeout_s);
+  health_ = {HealthLevel::kDegraded, "evalkit: no reply to '" + r.label + "' within " + within + " s"};
+  return Error{Errc::kTimeout, health_.reason};
 }
 
 void RedSwallowKit::on_data(std::string_view b) {
@@ -81,12 +90,12 @@ void RedSwallowKit::on_data(std::string_view b) {
       k.record = ek::to_rs_record(f->record);
       k.first_sample = f->record.first;
       k.time_us = f->record.time_us;
-      k.host_time_s = now_s();
+      k.host_time_s = steady_now_s();
       ++stats_.records;
       if (sink_) sink_(k);
     } else {
       ++stats_.bad_frames;
-      last_bad_s_ = now_s();
+      last_bad_s_ = steady_now_s();
     }
   }
 }
@@ -98,20 +107,16 @@ void RedSwallowKit::on_text(const std::string& line) {
       if (on_done_) on_done_(std::get<ek::DoneReply>(*r).records);
       return;
     }
-    if (!in_flight_ || queue_.empty()) return;  // a reply nobody waits for (e.g. after a timeout)
-    timeout_.cancel();
-    in_flight_ = false;
-    auto p = std::move(queue_.front());
-    queue_.pop_front();
+    const auto* head = requests_.in_flight();
+    if (!head) return;  // a reply nobody waits for (e.g. after a timeout)
     if (!r) {
-      p.done(Error{Errc::kTransient, "evalkit: unparsable reply '" + line + "'"});
+      requests_.complete(Error{Errc::kTransient, "evalkit: unparsable reply '" + line + "'"});
     } else if (auto* e = std::get_if<ek::ErrReply>(&*r)) {
-      p.done(Error{Errc::kRejected,
-                   "evalkit: '" + p.line + "': err " + std::to_string(static_cast<int>(e->code)) + " " + e->text});
+      requests_.complete(Error{Errc::kRejected, "evalkit: '" + head->label + "': err " +
+                                                    std::to_string(static_cast<int>(e->code)) + " " + e->text});
     } else {
-      p.done(*r);
+      requests_.complete(std::move(*r));
     }
-    send_next();
     return;
   }
   // Red Swallow header lines and chlog records (text mode).
@@ -124,12 +129,12 @@ void RedSwallowKit::on_text(const std::string& line) {
       const auto* si = parser_.header().sensor(k.record.rx_id);
       k.first_sample = si ? si->first_skipped : 0;
       k.time_us = static_cast<uint64_t>(std::llround(k.record.time_s * 1e6));
-      k.host_time_s = now_s();
+      k.host_time_s = steady_now_s();
       ++stats_.records;
       if (sink_) sink_(k);
     } else if (std::holds_alternative<protocols::RsError>(*e)) {
       ++stats_.bad_lines;
-      last_bad_s_ = now_s();
+      last_bad_s_ = steady_now_s();
     }
   }
 }
@@ -142,18 +147,19 @@ void RedSwallowKit::configure(const KitSettings& s, Done done) {
   c.first = s.first;
   c.count = s.count;
   ek::Sequence q{s.sequence};
-  auto chain = std::make_shared<std::vector<std::string>>(std::vector<std::string>{
-      ek::format_command(ek::Mode{s.binary}), ek::format_command(c), ek::format_command(q), "!timing"});
-  auto step = std::make_shared<std::function<void(std::size_t)>>();
-  *step = [this, chain, step, done = std::move(done)](std::size_t i) {
-    if (i == chain->size()) return done(ok_status());
-    request((*chain)[i], [this, i, step, done](Result<ek::Reply> r) {
-      if (!r) return done(r.error());
-      if (auto* t = std::get_if<ek::TimingReply>(&*r)) timing_ = *t;
-      (*step)(i + 1);
-    });
-  };
-  (*step)(0);
+  std::vector<std::string> lines{ek::format_command(ek::Mode{s.binary}), ek::format_command(c), ek::format_command(q),
+                                 "!timing"};
+  run_sequence(io_, configure_sequence(alive_, std::move(lines)), std::move(done), "evalkit: configure");
+}
+
+awaitable<Status> RedSwallowKit::configure_sequence(std::shared_ptr<bool> alive, std::vector<std::string> lines) {
+  if (!*alive) co_return Error{Errc::kCancelled, "evalkit: closed"};
+  for (const auto& line : lines) {
+    const auto r = co_await ask(line);
+    if (!r) co_return r.error();
+    if (const auto* t = std::get_if<ek::TimingReply>(&*r)) timing_ = *t;
+  }
+  co_return ok_status();
 }
 
 void RedSwallowKit::start(std::optional<uint32_t> count, std::optional<uint32_t> period_us, Sink sink, Done started) {
@@ -167,27 +173,19 @@ void RedSwallowKit::start(std::optional<uint32_t> count, std::optional<uint32_t>
 
 void RedSwallowKit::stop(Done done) {
   request("!stop", [this, done = std::move(done)](Result<ek::Reply> r) {
-    lifecycle_ = Lifecycle::kInactive;
+    if (link_->is_open()) lifecycle_ = Lifecycle::kInactive;  // a lost port stays Unconfigured
     done(r ? ok_status() : Status(r.error()));
   });
 }
 
-void RedSwallowKit::fail_all(const Error& e) {
-  timeout_.cancel();
-  in_flight_ = false;
-  auto q = std::move(queue_);
-  queue_.clear();
-  for (auto& p : q) p.done(e);
-}
-
 void RedSwallowKit::close() {
-  fail_all(Error{Errc::kCancelled, "evalkit: closed"});
-  link_.close();
+  requests_.fail_all(Error{Errc::kCancelled, "evalkit: closed"});
+  link_->close();
   lifecycle_ = Lifecycle::kUnconfigured;
 }
 
 Health RedSwallowKit::health() const {
-  if (health_.level == HealthLevel::kOk && now_s() - last_bad_s_ < 5) {
+  if (health_.level == HealthLevel::kOk && steady_now_s() - last_bad_s_ < 5) {
     return {HealthLevel::kDegraded, "evalkit: corrupt records (bad CRC or garbled lines): " +
                                         std::to_string(stats_.bad_frames + stats_.bad_lines) + " so far"};
   }

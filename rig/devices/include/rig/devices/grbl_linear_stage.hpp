@@ -1,22 +1,51 @@
 #pragma once
-// LinearStage over Grbl 1.1 (protocols/grbl.hpp, protocols/docs/grbl-notes.md): send-and-wait,
-// one line in flight, real-time bytes written at once, status polled at 5 Hz while connected.
-// Connect flushes, sends a soft reset and synchronises on the banner (never trusts an open-time
-// banner). A move is "G90 G1 …" followed by a "G4 P0.01" barrier whose ok means the motion has
-// ended. Alarms fault the device and fail everything pending; a reset banner nobody asked for is
-// a controller reset (Disconnected for what was pending). Every request has a timeout.
+// The linear stand's driver: Grbl 1.1 (protocols/grbl.hpp, protocols/docs/grbl-notes.md) over a
+// byte stream (a serial port by default; tests script one). X runs along the rail, Z (optional)
+// sets the height. Positions are machine millimetres as the controller reports them (the bench
+// file maps them onto the rail), feeds mm/min, times seconds.
+//
+// Send-and-wait, one line in flight (request_queue.hpp), each with a timeout; real-time bytes
+// (feed hold, reset, the 5 Hz status poll) go out at once. connect() sends a soft reset and
+// synchronises on the banner (never trusts an open-time banner). A move is "G90 G1 …" followed by
+// a "G4 P0.01" barrier whose ok means the motion has ended.
+//
+// Every operation completes exactly once, on the I/O thread, with a Status: InvalidArgument
+// (refused before anything was sent, e.g. beyond the soft limits, or not homed), Rejected (error:N
+// with Grbl's reason, or an alarm), Timeout, Disconnected (port gone, or the controller reset by
+// itself), Cancelled (feed hold, reset, close). Alarms fault the device and fail everything
+// pending. Lifecycle: connect() → Inactive (state readable); home()/unlock() → Active (motion
+// allowed). Threading: I/O thread only; no call blocks.
 
-#include <deque>
+#include <functional>
 #include <memory>
+#include <optional>
+#include <string>
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 
 #include "protocols/grbl.hpp"
-#include "rig/devices/linear_stage.hpp"
-#include "rig/transport/serial_stream.hpp"
+#include "rig/core/health.hpp"
+#include "rig/core/result.hpp"
+#include "rig/devices/request_queue.hpp"
+#include "rig/transport/byte_stream.hpp"
 
 namespace rig::devices {
+
+struct StageState {
+  std::string state;  ///< Idle, Run, Hold, Jog, Alarm, Home, Check, Door, Sleep, or "" before the first report
+  int substate = -1;
+  double x_mm = 0, z_mm = 0;
+  double feed_mm_min = 0;
+  std::string pins;    ///< limit switches seen closed
+  double stamp_s = 0;  ///< host time of the report (rig::steady_now_s)
+};
+
+struct StageLimits {
+  double x_min_mm = -800, x_max_mm = 0;
+  double z_min_mm = -400, z_max_mm = 0;
+  double max_feed_mm_min = 90000;
+};
 
 struct GrblConfig {
   std::string path;
@@ -28,54 +57,58 @@ struct GrblConfig {
   double poll_period_s = 0.2;
 };
 
-class GrblLinearStage final : public LinearStage {
+class GrblLinearStage {
  public:
-  GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg);
-  ~GrblLinearStage() override;
+  using Done = std::function<void(Status)>;
 
-  void connect(Done done) override;
-  void home(Done done) override;
-  void unlock(Done done) override;
-  void move_to(double x_mm, std::optional<double> z_mm, double feed_mm_min, Done done) override;
-  void feed_hold() override;
-  void reset(Done done) override;
-  void close() override;
+  /// Over a serial port at cfg.path.
+  GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg);
+  /// Over any byte stream (opened at cfg.path, cfg.baud on connect).
+  GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg, std::unique_ptr<transport::ByteStream> link);
+  ~GrblLinearStage();
+
+  void connect(Done done);
+  void home(Done done);
+  void unlock(Done done);
+  /// Moves to (x, z) at `feed`; completes when the motion has ended (not when it was planned).
+  void move_to(double x_mm, std::optional<double> z_mm, double feed_mm_min, Done done);
+  /// Feed hold now (real-time byte): motion decelerates and stops; pending moves fail Cancelled.
+  void feed_hold();
+  /// Soft reset: stops at once (the controller may report ALARM:3); pending operations fail.
+  void reset(Done done);
+  void close();
   /// A raw line (technician console, tests): its ok or error:N.
   void command(std::string line, Done done, double timeout_s = 0);
 
-  StageState state() const override { return state_; }
-  Lifecycle lifecycle() const override { return lifecycle_; }
+  StageState state() const { return state_; }
+  Lifecycle lifecycle() const { return lifecycle_; }
   /// Degraded for 5 s after a garbled line (a corrupted reply may have been an "ok"), with the
   /// line; faults and timeouts as they happened.
-  Health health() const override;
+  Health health() const;
   uint64_t garbled_lines() const { return garbled_; }
   /// A command timed out, an alarm or a reset happened: replies may be lost or misread, so
   /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
   bool needs_resync() const { return health_.level != HealthLevel::kOk; }
-  const StageLimits& limits() const override { return cfg_.limits; }
-  bool supports_z() const override { return cfg_.has_z; }
+  const StageLimits& limits() const { return cfg_.limits; }
+  bool supports_z() const { return cfg_.has_z; }
 
  private:
-  struct Pending {
-    std::string line;
-    Done done;
-    double timeout_s;
-  };
+  using Requests = RequestQueue<rig::Done>;
   void on_data(std::string_view b);
   void on_line(std::string_view line);
-  void send_next();
-  void complete_head(Status s);
-  void fail_all(const Error& e);
+  Error timed_out(const Requests::Request& r);
+  /// Sends a soft reset; `on_banner` gets Grbl's banner, or a Timeout after 3 s.
+  void soft_reset(Done on_banner, std::string timeout_reason);
+  void banner_done(Status s);
   void poll();
   void fault(std::string reason);
 
   boost::asio::io_context& io_;
   GrblConfig cfg_;
-  transport::SerialStream link_;
-  boost::asio::steady_timer timeout_, poll_timer_, sync_timer_;
+  std::unique_ptr<transport::ByteStream> link_;
+  Requests requests_;
+  boost::asio::steady_timer poll_timer_, sync_timer_;
   std::string rx_;
-  std::deque<Pending> queue_;
-  bool in_flight_ = false;
   Done on_banner_;  // a reset we asked for
   StageState state_;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;

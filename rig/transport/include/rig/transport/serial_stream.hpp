@@ -2,8 +2,8 @@
 // A serial link on the io_context: boost::asio::serial_port for real USB/UART ports and
 // pseudo-terminals alike (libserialport cannot open ptys; architecture.md §2). Raw 8N1 at the
 // given baud, input flushed on open (stale bytes from before we came are not ours).
-// Threading: I/O thread only. Errors: open() returns them; read/write failures go to on_error
-// once, and the stream closes itself (Disconnected).
+// The ByteStream contract (byte_stream.hpp): I/O thread only; open() returns its errors;
+// read/write failures go to on_error once, and the stream closes itself (Disconnected).
 
 #include <cstdint>
 #include <deque>
@@ -15,22 +15,20 @@
 #include <boost/asio/serial_port.hpp>
 
 #include "rig/core/result.hpp"
+#include "rig/transport/byte_stream.hpp"
 
 namespace rig::transport {
 
-class SerialStream {
+class SerialStream final : public ByteStream {
  public:
-  using OnData = std::function<void(std::string_view)>;
-  using OnError = std::function<void(const Error&)>;
-
   explicit SerialStream(boost::asio::io_context& io) : io_(io) {}
-  ~SerialStream();
+  ~SerialStream() override;
 
-  Status open(const std::string& path, unsigned baud);
-  void start(OnData on_data, OnError on_error);
-  void write(std::string bytes);
-  void close();
-  bool is_open() const { return port_ && port_->is_open(); }
+  Status open(const std::string& path, unsigned baud) override;
+  void start(OnData on_data, OnError on_error) override;
+  void write(std::string bytes) override;
+  void close() override;
+  bool is_open() const override { return port_ && port_->is_open(); }
   const std::string& path() const { return path_; }
 
  private:

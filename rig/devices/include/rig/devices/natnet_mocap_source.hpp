@@ -1,11 +1,13 @@
 #pragma once
-// Role interface of motion capture, and its NatNet driver (protocols/natnet.hpp). The driver
-// connects over UDP (unicast), learns the stream version from the server info, maps rigid-body
-// ids to names from the model definitions, keeps the subscription alive, and delivers one sample
-// per frame for the configured body, converted from Motive's Y-up frame to the rig frame (x along
-// the rail, y across, z up). Samples carry the server's mid-exposure time (its clock) and the
-// host arrival time, for the time-sync fit. Health degrades when frames stop or tracking drops.
-// Threading: I/O thread only.
+// The motion-capture driver: NatNet (protocols/natnet.hpp) over UDP, unicast. It learns the
+// stream version from the server info, maps rigid-body ids to names from the model definitions,
+// keeps the subscription alive (keep-alive each second), and delivers one sample per frame for
+// the configured body, converted from Motive's Y-up frame to the rig frame (x along the rail,
+// y across, z up; metres). Samples carry the server's mid-exposure time (its clock, seconds) and
+// the host arrival time (rig::steady_now_s), for the time-sync fit.
+// connect() completes once: ok, Timeout (no server info within 2 s), Permanent (no such rigid
+// body; the error lists the server's). Health degrades when frames stop for 0.5 s; malformed and
+// untracked frames are counted, never fatal. Threading: I/O thread only; no call blocks.
 
 #include <array>
 #include <functional>

@@ -1,18 +1,23 @@
 #pragma once
-// Role interface of the ultrasonic eval kit, and its driver for batrig's kit protocol v1
-// (protocols/docs/evalkit.md) over a serial link. Records arrive through a sink with the kit's
-// timestamp (in the record) and the host's arrival time; text (Red Swallow) and binary modes are
-// both decoded, and garbled lines or frames are counted, never fatal. Send-and-wait for commands,
-// each with a timeout; "#rig err" replies come back as Rejected with the kit's reason.
-// Threading: I/O thread only.
+// The ultrasonic eval kit's driver: batrig's kit protocol v1 (protocols/docs/evalkit.md,
+// protocols/evalkit.hpp) over a byte stream (a serial port by default; tests script one).
+// Records arrive through a sink with the kit's timestamp (µs, in the record) and the host's
+// arrival time (rig::steady_now_s); text (Red Swallow) and binary modes are both decoded, and
+// garbled lines or frames are counted, never fatal.
+//
+// Send-and-wait for commands, one in flight (request_queue.hpp), each with a timeout (2 s by
+// default). Every operation completes exactly once, on the I/O thread, with a Status: Rejected
+// ("#rig err N": the kit's code and reason), Timeout, Transient (an unparsable reply), Permanent
+// (an unexpected reply), Disconnected (port gone or not open), Cancelled (close()).
+// Threading: I/O thread only; no call blocks.
 
-#include <deque>
 #include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include <boost/asio/awaitable.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 
@@ -20,7 +25,8 @@
 #include "protocols/redswallow.hpp"
 #include "rig/core/health.hpp"
 #include "rig/core/result.hpp"
-#include "rig/transport/serial_stream.hpp"
+#include "rig/devices/request_queue.hpp"
+#include "rig/transport/byte_stream.hpp"
 
 namespace rig::devices {
 
@@ -32,7 +38,7 @@ struct KitRecord {
 };
 
 struct KitSettings {
-  int odr_div = 2, samples = 340, first = 0, count = 0;
+  int odr_div = 2, samples = protocols::kRsMaxSamples, first = 0, count = 0;
   bool binary = true;
   std::vector<protocols::evalkit::Slot> sequence{{0, 1, 0}, {1, 0, 0}};
 };
@@ -46,7 +52,11 @@ class RedSwallowKit {
   using Done = std::function<void(Status)>;
   using Sink = std::function<void(const KitRecord&)>;
 
+  /// Over the serial port at `path`.
   RedSwallowKit(boost::asio::io_context& io, std::string path, unsigned baud = 921600);
+  /// Over any byte stream (opened at path, baud on connect).
+  RedSwallowKit(boost::asio::io_context& io, std::unique_ptr<transport::ByteStream> link, std::string path,
+                unsigned baud = 921600, double command_timeout_s = 2.0);
   ~RedSwallowKit();
 
   /// Opens the port, stops any stream, identifies the kit (sensors and their f_op).
@@ -72,25 +82,23 @@ class RedSwallowKit {
   bool needs_resync() const { return health_.level != HealthLevel::kOk; }
 
  private:
-  struct Pending {
-    std::string line;
-    std::function<void(Result<protocols::evalkit::Reply>)> done;
-  };
-  void request(std::string line, std::function<void(Result<protocols::evalkit::Reply>)> done);
-  void send_next();
+  using Requests = RequestQueue<protocols::evalkit::Reply>;
+  void request(std::string line, Requests::Done done);
+  boost::asio::awaitable<Result<protocols::evalkit::Reply>> ask(const std::string& line);
+  boost::asio::awaitable<Status> connect_sequence(std::shared_ptr<bool> alive);
+  boost::asio::awaitable<Status> configure_sequence(std::shared_ptr<bool> alive, std::vector<std::string> lines);
+  Error timed_out(const Requests::Request& r);
   void on_data(std::string_view b);
   void on_text(const std::string& line);
-  void fail_all(const Error& e);
 
   boost::asio::io_context& io_;
   std::string path_;
   unsigned baud_;
-  transport::SerialStream link_;
-  boost::asio::steady_timer timeout_;
+  std::unique_ptr<transport::ByteStream> link_;
+  double command_timeout_s_;
+  Requests requests_;
   protocols::evalkit::KitStreamDecoder decoder_;
   protocols::RedSwallowParser parser_;
-  std::deque<Pending> queue_;
-  bool in_flight_ = false;
   Sink sink_;
   std::function<void(uint64_t)> on_done_;
   protocols::evalkit::HelloReply hello_;
