@@ -34,6 +34,9 @@ rig_add_test(test_storage SOURCES unit/test_storage.cpp LIBS rig::storage)
 rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
 rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::daemon)
+# The stand and kit drivers against scripted transcripts: no rig-sim.
+rig_add_test(test_driver_transcripts SOURCES unit/test_driver_transcripts.cpp support/scripted_stream.cpp
+             LIBS rig::devices)
 
 # Integration: rig-sim as a process, devices over their real transports.
 add_library(rig_test_sim STATIC support/sim_process.cpp support/child_process.cpp support/rigd_process.cpp)
