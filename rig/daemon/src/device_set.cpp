@@ -3,7 +3,7 @@
 #include <boost/asio/co_spawn.hpp>
 #include <boost/asio/detached.hpp>
 
-#include "rig/daemon/await.hpp"
+#include "rig/core/await.hpp"
 
 namespace rig::daemon {
 namespace asio = boost::asio;

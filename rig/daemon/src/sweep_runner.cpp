@@ -7,7 +7,9 @@
 #include <boost/asio/detached.hpp>
 #include <boost/asio/post.hpp>
 
-#include "rig/daemon/await.hpp"
+#include "protocols/crtp.hpp"
+#include "protocols/redswallow.hpp"
+#include "rig/core/await.hpp"
 #include "rig/daemon/offload.hpp"
 #include "rig/version.hpp"
 
@@ -16,7 +18,8 @@ namespace asio = boost::asio;
 
 namespace {
 
-constexpr uint16_t kSupervisorLocked = 1 << 6;  // supervisor info bit 6, protocols/docs/crazyflie-behaviour.md
+// The ICU-10201's IQ rate before the ODR divider: twice its 87.5 kHz operating frequency.
+constexpr double kBasebandHz = 175000.0;
 
 // The longest stretch without a sample (host arrival times) between start and end [s].
 template <class Samples>
@@ -254,17 +257,18 @@ devices::KitSettings SweepRunner::kit_settings(const sweep::Sweep& sw, double he
   if (ks.odr_div == 0) {
     ks.odr_div = 8;
     for (int n : {2, 4, 8}) {
-      if (static_cast<int>(2 * height_m / 343.0 * 175000.0 / n) + 40 <= 340) {
+      if (static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * kBasebandHz / n) + 40 <=
+          protocols::kRsMaxSamples) {
         ks.odr_div = n;
         break;
       }
     }
   }
-  const double fs = 175000.0 / ks.odr_div;
-  const int echo = static_cast<int>(2 * height_m / 343.0 * fs);
+  const double fs = kBasebandHz / ks.odr_div;
+  const int echo = static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * fs);
   if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height
-    ks.count = std::min(ps.count, 340);
-    ks.samples = std::clamp(echo - 12 + ks.count, ks.count, 340);
+    ks.count = std::min(ps.count, protocols::kRsMaxSamples);
+    ks.samples = std::clamp(echo - 12 + ks.count, ks.count, protocols::kRsMaxSamples);
     ks.first = ks.samples - ks.count;
   } else {
     ks.samples = ps.samples;
@@ -286,9 +290,8 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
   for (auto& si : rec.header.sensors) {
     si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
     si.first_skipped = ks.first;
-    si.range_cm =
-        protocols::rs_range_labels(si.nb_samples * 343.0 / (si.fop_hz / static_cast<double>(ks.odr_div)) / 2 * 1000,
-                                   si.nb_samples, si.first_skipped, 1);
+    si.range_cm = protocols::rs_range_labels(protocols::rs_max_range_mm(si.nb_samples, si.fop_hz, ks.odr_div),
+                                             si.nb_samples, si.first_skipped, 1);
   }
   const double t0 = steady_now_s();
   const double approach = std::min(feed * 2, bench_.stand.max_speed_mps * 60000);
@@ -307,7 +310,7 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
       });
     });
     if (!sv) co_return sv;
-    if (bits & kSupervisorLocked)
+    if (bits & protocols::crtp::supervisor::kLocked)
       co_return Error{Errc::kPermanent, "crazyflie: locked by its supervisor (e-stop or watchdog): reboot the drone"};
   }
   dev_.drone().spin(p.thrust);
