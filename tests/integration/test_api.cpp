@@ -11,12 +11,15 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
+#include <map>
 #include <set>
 
 #include <nlohmann/json.hpp>
 
 #include "rig/http/client.hpp"
+#include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 #include "rigd_process.hpp"
 
@@ -298,4 +301,72 @@ TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses
   auto [valid, valid_out] = d.rigctl("validate " + dir + "/pass.json");
   CHECK(valid == 0);
   CHECK_THAT(valid_out, Catch::Contains("ok, 1 points"));
+}
+
+// One scoring rule, one table: the MSE a point event reports is the stored metrics row, the
+// table rigd prints and announces at the end is the API's run summary, and both are the mean
+// of the stored rows per method and surface.
+TEST_CASE("one run: the printed table, the stored metrics, the point events and the API summary agree") {
+  const std::string db = temp_db();
+  Rigd d({"--run", kSrc + "/fixtures/sweeps/demo.json", "--serve", "--db", db});
+  rig::http::Url u;
+  u.port = static_cast<uint16_t>(d.port());
+  std::map<int, json> point_mse;  // point index → the "point" event's mse per method
+  json table;
+  int64_t run = 0;
+  auto r = rig::http::stream_events(
+      u, "/api/v1/events?after=0", {},
+      [&](const std::string& ev, const std::string& data) {
+        const auto j = json::parse(data)["data"];
+        if (ev == "point" && j["status"] == "done") point_mse[j["point"].get<int>()] = j["mse"];
+        if (ev == "state" && j.value("event", "") == "finished") {
+          table = j["table"];
+          run = j["run"];
+          return false;
+        }
+        return true;
+      },
+      120);
+  REQUIRE(run > 0);
+  REQUIRE(point_mse.size() == 4);
+  REQUIRE(d.read_until("results in"));
+
+  // The stored rows: each point's metrics.mse is what its event said.
+  auto conn = rig::storage::Db::open(db, true);
+  REQUIRE(conn);
+  std::map<std::string, std::map<std::string, std::pair<double, int>>> mean;
+  rig::storage::Statement q(**conn,
+                            "SELECT p.idx, json_extract(p.params_json, '$.surface'), m.method, m.mse FROM metrics m "
+                            "JOIN points p ON p.id = m.point_id WHERE p.run_id = ? AND p.status = 'done'");
+  q.bind(1, run);
+  int rows = 0;
+  while (q.step()) {
+    ++rows;
+    const int idx = static_cast<int>(q.integer(0));
+    const std::string surface = q.text(1), method = q.text(2);
+    INFO("point " << idx << " " << method);
+    CHECK(point_mse[idx][method].get<double>() == q.num(3));
+    mean[method][surface].first += q.num(3);
+    ++mean[method][surface].second;
+  }
+  CHECK(rows == 20);
+
+  // The API's summary is the announced table, and the mean of the stored rows.
+  const auto got = d.api("GET", "/api/v1/runs/" + std::to_string(run));
+  REQUIRE(got.status == 200);
+  CHECK(got.body["summary"] == table);
+  for (const auto& [method, by] : mean) {
+    for (const auto& [surface, acc] : by) {
+      INFO(method << " on " << surface);
+      CHECK(table[method][surface]["mse"].get<double>() == Approx(acc.first / acc.second).epsilon(1e-12));
+      CHECK(table[method][surface]["points"] == acc.second);
+    }
+  }
+  // The printed table: one row per method, one column per surface (sorted), 4 decimals.
+  for (const char* method : {"paper", "batrig", "flow", "onboard"}) {
+    char row[128];
+    std::snprintf(row, sizeof row, "  %-12s %12.4f %12.4f", method, table[method]["carpet"]["mse"].get<double>(),
+                  table[method]["table"]["mse"].get<double>());
+    CHECK_THAT(d.text(), Catch::Contains(row));
+  }
 }

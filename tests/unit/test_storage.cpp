@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <optional>
 
+#include "rig/storage/run_writer.hpp"
 #include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 
@@ -110,4 +112,73 @@ TEST_CASE("readers see committed points while the writer works, a killed writer 
   check = scalar(**db, "PRAGMA integrity_check")->text(0);
   CHECK(check == "ok");
   std::filesystem::remove(path);
+}
+
+TEST_CASE("RunWriter: a row that fails rolls its point back and the commit reports why") {
+  const TempDb tmp;
+  auto w = Writer::open(tmp.path);
+  REQUIRE(w);
+  RunWriter rw(**w);
+  rig::sweep::Sweep sw;
+  sw.name = "demo";
+  rig::sweep::Bench bench;
+  bench.id = "sim";
+  int64_t run = 0;
+  rw.open_run(sw, bench, nlohmann::json::object(), false, [&](rig::Result<RunInfo> r) {
+    REQUIRE(r);
+    run = r->id;
+  });
+  (*w)->flush();
+  REQUIRE(run > 0);
+  auto record = [] {
+    rig::devices::KitRecord k;
+    k.record.iq.resize(4);
+    return k;
+  };
+  rig::sweep::PointSpec p;
+  p.surface = "table";
+  // Point 0: the disk "fills up" while pulses stream in.
+  (*w)->post([](Db& db) {
+    REQUIRE(db.exec("CREATE TRIGGER full BEFORE INSERT ON pulses BEGIN SELECT RAISE(ABORT, 'disk full (test)'); END"));
+  });
+  rw.begin_point(run, p);
+  rw.pulse(0, record());
+  rw.pulse(1, record());
+  std::optional<rig::Status> outcome;
+  rw.commit_point(run, p, "done", "", nullptr, [&](rig::Status s) { outcome = s; });
+  (*w)->flush();
+  REQUIRE(outcome);
+  REQUIRE_FALSE(*outcome);
+  CHECK_THAT(outcome->error().message, Catch::Contains("disk full (test)") && Catch::Contains("rolled back"));
+  CHECK(count(**Db::open(tmp.path, true), "points") == 0);
+  // Point 1, with the disk back: stored, and nothing of point 0 leaks into it.
+  (*w)->post([](Db& db) { REQUIRE(db.exec("DROP TRIGGER full")); });
+  p.index = 1;
+  rw.begin_point(run, p);
+  rw.pulse(0, record());
+  outcome.reset();
+  rw.commit_point(run, p, "done", "", nullptr, [&](rig::Status s) { outcome = s; });
+  (*w)->flush();
+  REQUIRE(outcome);
+  CHECK(*outcome);
+  auto r = Db::open(tmp.path, true);
+  CHECK(count(**r, "points") == 1);
+  CHECK(count(**r, "pulses") == 1);
+}
+
+TEST_CASE("RunWriter: the run's measured f_op per sensor is stored in columns") {
+  const TempDb tmp;
+  auto w = Writer::open(tmp.path);
+  REQUIRE(w);
+  RunWriter rw(**w);
+  int64_t run = 0;
+  rw.open_run({}, {}, nlohmann::json::object(), false, [&](rig::Result<RunInfo> r) { run = r ? r->id : -1; });
+  (*w)->flush();
+  REQUIRE(run == 1);
+  rw.record_sensors(run, {{0, 87600}, {1, 87420}});
+  (*w)->flush();
+  CHECK((*w)->failed_jobs() == 0);
+  auto r = Db::open(tmp.path, true);
+  auto q = scalar(**r, "SELECT group_concat(sensor_id || ':' || fop_hz) FROM run_sensors WHERE run_id = 1");
+  CHECK(q->text(0) == "0:87600,1:87420");
 }

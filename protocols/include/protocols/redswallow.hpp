@@ -1,6 +1,6 @@
 #pragma once
 // TDK/Chirp "Red Swallow" log: the text format that SonicLib's ch_log_init()/ch_log_append()
-// print on the eval kit's console (protocols.md §3.2). Sans-I/O: no files, sockets or clocks.
+// print on the eval kit's console (docs/protocols.md §3.2). Sans-I/O: no files, sockets or clocks.
 //
 //   # TDK InvenSense Embedded Redswallow Log            (older: "# Chirp Microsystems ...")
 //   # sample rate: 100.00 S/s

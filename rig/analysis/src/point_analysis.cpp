@@ -13,7 +13,7 @@ constexpr double kNpix = 35, kThetaPix = 0.71674, kDeg2Rad = 3.14159265358979323
 constexpr double kCountsPerPx = 10;  // PMW3901 motion counts are 1/10 pixel (BatDeck paper, §V)
 
 Series telemetry_series(const PointRecording& r, const timesync::ClockFit& fit, const std::string& name,
-                                  double scale = 1) {
+                        double scale = 1) {
   std::vector<double> t, v;
   for (const auto& s : r.telemetry) {
     for (const auto& [n, x] : s.values) {
@@ -41,28 +41,17 @@ MethodResult grade(const Score& sc, const sweep::Sweep& sw, const std::string& m
   if (L.mse) m.verdict = worst(m.verdict, sweep::grade(met.mse, *L.mse));
   if (L.abs_bias) m.verdict = worst(m.verdict, sweep::grade(std::abs(met.bias), *L.abs_bias));
   if (L.std) m.verdict = worst(m.verdict, sweep::grade(met.std, *L.std));
-  if (L.rejection_rate && h.total > 0) m.verdict = worst(m.verdict, sweep::grade(h.rejection_rate(), *L.rejection_rate));
+  if (L.rejection_rate && h.total > 0)
+    m.verdict = worst(m.verdict, sweep::grade(h.rejection_rate(), *L.rejection_rate));
   return m;
 }
 
-}  // namespace
-
-PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
-  PointAnalysis a;
-  a.kit = r.kit_clock;
-  a.mocap = r.mocap_clock;
-  a.drone = r.drone_clock;
-  for (auto [name, f] :
-       {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
-    if (f->poor)
-      a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
-  }
-
-  // Ground truth: mocap x on the host clock, centred difference over ±2 frames.
+// Ground truth: mocap x on the host clock, centred difference over ±2 frames.
+Series truth_from_mocap(const PointRecording& r, const timesync::ClockFit& mocap, PointAnalysis& a) {
   std::vector<double> tx, x;
   for (const auto& m : r.mocap) {
     if (!m.tracked) continue;
-    const double th = a.mocap.to_host(m.t_exposure_s);
+    const double th = mocap.to_host(m.t_exposure_s);
     if (!tx.empty() && th <= tx.back()) continue;
     tx.push_back(th);
     x.push_back(m.pos[0]);
@@ -74,10 +63,11 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
     tv.push_back(tx[i]);
     v.push_back((x[i + 2] - x[i - 2]) / dt);
   }
-  const Series truth(tv, v);
   for (std::size_t i = 0; i < tv.size(); ++i) a.series["truth"].push_back({tv[i], v[i]});
+  return Series(tv, v);
+}
 
-  // Ultrasonic: both methods from the same records.
+EstimatorConfig estimator_config(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
   EstimatorConfig ec;
   ec.sensor_a = bench.kit.sensor_a;
   ec.sensor_b = bench.kit.sensor_b;
@@ -90,7 +80,14 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   ec.max_speed_mps = sw.max_speed_mps;
   ec.echo.min_height_m = std::max(0.05, r.height_m - 0.25);
   ec.echo.max_height_m = r.height_m + 0.25;
-  const double kit_t0 = r.pulses.empty() ? 0 : static_cast<double>(r.pulses.front().time_us) * 1e-6;
+  return ec;
+}
+
+// Both ultrasonic methods from the same records, then the filter; estimate times on the host clock.
+void ultrasonic(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench, PointAnalysis& a) {
+  if (r.pulses.empty()) return;
+  EstimatorConfig ec = estimator_config(r, sw, bench);
+  const double kit_t0 = static_cast<double>(r.pulses.front().time_us) * 1e-6;
   const double g = r.kit_ready_s;
   const auto fit = a.kit;
   auto kit_to_host = [fit, g](double t) { return fit.to_host(t + g) - g; };
@@ -98,21 +95,21 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   ec.calib_static_s = std::max(0.2, (r.host_static_end + g - a.kit.offset_s) / (1 + a.kit.drift) - g - kit_t0 - 0.1);
   const Series gyro = telemetry_series(r, a.drone, "gyro.y", kDeg2Rad);
   const Series acc = telemetry_series(r, a.drone, "acc.x", 9.81);
-  if (!r.pulses.empty()) {
-    VelocityEstimator est(ec, r.header);
-    est.set_gyro([&gyro, kit_to_host](double t) { return gyro.at(kit_to_host(t), 0.1); });
-    for (const auto& p : r.pulses) {
-      protocols::RsRecord rec = p.record;
-      rec.time_s = static_cast<double>(p.time_us) * 1e-6;  // exact kit time
-      est.push(rec, a.estimates);
-    }
-    est.finish(a.estimates);
-    for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
-    FilterConfig fc;
-    fc.dv_dphi =
-        est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
-    apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
+  VelocityEstimator est(ec, r.header);
+  est.set_gyro([&gyro, kit_to_host](double t) { return gyro.at(kit_to_host(t), 0.1); });
+  for (const auto& p : r.pulses) {
+    protocols::RsRecord rec = p.record;
+    rec.time_s = static_cast<double>(p.time_us) * 1e-6;  // exact kit time
+    est.push(rec, a.estimates);
   }
+  est.finish(a.estimates);
+  for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
+  FilterConfig fc;
+  fc.dv_dphi = est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
+  apply_filter(a.estimates, fc, acc.empty() ? nullptr : &acc);
+}
+
+void score_ultrasonic(const Series& truth, const sweep::Sweep& sw, PointAnalysis& a) {
   std::vector<Sample> paper, batrig, raw;
   for (const auto& e : a.estimates) {
     const auto t = truth.at(e.t_s, 0.1);
@@ -128,8 +125,10 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   a.methods["paper"] = grade(score(paper, truth), sw, "paper");
   a.methods["batrig_raw"] = grade(score(raw, truth), sw, "batrig_raw");
   a.methods["batrig"] = grade(score(batrig, truth), sw, "batrig");
+}
 
-  // Optical flow (PMW3901 counts per 10 ms log period, scaled by the ToF height) and onboard.
+// Optical flow (PMW3901 counts per 10 ms log period, scaled by the ToF height) and onboard.
+void flow_and_onboard(const PointRecording& r, const Series& truth, const sweep::Sweep& sw, PointAnalysis& a) {
   std::vector<Sample> flow, onboard;
   for (const auto& s : r.telemetry) {
     double dx = NAN, zr = NAN, w = 0, vx = NAN;
@@ -148,6 +147,24 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   for (const auto& s : onboard) a.series["onboard"].push_back({s.t, s.v});
   a.methods["flow"] = grade(score(flow, truth), sw, "flow");
   a.methods["onboard"] = grade(score(onboard, truth), sw, "onboard");
+}
+
+}  // namespace
+
+PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
+  PointAnalysis a;
+  a.kit = r.kit_clock;
+  a.mocap = r.mocap_clock;
+  a.drone = r.drone_clock;
+  for (auto [name, f] :
+       {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
+    if (f->poor)
+      a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
+  }
+  const Series truth = truth_from_mocap(r, a.mocap, a);
+  ultrasonic(r, sw, bench, a);
+  score_ultrasonic(truth, sw, a);
+  flow_and_onboard(r, truth, sw, a);
   for (const auto& [name, m] : a.methods) {
     if (m.graded && static_cast<int>(m.verdict) > static_cast<int>(a.verdict)) a.verdict = m.verdict;
   }

@@ -42,8 +42,10 @@ sweep::Sweep sweep_from_body(const ApiContext& ctx, const nlohmann::json& b) {
 
 }  // namespace
 
-void add_control_routes(http::Router& r, ApiContext& ctx) {
-  Daemon& d = ctx.daemon;
+namespace {
+
+// Sweep files, validation and submission.
+void add_sweep_routes(http::Router& r, ApiContext& ctx) {
   // Reads and plans every sweep file: a reader thread's job, not the I/O thread's (the bench is
   // immutable after start-up, so planning against it from there is safe).
   r.add("GET", "/api/v1/sweeps", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
@@ -102,6 +104,11 @@ void add_control_routes(http::Router& r, ApiContext& ctx) {
       });
     });
   });
+}
+
+// Commands that act on the running sweep or the hardware, and the manual lease.
+void add_command_routes(http::Router& r, ApiContext& ctx) {
+  Daemon& d = ctx.daemon;
   auto command = [&r, &ctx](const std::string& path, Status (Daemon::*fn)(const std::string&)) {
     r.add("POST", path, Access::kWrite, [&ctx, fn](Request& rq, std::shared_ptr<Exchange> ex) {
       guarded(ex, [&] { ex->reply(from_status((ctx.daemon.*fn)(who_of(rq, body_object(rq))))); });
@@ -148,6 +155,13 @@ void add_control_routes(http::Router& r, ApiContext& ctx) {
           d.motor_test(str_field(b, "lease", "", true), num_field(b, "thrust"), num_field(b, "seconds", 2))));
     });
   });
+}
+
+}  // namespace
+
+void add_control_routes(http::Router& r, ApiContext& ctx) {
+  add_sweep_routes(r, ctx);
+  add_command_routes(r, ctx);
 }
 
 }  // namespace rig::api

@@ -12,31 +12,12 @@
 #include "rig/core/await.hpp"
 #include "rig/daemon/offload.hpp"
 #include "rig/version.hpp"
+#include "sweep_run.hpp"
 
 namespace rig::daemon {
 namespace asio = boost::asio;
 
 namespace {
-
-// The ICU-10201's IQ rate before the ODR divider: twice its 87.5 kHz operating frequency.
-constexpr double kBasebandHz = 175000.0;
-
-// The longest stretch without a sample (host arrival times) between start and end [s].
-template <class Samples>
-double longest_gap(const Samples& samples, double start, double end) {
-  double gap = 0, prev = start;
-  for (const auto& s : samples) {
-    gap = std::max(gap, s.host_time_s - prev);
-    prev = s.host_time_s;
-  }
-  return std::max(gap, end - prev);
-}
-
-std::string secs(double s) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.2f", s);
-  return b;
-}
 
 double pair_rate(const analysis::PointRecording& rec) {
   if (rec.pulses.size() <= 2) return 0;
@@ -45,26 +26,6 @@ double pair_rate(const analysis::PointRecording& rec) {
 }
 
 }  // namespace
-
-struct SweepRunner::Run {
-  int64_t id = 0;
-  sweep::Sweep sweep;
-  sweep::Plan plan;
-  SubmitOptions opt;
-  std::set<int> done;
-  std::size_t current = 0;
-  int exit_code = 0;
-  double started_s = 0;
-  std::vector<std::string> prompt;
-  std::size_t points_done = 0, points_failed = 0;
-};
-
-// What the recording saw, for the checks after it.
-struct SweepRunner::Recorded {
-  Status motion = ok_status(), kit_stopped = ok_status();
-  double start_s = 0, end_s = 0;            ///< host clock
-  uint64_t stand_garbled = 0, kit_bad = 0;  ///< the drivers' counters when the recording began
-};
 
 SweepRunner::SweepRunner(asio::io_context& io, const sweep::Bench& bench, DeviceSet& devices, storage::RunWriter& store,
                          EventBus& bus, DaemonCounters& counters, SimLauncher* sim)
@@ -244,154 +205,6 @@ asio::awaitable<Status> SweepRunner::changeover(Run& run, const sweep::Changeove
   surface_ = p.surface;
   height_ = p.height_m;
   co_return ok_status();
-}
-
-// The readout window for this height: the echo (at 2h/c) and its tail, in a record that ends
-// right after it, so the physics (not the link) limits the pair rate.
-devices::KitSettings SweepRunner::kit_settings(const sweep::Sweep& sw, double height_m) const {
-  devices::KitSettings ks;
-  const auto& ps = sw.pulses;
-  ks.binary = ps.binary;
-  // ODR: the sweep's, or (0) the fastest one whose 340-sample record still holds this echo.
-  ks.odr_div = ps.odr_div;
-  if (ks.odr_div == 0) {
-    ks.odr_div = 8;
-    for (int n : {2, 4, 8}) {
-      if (static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * kBasebandHz / n) + 40 <=
-          protocols::kRsMaxSamples) {
-        ks.odr_div = n;
-        break;
-      }
-    }
-  }
-  const double fs = kBasebandHz / ks.odr_div;
-  const int echo = static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * fs);
-  if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height
-    ks.count = std::min(ps.count, protocols::kRsMaxSamples);
-    ks.samples = std::clamp(echo - 12 + ks.count, ks.count, protocols::kRsMaxSamples);
-    ks.first = ks.samples - ks.count;
-  } else {
-    ks.samples = ps.samples;
-    ks.first = ps.first;
-    ks.count = ps.count;
-  }
-  return ks;
-}
-
-// Kit window for the height, move to the start, supervisor check, motors up and settled.
-asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec) {
-  auto& kit = dev_.kit();
-  const auto& pr = run.sweep.profile;
-  const double feed = p.speed_mps * 60000;
-  const devices::KitSettings ks = kit_settings(run.sweep, p.height_m);
-  if (auto s = co_await await_status([&](auto d) { kit.configure(ks, d); }); !s) co_return s;
-  rec.height_m = p.height_m;
-  rec.kit_ready_s = kit.timing().min_gap_us * 1e-6;
-  for (auto& si : rec.header.sensors) {
-    si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
-    si.first_skipped = ks.first;
-    si.range_cm = protocols::rs_range_labels(protocols::rs_max_range_mm(si.nb_samples, si.fop_hz, ks.odr_div),
-                                             si.nb_samples, si.first_skipped, 1);
-  }
-  const double t0 = steady_now_s();
-  const double approach = std::min(feed * 2, bench_.stand.max_speed_mps * 60000);
-  if (auto s = co_await await_status([&](auto d) { dev_.stand().move_to(pr.x_from_mm, std::nullopt, approach, d); });
-      !s)
-    co_return s;
-  waited_s_ += steady_now_s() - t0;
-  if (p.thrust > 0) {
-    // A locked supervisor (e-stop, or its watchdog after a lost link) ignores thrust until the
-    // drone reboots: the point would silently run with the motors off.
-    uint16_t bits = 0;
-    const Status sv = co_await await_status([&](auto d) {
-      dev_.drone().supervisor_state([&bits, d](Result<uint16_t> r) mutable {
-        if (r) bits = *r;
-        d(r ? ok_status() : Status(r.error()));
-      });
-    });
-    if (!sv) co_return sv;
-    if (bits & protocols::crtp::supervisor::kLocked)
-      co_return Error{Errc::kPermanent, "crazyflie: locked by its supervisor (e-stop or watchdog): reboot the drone"};
-  }
-  dev_.drone().spin(p.thrust);
-  co_await sleep_for(pr.settle_s);
-  waited_s_ += pr.settle_s;
-  co_return ok_status();
-}
-
-// The recording: kit streaming, the static lead (zero-velocity calibration), the legs.
-asio::awaitable<Status> SweepRunner::record_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec,
-                                                  Recorded& out) {
-  const auto& pr = run.sweep.profile;
-  dev_.record_into(&rec);
-  store_.begin_point(run.id, p);
-  if (auto s = co_await await_status([&](auto d) { dev_.start_kit(d); }); !s) {
-    dev_.record_into(nullptr);
-    co_return s;
-  }
-  out.start_s = steady_now_s();
-  out.stand_garbled = dev_.stand().garbled_lines();
-  out.kit_bad = dev_.kit().stats().bad_frames + dev_.kit().stats().bad_lines;
-  co_await sleep_for(pr.static_s);
-  waited_s_ += pr.static_s;
-  rec.host_static_end = steady_now_s();
-  const double t0 = steady_now_s();
-  for (int leg = 0; leg < pr.legs && out.motion && !abort_; ++leg) {
-    const double to = leg % 2 == 0 ? pr.x_to_mm : pr.x_from_mm;
-    out.motion = co_await await_status([&](auto d) { dev_.stand().move_to(to, std::nullopt, p.speed_mps * 60000, d); });
-    bus_.emit("progress",
-              {{"run", run.id},
-               {"point", p.index},
-               {"position", run.current},
-               {"points", run.plan.order.size()},
-               {"leg", leg + 1},
-               {"legs", pr.legs},
-               {"eta_s", eta_s(run) - run.plan.point_duration_s[run.current] * (leg + 1) / pr.legs}},
-              "rigd", false);
-  }
-  waited_s_ += steady_now_s() - t0;
-  out.end_s = steady_now_s();
-  out.kit_stopped = co_await await_status([&](auto d) { dev_.kit().stop(d); });
-  dev_.record_into(nullptr);
-  dev_.drone().stop_motors();
-  co_return ok_status();
-}
-
-// After the recording: a device that failed, a hole in the raw data or the telemetry, garbage on
-// a link, or mocap trouble fails the point with the device and the reason.
-Status SweepRunner::check_point(const analysis::PointRecording& rec, const Recorded& r) {
-  auto& kit = dev_.kit();
-  for (const Health& h : {kit.health(), dev_.stand().health(), dev_.drone().health()}) {
-    if (h.level == HealthLevel::kFaulted) return Error{Errc::kDisconnected, h.reason};
-  }
-  if (!r.kit_stopped) return r.kit_stopped;
-  if (const double gap = longest_gap(rec.pulses, r.start_s, r.end_s); gap > 0.25)
-    return Error{Errc::kTimeout, "evalkit: records stopped for " + secs(gap) + " s during the point"};
-  // A Crazyflie link that dropped out and came back within the point: a hole in the telemetry
-  // (optical flow, the onboard estimate) longer than the 0.5 s that counts as a lost link.
-  if (const double gap = longest_gap(rec.telemetry, r.start_s, r.end_s); gap > 0.5)
-    return Error{Errc::kDisconnected, "crazyflie: link lost during the point (telemetry gap of " + secs(gap) + " s)"};
-  if (const uint64_t n = kit.stats().bad_frames + kit.stats().bad_lines - r.kit_bad; n > 0)
-    return Error{Errc::kTransient,
-                 "evalkit: " + std::to_string(n) + " corrupt records during the point (bad CRC or garbled line)"};
-  if (const uint64_t n = dev_.stand().garbled_lines() - r.stand_garbled; n > 0)
-    return Error{Errc::kTransient,
-                 "stand: " + std::to_string(n) + " garbled lines from the controller during the point"};
-  if (dev_.mocap().health().level != HealthLevel::kOk) return Error{Errc::kTransient, dev_.mocap().health().reason};
-  return ok_status();
-}
-
-asio::awaitable<Status> SweepRunner::run_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec) {
-  waited_s_ = 0;
-  if (auto s = co_await set_up_point(run, p, rec); !s) co_return s;
-  Recorded r;
-  if (auto s = co_await record_point(run, p, rec, r); !s) co_return s;
-  if (abort_) co_return Error{Errc::kCancelled, "aborted"};
-  if (!r.motion) {
-    dev_.stand().feed_hold();
-    co_return r.motion;
-  }
-  co_return check_point(rec, r);
 }
 
 // Commits the open point and waits until it is in the database, so that "point" events (and

@@ -34,16 +34,10 @@ nlohmann::json PointSpec::to_json() const {
           {"speed_mps", speed_mps}, {"thrust", thrust},   {"repeat", repeat}};
 }
 
-Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
-  JsonReader r(j, origin);
-  r.only({"name", "description", "axes", "points", "profile", "pulses", "estimator", "limits", "on_fault",
-          "changeover_estimate_s"});
-  Sweep s;
-  s.origin = origin;
-  s.source = j;
-  s.name = r.string("name");
-  s.description = r.string("description", "");
-  if (r.has("axes") == r.has("points")) r.fail("axes", "give either 'axes' or 'points', not both or neither");
+namespace {
+
+// "axes" (the product of every axis, repeats innermost) or "points" (each with its repeats).
+void read_points(JsonReader& r, const nlohmann::json& j, const std::string& origin, Sweep& s) {
   if (auto a = r.object("axes")) {
     a->only({"surface", "height_m", "speed_mps", "thrust", "repeat"});
     const auto surfaces = a->strings("surface");
@@ -80,7 +74,9 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
       }
     }
   }
-  if (s.points.size() > 10000) r.fail("axes", "expands to more than 10 000 points");
+}
+
+void read_profile(JsonReader& r, Sweep& s) {
   if (auto p = r.object("profile")) {
     p->only({"x_from_mm", "x_to_mm", "legs", "settle_s", "static_s"});
     s.profile.x_from_mm = p->number("x_from_mm", -10000, 0);
@@ -93,6 +89,9 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
   } else {
     r.fail("profile", "is required");
   }
+}
+
+void read_pulses(JsonReader& r, Sweep& s) {
   if (auto p = r.object("pulses")) {
     p->only({"odr_div", "samples", "first", "count", "mode", "schedule"});
     s.pulses.odr_div = static_cast<int>(p->number("odr_div", 2, 0, 8));
@@ -110,11 +109,9 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
     if (sch != "interleaved" && sch != "sequential") p->fail("schedule", "must be 'interleaved' or 'sequential'");
     s.pulses.interleave = sch == "interleaved";
   }
-  if (auto e = r.object("estimator")) {
-    e->only({"min_coherence", "max_speed_mps"});
-    s.min_coherence = e->number("min_coherence", s.min_coherence, 0, 1);
-    s.max_speed_mps = e->number("max_speed_mps", s.max_speed_mps, 0.1, 10);
-  }
+}
+
+void read_limits(JsonReader& r, const std::string& origin, Sweep& s) {
   if (auto l = r.object("limits")) {
     for (auto it = l->raw().begin(); it != l->raw().end(); ++it) {
       const std::string m = it.key();
@@ -131,6 +128,30 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
       s.limits[m] = lim;
     }
   }
+}
+
+}  // namespace
+
+Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
+  JsonReader r(j, origin);
+  r.only({"name", "description", "axes", "points", "profile", "pulses", "estimator", "limits", "on_fault",
+          "changeover_estimate_s"});
+  Sweep s;
+  s.origin = origin;
+  s.source = j;
+  s.name = r.string("name");
+  s.description = r.string("description", "");
+  if (r.has("axes") == r.has("points")) r.fail("axes", "give either 'axes' or 'points', not both or neither");
+  read_points(r, j, origin, s);
+  if (s.points.size() > 10000) r.fail("axes", "expands to more than 10 000 points");
+  read_profile(r, s);
+  read_pulses(r, s);
+  if (auto e = r.object("estimator")) {
+    e->only({"min_coherence", "max_speed_mps"});
+    s.min_coherence = e->number("min_coherence", s.min_coherence, 0, 1);
+    s.max_speed_mps = e->number("max_speed_mps", s.max_speed_mps, 0.1, 10);
+  }
+  read_limits(r, origin, s);
   const std::string pol = r.string("on_fault", "pause");
   if (pol != "pause" && pol != "skip" && pol != "abort") r.fail("on_fault", "must be pause, skip or abort");
   s.on_fault = pol == "pause" ? FaultPolicy::kPause : pol == "skip" ? FaultPolicy::kSkip : FaultPolicy::kAbort;

@@ -1,5 +1,5 @@
 #pragma once
-// Device clock → host clock (protocols.md §5): each sample pairs a device timestamp d (when the
+// Device clock → host clock (docs/protocols.md §5): each sample pairs a device timestamp d (when the
 // device says the event happened) with the host's arrival time h. Transport delay is never
 // negative, so h ≥ offset + (1 + drift)·d + min_delay, and the fastest samples lie on the lower
 // envelope. The fit is the supporting line of the lower convex hull that minimises the summed

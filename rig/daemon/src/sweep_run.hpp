@@ -1,0 +1,25 @@
+#pragma once
+// A run as the sweep runner keeps it (I/O thread only), shared by its two source files.
+
+#include <set>
+#include <string>
+#include <vector>
+
+#include "rig/daemon/sweep_runner.hpp"
+
+namespace rig::daemon {
+
+struct SweepRunner::Run {
+  int64_t id = 0;
+  sweep::Sweep sweep;
+  sweep::Plan plan;
+  SubmitOptions opt;
+  std::set<int> done;
+  std::size_t current = 0;
+  int exit_code = 0;
+  double started_s = 0;
+  std::vector<std::string> prompt;
+  std::size_t points_done = 0, points_failed = 0;
+};
+
+}  // namespace rig::daemon
