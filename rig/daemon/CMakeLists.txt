@@ -1,7 +1,7 @@
 # rig::daemon: the daemon's parts (device set, sweep runner, manual control, event bus, console
 # reporter) behind a small facade, and the rig-sim launcher; rigd.
 rig_add_library(daemon
-  SOURCES src/event_bus.cpp src/device_set.cpp src/sweep_runner.cpp src/sweep_point.cpp src/manual_control.cpp src/console_reporter.cpp
+  SOURCES src/event_bus.cpp src/device_set.cpp src/sweep_runner.cpp src/sweep_point.cpp src/manual_control.cpp src/console_reporter.cpp src/loop_monitor.cpp
           src/daemon.cpp src/sim_launcher.cpp
   DEPS rig::devices rig::analysis rig::sweep rig::storage rig::timesync rig::version)
 

@@ -1,10 +1,10 @@
 #include "sim_process.hpp"
 
+#include "rig/core/unix_request.hpp"
+
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
-#include <sys/socket.h>
-#include <sys/un.h>
 #include <sys/wait.h>
 #include <termios.h>
 #include <unistd.h>
@@ -160,22 +160,9 @@ bool SerialClient::wait_hangup(std::chrono::milliseconds deadline) {
 }
 
 nlohmann::json control(const std::string& path, const nlohmann::json& request) {
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
-  sockaddr_un a{};
-  a.sun_family = AF_UNIX;
-  std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    ::close(fd);
-    throw std::runtime_error("cannot connect to " + path);
-  }
-  const std::string line = request.dump() + "\n";
-  if (::write(fd, line.data(), line.size()) != static_cast<ssize_t>(line.size()))
-    throw std::runtime_error("control write");
-  std::string reply;
-  char c;
-  while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
-  ::close(fd);
-  return nlohmann::json::parse(reply);
+  auto reply = unix_line_request(path, request.dump());
+  if (!reply) throw std::runtime_error(reply.error().message);
+  return nlohmann::json::parse(*reply);
 }
 
 }  // namespace rig::test

@@ -257,10 +257,11 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
   const bool last = cycles_left_ && cycle_ >= *cycles_left_ && next_slot_ == 0;
   const auto due = time_.at(t_trig + window + overhead_s() + kDataPathS);
   worker_.submit(std::move(job), [this, gen, slot, s, t_trig, last, due](SynthRecord rec) {
-    auto send = [this, gen, slot, s, t_trig, last](SynthRecord r) {
+    auto send = [this, gen, slot, s, t_trig, last, due](SynthRecord r) {
       --pending_;
       if (gen != generation_ && running_) return;  // a newer !start superseded this stream
-      emit(slot, s, t_trig, std::move(r));
+      const double behind = std::chrono::duration<double>(std::chrono::steady_clock::now() - due).count();
+      emit(slot, s, t_trig, std::move(r), std::max(0.0, behind));
       if (last) reply(ek::DoneReply{records_});
     };
     if (std::chrono::steady_clock::now() >= due) {
@@ -273,7 +274,7 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
   });
 }
 
-void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, SynthRecord rec) {
+void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, SynthRecord rec, double behind_s) {
   // Receiver faults.
   if (s.rx == faults_.no_echo_sensor) {
     // A receiver that hears nothing: its front end's noise floor only (the record's level is
@@ -319,7 +320,11 @@ void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, Syn
     r.iq.assign(rec.iq.begin() + first_, rec.iq.begin() + first_ + sent);
     protocols::rs_write_record(out, r);
   }
-  if (pty_.write(std::move(out), kUartBuffer)) {
+  // The real kit's UART drains on its own timeline: what it would have sent while this simulator
+  // was late does not count against its buffer (late, not lost). Only a host that stops reading
+  // fills it.
+  const auto drained = static_cast<std::size_t>(behind_s * pty_.baud() / 10);
+  if (pty_.write(std::move(out), kUartBuffer + drained)) {
     ++records_;
   } else {
     ++overruns_;

@@ -85,6 +85,7 @@ bool PtyEndpoint::write(std::string bytes, std::size_t max_queue) {
   if (queued_ + bytes.size() > max_queue) return false;
   queued_ += bytes.size();
   out_.push_back(std::move(bytes));
+  queued_at_.push_back(std::chrono::steady_clock::now());
   pump();
   return true;
 }
@@ -107,7 +108,10 @@ void PtyEndpoint::pump() {
     }
     const double bytes_per_s = baud_ / 10.0;
     chunk = std::min(chunk, std::max<std::size_t>(1, static_cast<std::size_t>(bytes_per_s * 1e-3)));
-    line_free_ = std::max(line_free_, now) +
+    // The line is busy from when the bytes were there, not from when this (possibly starved)
+    // process got round to writing them: a late writer catches up instead of losing line time,
+    // so the modelled UART drains at its baud rate in real time.
+    line_free_ = std::max(line_free_, queued_at_.front()) +
                  std::chrono::nanoseconds(static_cast<int64_t>(1e9 * static_cast<double>(chunk) / bytes_per_s));
   }
   writing_ = true;
@@ -121,6 +125,7 @@ void PtyEndpoint::pump() {
                       queued_ -= piece->size();
                       if (piece->size() == out_.front().size()) {
                         out_.pop_front();
+                        queued_at_.pop_front();
                       } else {
                         out_.front().erase(0, piece->size());
                       }
@@ -140,6 +145,7 @@ void PtyEndpoint::set_stalled(bool s) {
 void PtyEndpoint::drop(double reopen_after_s) {
   close();
   out_.clear();
+  queued_at_.clear();
   queued_ = 0;
   std::error_code ec;
   std::filesystem::remove(link_, ec);

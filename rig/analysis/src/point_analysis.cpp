@@ -156,6 +156,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   a.kit = r.kit_clock;
   a.mocap = r.mocap_clock;
   a.drone = r.drone_clock;
+  a.host = r.host;
   for (auto [name, f] :
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
     if (f->poor)

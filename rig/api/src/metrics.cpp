@@ -33,6 +33,16 @@ std::string metrics_text(const ApiContext& ctx) {
     const std::string h = d["health"];
     o << "rigd_device_health{device=\"" << dev << "\"} " << (h == "ok" ? 0 : h == "degraded" ? 1 : 2) << "\n";
   }
+  const auto& loop = ctx.daemon.loop_monitor();
+  o << "# HELP rigd_io_loop_lateness_seconds How late the I/O thread ran a timer due every 20 ms.\n"
+    << "# TYPE rigd_io_loop_lateness_seconds histogram\n";
+  for (std::size_t i = 0; i < loop.buckets().size(); ++i) {
+    o << "rigd_io_loop_lateness_seconds_bucket{le=\""
+      << (i < daemon::LoopMonitor::kBuckets.size() ? std::to_string(daemon::LoopMonitor::kBuckets[i]) : "+Inf")
+      << "\"} " << loop.buckets()[i] << "\n";
+  }
+  o << "rigd_io_loop_lateness_seconds_sum " << loop.sum_s() << "\nrigd_io_loop_lateness_seconds_count " << loop.count()
+    << "\n";
   if (ctx.server) o << ctx.server->prometheus();
   return o.str();
 }

@@ -18,6 +18,16 @@
 
 namespace rig::api {
 
+// The names every route file uses (this header is private to rig/api/src).
+namespace asio = boost::asio;
+using daemon::Daemon;
+using daemon::Event;
+using daemon::SubmitOptions;
+using http::Access;
+using http::Exchange;
+using http::Request;
+using http::Response;
+
 /// kInvalidArgument → 400, kRejected → 409, kTimeout → 504, else 500.
 int status_for(Errc e);
 /// 200 {"ok": true}, or the error with its status.

@@ -6,14 +6,6 @@
 #include <filesystem>
 
 namespace rig::api {
-namespace asio = boost::asio;
-using daemon::Daemon;
-using daemon::Event;
-using daemon::SubmitOptions;
-using http::Access;
-using http::Exchange;
-using http::Request;
-using http::Response;
 
 namespace {
 

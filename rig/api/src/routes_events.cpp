@@ -4,14 +4,6 @@
 #include <boost/asio/steady_timer.hpp>
 
 namespace rig::api {
-namespace asio = boost::asio;
-using daemon::Daemon;
-using daemon::Event;
-using daemon::SubmitOptions;
-using http::Access;
-using http::Exchange;
-using http::Request;
-using http::Response;
 
 namespace {
 

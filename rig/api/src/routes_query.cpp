@@ -3,14 +3,6 @@
 #include "request.hpp"
 
 namespace rig::api {
-namespace asio = boost::asio;
-using daemon::Daemon;
-using daemon::Event;
-using daemon::SubmitOptions;
-using http::Access;
-using http::Exchange;
-using http::Request;
-using http::Response;
 
 void add_query_routes(http::Router& r, ApiContext& ctx) {
   auto query = [&r, &ctx](const std::string& pattern, std::function<Response(storage::Db&, const Request&)> f) {

@@ -7,14 +7,6 @@
 #include "metrics.hpp"
 
 namespace rig::api {
-namespace asio = boost::asio;
-using daemon::Daemon;
-using daemon::Event;
-using daemon::SubmitOptions;
-using http::Access;
-using http::Exchange;
-using http::Request;
-using http::Response;
 
 void add_status_routes(http::Router& r, ApiContext& ctx) {
   Daemon& d = ctx.daemon;

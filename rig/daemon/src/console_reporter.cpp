@@ -48,9 +48,12 @@ void ConsoleReporter::on_state(const nlohmann::json& d) {
 
 void ConsoleReporter::on_point(const nlohmann::json& d) {
   if (d.value("status", "") != "done") return;
-  std::fprintf(out_, "  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu\n",
+  const auto host = d.value("host", nlohmann::json::object());
+  std::fprintf(out_,
+               "  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu, "
+               "I/O stall max %.0f ms\n",
                d.value("pair_rate", 0.0), d.value("kit_min_gap_us", 0u), d.value("overhead_ms", 0.0),
-               d.value("writer_queue_max", std::size_t{0}));
+               d.value("writer_queue_max", std::size_t{0}), host.value("io_stall_max_ms", 0.0));
   const auto& m = d["mse"];
   auto mse = [&](const char* k) { return m.contains(k) && m[k].is_number() ? m[k].get<double>() : NAN; };
   std::fprintf(

@@ -5,11 +5,13 @@ namespace rig::daemon {
 Daemon::Daemon(boost::asio::io_context& io, sweep::Bench bench, Endpoints ep, storage::Writer& writer, SimLauncher* sim)
     : bench_(std::move(bench)),
       writer_(writer),
+      loop_(io),
       store_(writer),
       bus_(store_),
       devices_(io, bench_, ep, store_, bus_, counters_),
-      runner_(io, bench_, devices_, store_, bus_, counters_, sim),
+      runner_(io, bench_, devices_, store_, bus_, counters_, loop_, sim),
       manual_(io, bench_, devices_, bus_, [this] { return runner_.running(); }) {
+  loop_.start();
   runner_.on_run_end = [this](int64_t run, int code) {
     if (on_run_end) on_run_end(run, code);
     if (auto f = std::move(after_run_)) f();
@@ -62,6 +64,7 @@ nlohmann::json Daemon::status() const {
 void Daemon::shutdown(std::function<void()> done) {
   stop_now("shutdown");
   auto finish = [this, done]() {
+    loop_.stop();
     devices_.close_all();
     done();
   };

@@ -1,21 +1,11 @@
 #include "rig/daemon/event_bus.hpp"
 
-#include <ctime>
+#include "rig/core/time.hpp"
 
 namespace rig::daemon {
-namespace {
-
-std::string iso_now() {
-  const std::time_t t = std::time(nullptr);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-  return b;
-}
-
-}  // namespace
 
 void EventBus::emit(const std::string& kind, const nlohmann::json& data, const std::string& who, bool store) {
-  Event e{next_event_++, iso_now(), kind, data};
+  Event e{next_event_++, iso_utc_now(), kind, data};
   if (store) store_.log_event(run_, kind, who, data);
   recent_.push_back(e);
   if (recent_.size() > kRing) recent_.pop_front();

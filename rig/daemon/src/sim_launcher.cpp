@@ -1,9 +1,9 @@
 #include "rig/daemon/sim_launcher.hpp"
 
+#include "rig/core/unix_request.hpp"
+
 #include <poll.h>
 #include <signal.h>
-#include <sys/socket.h>
-#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -84,23 +84,11 @@ Result<std::string> SimLauncher::resolve(const std::string& spec) const {
 }
 
 Status sim_control(const std::string& path, const nlohmann::json& request) {
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
-  sockaddr_un a{};
-  a.sun_family = AF_UNIX;
-  std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    ::close(fd);
-    return Error{Errc::kDisconnected, "simulated operator: cannot reach " + path};
-  }
-  const std::string line = request.dump() + "\n";
-  (void)!::write(fd, line.data(), line.size());
-  std::string reply;
-  char c;
-  while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
-  ::close(fd);
-  const auto j = nlohmann::json::parse(reply, nullptr, false);
+  auto reply = unix_line_request(path, request.dump());
+  if (!reply) return Error{reply.error().code, "simulated operator: " + reply.error().message};
+  const auto j = nlohmann::json::parse(*reply, nullptr, false);
   if (j.is_discarded() || !j.value("ok", false)) {
-    return Error{Errc::kRejected, "simulated operator: " + (j.is_discarded() ? reply : j.value("error", reply))};
+    return Error{Errc::kRejected, "simulated operator: " + (j.is_discarded() ? *reply : j.value("error", *reply))};
   }
   return ok_status();
 }

@@ -16,15 +16,37 @@ namespace {
 // The ICU-10201's IQ rate before the ODR divider: twice its 87.5 kHz operating frequency.
 constexpr double kBasebandHz = 175000.0;
 
-// The longest stretch without a sample (host arrival times) between start and end [s].
+// The longest stretch without a sample on the host's clock between start and end [s]: how late
+// the host was (a busy machine, a stalled I/O thread), not whether data was lost.
 template <class Samples>
-double longest_gap(const Samples& samples, double start, double end) {
+double longest_arrival_gap(const Samples& samples, double start, double end) {
   double gap = 0, prev = start;
   for (const auto& s : samples) {
     gap = std::max(gap, s.host_time_s - prev);
     prev = s.host_time_s;
   }
   return std::max(gap, end - prev);
+}
+
+// Records the kit never delivered, from its own trigger timestamps: the kit triggers on an exact
+// schedule (one slot gap apart, docs/protocols.md §3.3), so a dropped record (an overrun, a lost
+// frame) leaves a hole of whole slots. Late records are not lost ones: arrival times do not enter.
+uint64_t lost_kit_records(const std::vector<devices::KitRecord>& pulses, uint32_t slot_gap_us) {
+  if (slot_gap_us == 0) return 0;
+  uint64_t lost = 0;
+  for (std::size_t i = 1; i < pulses.size(); ++i) {
+    const double dt = static_cast<double>(pulses[i].time_us) - static_cast<double>(pulses[i - 1].time_us);
+    const long slots = std::lround(dt / slot_gap_us);
+    if (slots > 1) lost += static_cast<uint64_t>(slots - 1);
+  }
+  return lost;
+}
+
+// The longest gap between consecutive telemetry samples on the drone's own clock [s].
+double longest_drone_gap(const std::vector<devices::TelemetrySample>& t) {
+  double gap = 0;
+  for (std::size_t i = 1; i < t.size(); ++i) gap = std::max(gap, t[i].t_drone_s - t[i - 1].t_drone_s);
+  return gap;
 }
 
 std::string secs(double s) {
@@ -126,6 +148,7 @@ asio::awaitable<Status> SweepRunner::record_point(Run& run, const sweep::PointSp
     co_return s;
   }
   out.start_s = steady_now_s();
+  loop_.reset_max();
   out.stand_garbled = dev_.stand().garbled_lines();
   out.kit_bad = dev_.kit().stats().bad_frames + dev_.kit().stats().bad_lines;
   co_await sleep_for(pr.static_s);
@@ -161,12 +184,16 @@ Status SweepRunner::check_point(const analysis::PointRecording& rec, const Recor
     if (h.level == HealthLevel::kFaulted) return Error{Errc::kDisconnected, h.reason};
   }
   if (!r.kit_stopped) return r.kit_stopped;
-  if (const double gap = longest_gap(rec.pulses, r.start_s, r.end_s); gap > 0.25)
-    return Error{Errc::kTimeout, "evalkit: records stopped for " + secs(gap) + " s during the point"};
+  // Holes in the raw data, judged by the devices' own sequence, never by host arrival.
+  if (rec.pulses.empty()) return Error{Errc::kTimeout, "evalkit: no records during the point"};
+  if (const uint64_t n = lost_kit_records(rec.pulses, kit.timing().min_gap_us); n > 0)
+    return Error{Errc::kTransient, "evalkit: " + std::to_string(n) + " records lost (holes in the kit's timestamps)"};
   // A Crazyflie link that dropped out and came back within the point: a hole in the telemetry
   // (optical flow, the onboard estimate) longer than the 0.5 s that counts as a lost link.
-  if (const double gap = longest_gap(rec.telemetry, r.start_s, r.end_s); gap > 0.5)
-    return Error{Errc::kDisconnected, "crazyflie: link lost during the point (telemetry gap of " + secs(gap) + " s)"};
+  if (rec.telemetry.empty()) return Error{Errc::kDisconnected, "crazyflie: link lost (no telemetry during the point)"};
+  if (const double gap = longest_drone_gap(rec.telemetry); gap > 0.5)
+    return Error{Errc::kDisconnected,
+                 "crazyflie: link lost during the point (telemetry gap of " + secs(gap) + " s on the drone's clock)"};
   if (const uint64_t n = kit.stats().bad_frames + kit.stats().bad_lines - r.kit_bad; n > 0)
     return Error{Errc::kTransient,
                  "evalkit: " + std::to_string(n) + " corrupt records during the point (bad CRC or garbled line)"};
@@ -182,6 +209,9 @@ asio::awaitable<Status> SweepRunner::run_point(Run& run, const sweep::PointSpec&
   if (auto s = co_await set_up_point(run, p, rec); !s) co_return s;
   Recorded r;
   if (auto s = co_await record_point(run, p, rec, r); !s) co_return s;
+  rec.host.io_stall_max_s = loop_.max_since_reset();
+  rec.host.kit_arrival_gap_s = longest_arrival_gap(rec.pulses, r.start_s, r.end_s);
+  rec.host.telemetry_arrival_gap_s = longest_arrival_gap(rec.telemetry, r.start_s, r.end_s);
   if (abort_) co_return Error{Errc::kCancelled, "aborted"};
   if (!r.motion) {
     dev_.stand().feed_hold();

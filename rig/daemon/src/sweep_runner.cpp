@@ -28,8 +28,15 @@ double pair_rate(const analysis::PointRecording& rec) {
 }  // namespace
 
 SweepRunner::SweepRunner(asio::io_context& io, const sweep::Bench& bench, DeviceSet& devices, storage::RunWriter& store,
-                         EventBus& bus, DaemonCounters& counters, SimLauncher* sim)
-    : io_(io), bench_(bench), dev_(devices), store_(store), bus_(bus), counters_(counters), sim_(sim) {
+                         EventBus& bus, DaemonCounters& counters, LoopMonitor& loop, SimLauncher* sim)
+    : io_(io),
+      bench_(bench),
+      dev_(devices),
+      store_(store),
+      bus_(bus),
+      counters_(counters),
+      loop_(loop),
+      sim_(sim) {
   height_ = bench_.stand.height_at_z_min_m;
   wake_ = std::make_unique<asio::steady_timer>(io);
 }

@@ -1,19 +1,13 @@
 #include "rig/storage/run_writer.hpp"
 
-#include <ctime>
 #include <optional>
 
 #include "rig/storage/statement.hpp"
 
+#include "rig/core/time.hpp"
+
 namespace rig::storage {
 namespace {
-
-std::string now_iso() {
-  const std::time_t t = std::time(nullptr);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-  return b;
-}
 
 Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& bench) {
   RunInfo info;
@@ -39,7 +33,7 @@ Result<RunInfo> create_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
   Statement(db,
             "INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
             "VALUES (?,?,?,?,?,?,'running')")
-      .bind(1, now_iso())
+      .bind(1, iso_utc_now())
       .bind(2, sw.name)
       .bind(3, sw.source.dump())
       .bind(4, bench.id)
@@ -119,7 +113,7 @@ int64_t insert_point_row(Db& db, int64_t run, const sweep::PointSpec& p) {
       .bind(1, run)
       .bind(2, static_cast<int64_t>(p.index))
       .bind(3, p.to_json().dump())
-      .bind(4, now_iso())
+      .bind(4, iso_utc_now())
       .run();
   return db.last_insert_id();
 }
@@ -176,7 +170,7 @@ void RunWriter::log_event(int64_t run, const std::string& kind, const std::strin
   w_.post([=](Db& db) {
     Statement(db, "INSERT INTO events(run_id, at, kind, who, detail_json) VALUES (?,?,?,?,?)")
         .bind(1, run)
-        .bind(2, now_iso())
+        .bind(2, iso_utc_now())
         .bind(3, kind)
         .bind(4, who)
         .bind(5, detail.dump())
@@ -246,12 +240,15 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
       o->row([&] { o->point = insert_point_row(db, run, p); });
     }
     o->row([&] {
-      Statement(db, "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ? WHERE id = ?")
+      Statement(db,
+                "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ? "
+                "WHERE id = ?")
           .bind(1, status)
           .bind(2, a ? sweep::to_string(a->verdict) : "")
           .bind(3, reason)
-          .bind(4, now_iso())
-          .bind(5, o->point)
+          .bind(4, iso_utc_now())
+          .bind(5, a ? SqlValue(a->host.to_json().dump()) : SqlValue())
+          .bind(6, o->point)
           .run();
       if (a) {
         insert_estimates(db, o->point, *a);
@@ -277,7 +274,7 @@ void RunWriter::finish_run(int64_t run, const std::string& status, const std::st
     Statement(db, "UPDATE runs SET status = ?, outcome = ?, finished_at = ? WHERE id = ?")
         .bind(1, status)
         .bind(2, outcome)
-        .bind(3, now_iso())
+        .bind(3, iso_utc_now())
         .bind(4, run)
         .run();
   });

@@ -109,7 +109,8 @@ CREATE INDEX runs_created ON runs(created_at, id);
 )SQL";
 
 // Version 3: the kit's measured operating frequency per sensor of a run (was only in the event
-// log, whence older runs are filled in), and the headline's zero-shift MSE beside the best-shift one.
+// log, whence older runs are filled in), the headline's zero-shift MSE beside the best-shift one, and
+// how late the host was during each point.
 const char* kV3 = R"SQL(
 CREATE TABLE run_sensors (
   run_id INTEGER NOT NULL REFERENCES runs(id),
@@ -118,6 +119,7 @@ CREATE TABLE run_sensors (
   PRIMARY KEY (run_id, sensor_id)
 );
 ALTER TABLE metrics ADD COLUMN mse_zero_shift REAL;
+ALTER TABLE points ADD COLUMN host_timing_json TEXT;   -- how late the host was (HostTiming)
 INSERT OR IGNORE INTO run_sensors(run_id, sensor_id, fop_hz)
   SELECT e.run_id, CAST(f.key AS INTEGER), f.value FROM events e, json_each(e.detail_json, '$.measured_fop_hz') f
   WHERE e.run_id IS NOT NULL AND e.detail_json LIKE '%measured_fop_hz%';

@@ -71,7 +71,8 @@ class EvalKitDevice {
   void stop();
   void schedule_next();
   void fire(uint64_t generation, std::size_t slot, double t_trig);
-  void emit(std::size_t slot, const protocols::evalkit::Slot& s, double t_trig, SynthRecord rec);
+  /// `behind_s`: how late the simulator emits this record (synthesis fell behind real time).
+  void emit(std::size_t slot, const protocols::evalkit::Slot& s, double t_trig, SynthRecord rec, double behind_s);
   void write_header();
 
   boost::asio::io_context& io_;

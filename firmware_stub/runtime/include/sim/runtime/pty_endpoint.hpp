@@ -9,6 +9,7 @@
 // Threading: I/O thread only. Errors: construction throws std::system_error; I/O errors are
 // logged and end the read loop (the device decides whether to reopen).
 
+#include <chrono>
 #include <deque>
 #include <functional>
 #include <memory>
@@ -61,6 +62,7 @@ class PtyEndpoint {
   int slave_fd_ = -1;
   OnBytes on_bytes_;
   std::deque<std::string> out_;
+  std::deque<std::chrono::steady_clock::time_point> queued_at_;  ///< when each out_ entry was written
   std::size_t queued_ = 0;
   bool writing_ = false, stalled_ = false;
   uint64_t gen_ = 0;  ///< bumped on close: completions of a dropped pty's writes must not touch the new one

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "rig/analysis/estimator.hpp"
 #include "rig/analysis/scoring.hpp"
 #include "rig/devices/crtp_drone.hpp"
@@ -17,6 +19,18 @@
 #include "rig/timesync/clock_fit.hpp"
 
 namespace rig::analysis {
+
+/// How late the host was during a point (not device evidence: it never fails a point by itself).
+struct HostTiming {
+  double io_stall_max_s = 0;     ///< the I/O thread's longest lateness during the recording
+  double kit_arrival_gap_s = 0;  ///< longest stretch without a kit record arriving (host clock)
+  double telemetry_arrival_gap_s = 0;
+  nlohmann::json to_json() const {
+    return {{"io_stall_max_ms", io_stall_max_s * 1e3},
+            {"kit_arrival_gap_ms", kit_arrival_gap_s * 1e3},
+            {"telemetry_arrival_gap_ms", telemetry_arrival_gap_s * 1e3}};
+  }
+};
 
 struct PointRecording {
   std::vector<devices::KitRecord> pulses;
@@ -29,6 +43,7 @@ struct PointRecording {
   /// Device clocks on the host clock: the run's continuous trackers (timesync::ClockTracker), fitted
   /// when the point ended. The kit's is fitted at its data-ready instant (trigger + kit_ready_s).
   timesync::ClockFit kit_clock, mocap_clock, drone_clock;
+  HostTiming host;
 };
 
 struct MethodResult {
@@ -39,6 +54,7 @@ struct MethodResult {
 
 struct PointAnalysis {
   timesync::ClockFit kit, mocap, drone;
+  HostTiming host;                  ///< carried from the recording, stored with the point
   std::vector<Estimate> estimates;  ///< t_s converted to the host clock
   std::vector<double> truth_at_estimate;
   /// The series scored against each other, host clock: "truth", "flow", "onboard" → (t, v).

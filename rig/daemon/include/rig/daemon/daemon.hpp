@@ -24,6 +24,7 @@
 #include "rig/daemon/counters.hpp"
 #include "rig/daemon/device_set.hpp"
 #include "rig/daemon/event_bus.hpp"
+#include "rig/daemon/loop_monitor.hpp"
 #include "rig/daemon/manual_control.hpp"
 #include "rig/daemon/sim_launcher.hpp"
 #include "rig/daemon/sweep_runner.hpp"
@@ -64,6 +65,7 @@ class Daemon {
   bool busy() const { return runner_.running(); }
   const sweep::Bench& bench() const { return bench_; }
   const DaemonCounters& counters() const { return counters_; }
+  const LoopMonitor& loop_monitor() const { return loop_; }
   storage::Writer& writer() { return writer_; }
 
   using Listener = EventBus::Listener;
@@ -84,6 +86,7 @@ class Daemon {
   const sweep::Bench bench_;
   storage::Writer& writer_;
   DaemonCounters counters_;
+  LoopMonitor loop_;
   storage::RunWriter store_;
   EventBus bus_;
   DeviceSet devices_;

@@ -25,6 +25,7 @@
 #include "rig/daemon/counters.hpp"
 #include "rig/daemon/device_set.hpp"
 #include "rig/daemon/event_bus.hpp"
+#include "rig/daemon/loop_monitor.hpp"
 #include "rig/daemon/sim_launcher.hpp"
 #include "rig/storage/run_writer.hpp"
 #include "rig/sweep/sweep.hpp"
@@ -46,7 +47,7 @@ struct SubmitOptions {
 class SweepRunner {
  public:
   SweepRunner(boost::asio::io_context& io, const sweep::Bench& bench, DeviceSet& devices, storage::RunWriter& store,
-              EventBus& bus, DaemonCounters& counters, SimLauncher* sim);
+              EventBus& bus, DaemonCounters& counters, LoopMonitor& loop, SimLauncher* sim);
   ~SweepRunner();
 
   /// Plans and starts a sweep; `done` gets {"run", "resumed", "points", "already_done",
@@ -100,6 +101,7 @@ class SweepRunner {
   storage::RunWriter& store_;
   EventBus& bus_;
   DaemonCounters& counters_;
+  LoopMonitor& loop_;
   SimLauncher* sim_;
   boost::asio::thread_pool workers_{1};
 
