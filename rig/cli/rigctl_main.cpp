@@ -171,7 +171,8 @@ int watch(const Ctx& c, int64_t run) {
             for (const auto& [m, by] : d["table"].items()) {
               std::printf("  %-10s", m.c_str());
               for (const auto& [s, v] : by.items())
-                std::printf("  %s %.4f", s.c_str(), v.is_number() ? v.get<double>() : NAN);
+                std::printf("  %s %.4f", s.c_str(),
+                            v.is_object() && v["mse"].is_number() ? v["mse"].get<double>() : NAN);
               std::printf("\n");
             }
           }

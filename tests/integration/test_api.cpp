@@ -292,6 +292,8 @@ TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses
   INFO(pass_out);
   CHECK(pass == 0);
   CHECK_THAT(pass_out, Catch::Contains("point 1/1") && Catch::Contains("finished, exit code 0"));
+  // The final table has figures, not NaN (its cells are {mse, points}).
+  CHECK_THAT(pass_out, Catch::Contains("  batrig") && !Catch::Contains("nan"));
   auto [fail, fail_out] = d.rigctl("submit " + dir + "/fail.json --operator sim --watch");
   INFO(fail_out);
   CHECK(fail == 1);

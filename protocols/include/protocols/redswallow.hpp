@@ -134,6 +134,7 @@ class RedSwallowParser {
 inline constexpr double kRsSoundSpeedMps = 343.0;
 /// The most IQ samples one ICU-x0201 record holds.
 inline constexpr int kRsMaxSamples = 340;
+inline constexpr double kRsNominalFopHz = 175000.0;  ///< ICU-10201 nominal f_op; IQ rate f_s = f_op / odr
 
 /// The range the last of `n_samples` samples stands for, as the kit labels its columns:
 /// n·c/(f_op/odr)/2 in mm (half the round trip at SonicLib's speed of sound).

@@ -92,10 +92,10 @@ std::string export_rslog(storage::Db& db, int64_t run) {
         si.fop_hz = fop.count(id) ? fop[id] : 0;
         si.first_skipped = static_cast<int>(s.integer(3));
         si.nb_samples = si.first_skipped + static_cast<int>(r.iq.size());
-        // ODR divider 2 as rigd configures the kit; 87.5 kHz when the run's f_op is unknown.
-        si.range_cm =
-            protocols::rs_range_labels(protocols::rs_max_range_mm(si.nb_samples, si.fop_hz ? si.fop_hz : 175000.0, 2),
-                                       si.nb_samples, si.first_skipped, 1);
+        // ODR divider 2 as rigd configures the kit; the nominal f_op when the run's is unknown.
+        si.range_cm = protocols::rs_range_labels(
+            protocols::rs_max_range_mm(si.nb_samples, si.fop_hz ? si.fop_hz : protocols::kRsNominalFopHz, 2),
+            si.nb_samples, si.first_skipped, 1);
         h.sensors.push_back(si);
       }
       rs_write_header(out, h);

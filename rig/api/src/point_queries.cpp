@@ -4,9 +4,7 @@
 #include <cstring>
 #include <map>
 
-#include "protocols/redswallow.hpp"
 #include "query_params.hpp"
-#include "rig/storage/run_writer.hpp"
 
 namespace rig::api {
 

@@ -1,10 +1,8 @@
 #include "rig/api/queries.hpp"
 
 #include <cmath>
-#include <cstring>
 #include <map>
 
-#include "protocols/redswallow.hpp"
 #include "query_params.hpp"
 #include "rig/storage/run_writer.hpp"
 

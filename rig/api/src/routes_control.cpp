@@ -32,10 +32,6 @@ sweep::Sweep sweep_from_body(const ApiContext& ctx, const nlohmann::json& b) {
   }
 }
 
-}  // namespace
-
-namespace {
-
 // Sweep files, validation and submission.
 void add_sweep_routes(http::Router& r, ApiContext& ctx) {
   // Reads and plans every sweep file: a reader thread's job, not the I/O thread's (the bench is

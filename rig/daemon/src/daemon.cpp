@@ -28,11 +28,12 @@ void Daemon::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(Resul
   runner_.submit(std::move(sw), std::move(opt), std::move(done));
 }
 
+// Motion stops first; the listeners (SSE streams, the console) hear of it after.
 void Daemon::stop_now(const char* why) {
-  bus_.emit("state", {{"event", "stopping"}, {"why", why}}, "rigd", false);
+  devices_.stop_motion();
   runner_.stop();
   manual_.stop();
-  devices_.stop_motion();
+  bus_.emit("state", {{"event", "stopping"}, {"why", why}}, "rigd", false);
 }
 
 Status Daemon::abort(const std::string& who) {
@@ -42,7 +43,7 @@ Status Daemon::abort(const std::string& who) {
 }
 
 Status Daemon::estop(const std::string& who) {
-  devices_.drone().estop();
+  devices_.drone().estop();  // first: the supervisor lock, before anything else runs
   stop_now("e-stop");
   ++counters_.estops;
   bus_.emit("command", {{"cmd", "estop"}}, who);

@@ -13,9 +13,6 @@ namespace asio = boost::asio;
 
 namespace {
 
-// The ICU-10201's IQ rate before the ODR divider: twice its 87.5 kHz operating frequency.
-constexpr double kBasebandHz = 175000.0;
-
 // The longest stretch without a sample on the host's clock between start and end [s]: how late
 // the host was (a busy machine, a stalled I/O thread), not whether data was lost.
 template <class Samples>
@@ -75,14 +72,14 @@ devices::KitSettings SweepRunner::kit_settings(const sweep::Sweep& sw, double he
   if (ks.odr_div == 0) {
     ks.odr_div = 8;
     for (int n : {2, 4, 8}) {
-      if (static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * kBasebandHz / n) + 40 <=
+      if (static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * protocols::kRsNominalFopHz / n) + 40 <=
           protocols::kRsMaxSamples) {
         ks.odr_div = n;
         break;
       }
     }
   }
-  const double fs = kBasebandHz / ks.odr_div;
+  const double fs = protocols::kRsNominalFopHz / ks.odr_div;
   const int echo = static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * fs);
   if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height
     ks.count = std::min(ps.count, protocols::kRsMaxSamples);
@@ -103,6 +100,7 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
   const double feed = p.speed_mps * 60000;
   const devices::KitSettings ks = kit_settings(run.sweep, p.height_m);
   if (auto s = co_await await_status([&](auto d) { kit.configure(ks, d); }); !s) co_return s;
+  if (abort_) co_return Error{Errc::kCancelled, "aborted"};
   rec.height_m = p.height_m;
   rec.kit_ready_s = kit.timing().min_gap_us * 1e-6;
   for (auto& si : rec.header.sensors) {
@@ -117,6 +115,7 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
       !s)
     co_return s;
   waited_s_ += steady_now_s() - t0;
+  if (abort_) co_return Error{Errc::kCancelled, "aborted"};
   if (p.thrust > 0) {
     // A locked supervisor (e-stop, or its watchdog after a lost link) ignores thrust until the
     // drone reboots: the point would silently run with the motors off.
@@ -131,6 +130,7 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
     if (bits & protocols::crtp::supervisor::kLocked)
       co_return Error{Errc::kPermanent, "crazyflie: locked by its supervisor (e-stop or watchdog): reboot the drone"};
   }
+  if (abort_) co_return Error{Errc::kCancelled, "aborted"};  // never spin up after a stop
   dev_.drone().spin(p.thrust);
   co_await sleep_for(pr.settle_s);
   waited_s_ += pr.settle_s;

@@ -7,8 +7,6 @@
 #include <boost/asio/detached.hpp>
 #include <boost/asio/post.hpp>
 
-#include "protocols/crtp.hpp"
-#include "protocols/redswallow.hpp"
 #include "rig/core/await.hpp"
 #include "rig/daemon/offload.hpp"
 #include "rig/version.hpp"
@@ -29,14 +27,7 @@ double pair_rate(const analysis::PointRecording& rec) {
 
 SweepRunner::SweepRunner(asio::io_context& io, const sweep::Bench& bench, DeviceSet& devices, storage::RunWriter& store,
                          EventBus& bus, DaemonCounters& counters, LoopMonitor& loop, SimLauncher* sim)
-    : io_(io),
-      bench_(bench),
-      dev_(devices),
-      store_(store),
-      bus_(bus),
-      counters_(counters),
-      loop_(loop),
-      sim_(sim) {
+    : io_(io), bench_(bench), dev_(devices), store_(store), bus_(bus), counters_(counters), loop_(loop), sim_(sim) {
   height_ = bench_.stand.height_at_z_min_m;
   wake_ = std::make_unique<asio::steady_timer>(io);
 }
@@ -206,6 +197,7 @@ asio::awaitable<Status> SweepRunner::changeover(Run& run, const sweep::Changeove
   }
   if (bench_.simulated) {
     if (auto s = co_await sim_hands(p); !s) co_return s;
+    if (abort_) co_return Error{Errc::kCancelled, "aborted during the changeover"};
   }
   bus_.emit("operator", {{"actions", c.actions}, {"point", p.index}},
             confirmed_by_ ? *confirmed_by_ : std::string("sim-operator"));
@@ -215,17 +207,23 @@ asio::awaitable<Status> SweepRunner::changeover(Run& run, const sweep::Changeove
 }
 
 // Commits the open point and waits until it is in the database, so that "point" events (and
-// the next point) follow a committed point. A failed commit is a fault of the run (exit 2).
-asio::awaitable<void> SweepRunner::commit(Run& r, const sweep::PointSpec& p, const std::string& status,
-                                          const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a) {
+// the next point) follow a committed point. A failed commit (disk full, database gone) is a fault
+// of the run: the point is announced "not_stored" and the sweep stops (exit 2), since every later
+// point would fail the same way.
+asio::awaitable<Status> SweepRunner::commit(Run& r, const sweep::PointSpec& p, const std::string& status,
+                                            const std::string& reason,
+                                            std::shared_ptr<const analysis::PointAnalysis> a) {
   const Status stored = co_await await_status([&](auto d) {
     store_.commit_point(r.id, p, status, reason, a,
                         [this, d](Status s) mutable { asio::post(io_, [d, s]() mutable { d(s); }); });
   });
   if (!stored) {
-    bus_.emit("fault", {{"run", r.id}, {"error", "storage: " + stored.error().what()}});
+    const std::string why = "storage: " + stored.error().what();
+    bus_.emit("fault", {{"run", r.id}, {"error", why}});
+    bus_.emit("point", {{"run", r.id}, {"point", p.index}, {"status", "not_stored"}, {"reason", why}}, "rigd", false);
     r.exit_code = 2;
   }
+  co_return stored;
 }
 
 // A failed point is committed with its reason; returns true when the sweep stops here.
@@ -234,13 +232,14 @@ asio::awaitable<bool> SweepRunner::point_failed(Run& r, const sweep::PointSpec& 
     store_.abort_point();
     co_return true;
   }
-  bus_.emit("fault", {{"point", p.index}, {"error", s.error().what()}});
-  co_await commit(r, p, "failed", s.error().what(), nullptr);
+  const std::string reason = s.error().what();  // named: GCC 12 and temporaries in co_await
+  bus_.emit("fault", {{"point", p.index}, {"error", reason}});
+  const std::shared_ptr<const analysis::PointAnalysis> none;
+  if (!co_await commit(r, p, "failed", reason, none)) co_return true;
   ++r.points_failed;
   ++counters_.points_failed;
   r.done.insert(p.index);
-  bus_.emit("point", {{"run", r.id}, {"point", p.index}, {"status", "failed"}, {"reason", s.error().what()}}, "rigd",
-            false);
+  bus_.emit("point", {{"run", r.id}, {"point", p.index}, {"status", "failed"}, {"reason", reason}}, "rigd", false);
   if (r.sweep.on_fault == sweep::FaultPolicy::kAbort) co_return true;
   if (r.sweep.on_fault == sweep::FaultPolicy::kPause) {
     // Without a way to resume this process, stop: the run stays resumable with rigd --resume.
@@ -251,16 +250,23 @@ asio::awaitable<bool> SweepRunner::point_failed(Run& r, const sweep::PointSpec& 
   co_return false;
 }
 
-// A recorded point: analysed on the worker, committed, reported.
-asio::awaitable<void> SweepRunner::point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
+// A recorded point: analysed on the worker, committed, reported. False: the sweep stops (the
+// analysis threw, which fails the point, or the commit failed).
+asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
                                               double t_point) {
   dev_.fit_clocks(rec);
   const sweep::Sweep& sw = r.sweep;
   const sweep::Bench& bench = bench_;
-  auto a = co_await offload(workers_, [&rec, &sw, &bench]() {
+  auto job = [&rec, &sw, &bench]() -> Result<std::shared_ptr<const analysis::PointAnalysis>> {
     return std::make_shared<const analysis::PointAnalysis>(analysis::analyse(rec, sw, bench));
-  });
-  co_await commit(r, p, "done", "", a);
+  };
+  auto analysed = co_await offload(workers_, std::move(job));
+  if (!analysed) {
+    const Status failed = Error{analysed.error().code, "analysis: " + analysed.error().message};
+    co_return !co_await point_failed(r, p, failed);
+  }
+  const auto a = *analysed;
+  if (!co_await commit(r, p, "done", "", a)) co_return false;
   r.done.insert(p.index);
   ++r.points_done;
   ++counters_.points_done;
@@ -282,8 +288,10 @@ asio::awaitable<void> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
              {"writer_queue_max", store_.writer().max_queue_depth()},
              {"pulses", rec.pulses.size()},
              {"mocap", rec.mocap.size()},
-             {"telemetry", rec.telemetry.size()}},
+             {"telemetry", rec.telemetry.size()},
+             {"host", rec.host.to_json()}},
             "rigd", false);
+  co_return true;
 }
 
 void SweepRunner::finish(Run& r, const std::string& status) {
@@ -295,7 +303,12 @@ void SweepRunner::finish(Run& r, const std::string& status) {
   // The table is the stored one (storage::run_summary), read once the run's rows are committed,
   // so the console, this event and the API show the same figures.
   store_.writer().post([this, id = r.id, code = r.exit_code, status](storage::Db& db) {
-    nlohmann::json table = storage::run_summary(db, id);
+    nlohmann::json table = nlohmann::json::object();
+    try {
+      table = storage::run_summary(db, id);
+    } catch (const std::exception& e) {  // the run still ends; the table says why it is empty
+      table = {{"error", e.what()}};
+    }
     asio::post(io_, [this, id, code, status, table]() {
       bus_.emit("state", {{"event", status}, {"run", id}, {"exit_code", code}, {"table", table}});
       if (on_run_end) on_run_end(id, code);
@@ -349,10 +362,12 @@ asio::awaitable<bool> SweepRunner::run_position(Run& r, std::size_t i, std::size
     co = co_await changeover(r, restore, p);
   }
   if (!co) {
+    if (co.error().code == Errc::kCancelled) co_return false;  // an abort, not a fault
     bus_.emit("fault", {{"error", "changeover: " + co.error().what()}});
-    if (co.error().code != Errc::kCancelled) r.exit_code = 2;
+    r.exit_code = 2;
     co_return false;
   }
+  if (abort_) co_return false;
   bus_.emit("progress",
             {{"run", r.id},
              {"point", p.index},
@@ -361,12 +376,13 @@ asio::awaitable<bool> SweepRunner::run_position(Run& r, std::size_t i, std::size
              {"eta_s", eta_s(r)},
              {"spec", p.to_json()}},
             "rigd", false);
-  co_await dev_.recover(i, [this] { return abort_; });
+  const std::function<bool()> cancelled = [this] { return abort_; };
+  co_await dev_.recover(i, cancelled);
+  if (abort_) co_return false;
   analysis::PointRecording rec = dev_.new_recording();
   const double t_point = steady_now_s();
   if (const Status s = co_await run_point(r, p, rec); !s) co_return !co_await point_failed(r, p, s);
-  co_await point_done(r, p, rec, t_point);
-  co_return true;
+  co_return co_await point_done(r, p, rec, t_point);
 }
 
 asio::awaitable<void> SweepRunner::run_sweep(std::shared_ptr<Run> rp) {

@@ -137,7 +137,7 @@ struct RunWriter::Open {
     }
   }
   void close(Db& db, bool commit) {
-    if (point != 0) db.exec(commit ? "COMMIT" : "ROLLBACK");
+    if (point != 0) db.exec(commit ? "COMMIT" : "ROLLBACK");  // (a failed BEGIN: nothing to roll back)
     point = 0;
     error.clear();
   }
@@ -152,7 +152,7 @@ void RunWriter::open_run(const sweep::Sweep& sw, const sweep::Bench& bench, cons
     Result<RunInfo> r = Error{Errc::kPermanent, "not run"};
     try {
       r = resume ? reopen_run(db, sw, bench) : create_run(db, sw, bench, provenance);
-    } catch (const SqlError& e) {
+    } catch (const std::exception& e) {
       r = Error{Errc::kPermanent, e.what()};
     }
     done(std::move(r));
@@ -181,8 +181,11 @@ void RunWriter::log_event(int64_t run, const std::string& kind, const std::strin
 void RunWriter::begin_point(int64_t run, const sweep::PointSpec& p) {
   w_.post([o = open_, run, p](Db& db) {
     o->close(db, false);  // a point left open by a lost abort is not kept
-    if (auto s = db.exec("BEGIN"); !s) throw SqlError(s.error().message);
-    o->point = -1;  // open, but the row is not in yet
+    o->point = -1;        // open, but the row is not in yet
+    if (auto s = db.exec("BEGIN"); !s) {
+      o->error = s.error().message;  // its rows are skipped and its commit reports this
+      return;
+    }
     o->row([&] { o->point = insert_point_row(db, run, p); });
   });
 }
@@ -235,9 +238,11 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
                              Writer::Done done) {
   auto job = [o = open_, run, p, status, reason, a](Db& db) {
     if (o->point == 0) {  // no recording (the point failed before it started): open it now
-      if (auto s = db.exec("BEGIN"); !s) throw SqlError(s.error().message);
       o->point = -1;
-      o->row([&] { o->point = insert_point_row(db, run, p); });
+      if (auto s = db.exec("BEGIN"); !s)
+        o->error = s.error().message;
+      else
+        o->row([&] { o->point = insert_point_row(db, run, p); });
     }
     o->row([&] {
       Statement(db,

@@ -3,7 +3,7 @@
 //   DeviceSet      the drivers: bring-up, recovery, recording streams, clocks, status
 //   SweepRunner    one sweep at a time: plan, changeovers, points, analysis, commit
 //   ManualControl  the lease, jog and motor test
-//   EventBus       every event: listeners (SSE, console), the ring, announce-after-commit
+//   EventBus       every event: listeners (SSE, console), the ring of the last 256, the audit log
 //   RunWriter      the rows, as jobs for the storage writer thread
 //
 // Threading: every member runs on the one io_context thread; callbacks are invoked there. SQLite

@@ -1,8 +1,8 @@
 #pragma once
 // The daemon's event stream. Every state change, progress step, point result, prompt, operator
 // action, fault and command is an Event; the SSE stream and the console reporter are listeners.
-// Events about rows ("point", "finished") are emitted once the writer has committed those rows,
-// so a client reacting to them finds the data.
+// Emitters announce events about rows ("point", "finished") only once the writer has confirmed
+// the commit (SweepRunner does), so a client reacting to them finds the data.
 // The last kRing events stay for a client that reconnects (Last-Event-ID); events that belong in
 // a run's audit log are also written to its events table.
 //

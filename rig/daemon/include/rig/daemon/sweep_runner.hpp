@@ -85,10 +85,10 @@ class SweepRunner {
   boost::asio::awaitable<Status> record_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec,
                                               Recorded& out);
   Status check_point(const analysis::PointRecording& rec, const Recorded& r);
-  boost::asio::awaitable<void> commit(Run& r, const sweep::PointSpec& p, const std::string& status,
-                                      const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a);
+  boost::asio::awaitable<Status> commit(Run& r, const sweep::PointSpec& p, const std::string& status,
+                                        const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a);
   boost::asio::awaitable<bool> point_failed(Run& r, const sweep::PointSpec& p, const Status& s);
-  boost::asio::awaitable<void> point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
+  boost::asio::awaitable<bool> point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
                                           double t_point);
   void finish(Run& r, const std::string& status);
   boost::asio::awaitable<void> wait_for_wake();
