@@ -339,7 +339,7 @@ void Crazyflie::log_control(const Packet& p) {
       it->second.period_ms = period;
       it->second.running = true;
       it->second.timer = std::make_unique<boost::asio::steady_timer>(io_);
-      run_block(id, ++block_gen_);
+      run_block(id, ++block_gen_, time_.now());
       ret = crtp::errno_::kOk;
       break;
     }
@@ -364,23 +364,27 @@ void Crazyflie::log_control(const Packet& p) {
   send(crtp::port::kLog, L::kControlChannel, bytes({cmd, id, ret}), true);
 }
 
-void Crazyflie::run_block(uint8_t id, uint64_t gen) {
+// Samples on the block's own grid (due, due + period, …) in absolute time, stamped with the grid
+// instant: a late process sends late but on time, so 100 Hz stays 100.0 Hz. After a stall of
+// more than a second (a suspended process) the grid restarts rather than bursting.
+void Crazyflie::run_block(uint8_t id, uint64_t gen, double due) {
   auto it = blocks_.find(id);
   if (it == blocks_.end() || !it->second.running) return;
   Block& b = it->second;
-  const double now = time_.now();
   crtp::LogData ld;
   ld.block = id;
-  ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(now) * 1000)) & 0xFFFFFF;
+  ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(due) * 1000)) & 0xFFFFFF;
   for (const auto& [var, fetch] : b.ops) crtp::pack_log_value(ld.values, fetch, logs_[var].value());
   send(crtp::port::kLog, crtp::logging::kDataChannel, crtp::encode_log_data(ld));
   if (b.period_ms <= 0) {
     b.running = false;  // one shot
     return;
   }
-  b.timer->expires_after(std::chrono::milliseconds(b.period_ms));
-  b.timer->async_wait([this, id, gen](boost::system::error_code ec) {
-    if (!ec) run_block(id, gen);
+  double next = due + b.period_ms * 1e-3;
+  if (next < time_.now() - 1.0) next = time_.now();
+  b.timer->expires_at(time_.at(next));
+  b.timer->async_wait([this, id, gen, next](boost::system::error_code ec) {
+    if (!ec) run_block(id, gen, next);
   });
 }
 

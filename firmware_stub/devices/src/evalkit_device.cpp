@@ -55,9 +55,11 @@ void EvalKitDevice::on_bytes(std::string_view b) {
   }
 }
 
+// Replies are printed synchronously (the firmware waits for room in its UART buffer), so they are
+// never dropped; only data records are (docs: protocols/docs/evalkit.md, "overruns").
 void EvalKitDevice::send_line(std::string s) {
   s += "\r\n";
-  if (!pty_.write(std::move(s), kUartBuffer)) ++overruns_;
+  pty_.write(std::move(s));
 }
 
 void EvalKitDevice::reply(const ek::Reply& r) {

@@ -80,9 +80,19 @@ void PtyEndpoint::read_loop() {
   });
 }
 
+// What a real UART would still hold: the queued bytes less those its line would have sent by
+// now had this process not been starved of CPU (the writer catches up; see pump()).
+std::size_t PtyEndpoint::backlog() const {
+  if (baud_ <= 0 || queued_ == 0) return queued_;
+  const double behind_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - line_free_).count();
+  if (behind_s <= 0) return queued_;
+  const auto credit = static_cast<std::size_t>(behind_s * baud_ / 10.0);
+  return credit >= queued_ ? 0 : queued_ - credit;
+}
+
 bool PtyEndpoint::write(std::string bytes, std::size_t max_queue) {
   if (bytes.empty()) return true;
-  if (queued_ + bytes.size() > max_queue) return false;
+  if (max_queue != SIZE_MAX && backlog() + bytes.size() > max_queue) return false;
   queued_ += bytes.size();
   out_.push_back(std::move(bytes));
   queued_at_.push_back(std::chrono::steady_clock::now());

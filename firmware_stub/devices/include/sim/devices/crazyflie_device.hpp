@@ -89,7 +89,7 @@ class Crazyflie {
   /// `reuse`: the firmware answers by editing the received packet, so its header bits stay.
   void send(uint8_t port, uint8_t channel, std::string data, bool reuse = false);
   void log_control(const Packet& p);
-  void run_block(uint8_t id, uint64_t gen);
+  void run_block(uint8_t id, uint64_t gen, double due);
   void sensor_step();
   void update_motors(double now);
   uint32_t toc_crc(bool log) const;

@@ -32,7 +32,10 @@ class PtyEndpoint {
   void start(OnBytes on_bytes);
   /// Queues bytes for the host. Returns false (and queues nothing) when the queue would exceed
   /// `max_queue` bytes: the caller counts an overrun, as a kit with a full UART buffer would.
+  /// Queues bytes; false (nothing queued) when the modelled UART backlog would exceed max_queue.
   bool write(std::string bytes, std::size_t max_queue = SIZE_MAX);
+  /// The modelled UART backlog [bytes]: queued bytes less what the line would have sent already.
+  std::size_t backlog() const;
   std::size_t queued() const { return queued_; }
 
   /// Fault injection: stop reading and writing (bytes pile up unread) / resume.
