@@ -69,8 +69,6 @@ void DeviceSet::bring_up() {
         const Status s = co_await bring_up_devices();
         bringing_up_ = false;
         up_timer_->cancel();
-        up_ = s.ok();
-        bring_up_error_ = s ? "" : s.error().what();
         bus_.emit("state", {{"event", s ? "devices_up" : "devices_failed"}, {"error", bring_up_error_}}, "rigd", false);
       },
       asio::detached);
@@ -83,10 +81,7 @@ asio::awaitable<Status> DeviceSet::ensure_up() {
     co_await up_timer_->async_wait(asio::redirect_error(asio::use_awaitable, ec));
   }
   if (up_) co_return ok_status();
-  const Status s = co_await bring_up_devices();
-  up_ = s.ok();
-  bring_up_error_ = s ? "" : s.error().what();
-  co_return s;
+  co_return co_await bring_up_devices();
 }
 
 asio::awaitable<Status> DeviceSet::home_stand() {
@@ -94,6 +89,13 @@ asio::awaitable<Status> DeviceSet::home_stand() {
 }
 
 asio::awaitable<Status> DeviceSet::bring_up_devices() {
+  const Status s = co_await connect_all();
+  up_ = s.ok();  // the one place the outcome is recorded (start-up and a sweep's own bring-up)
+  bring_up_error_ = s ? "" : s.error().what();
+  co_return s;
+}
+
+asio::awaitable<Status> DeviceSet::connect_all() {
   if (stand_->lifecycle() != Lifecycle::kActive) {
     if (stand_->lifecycle() == Lifecycle::kUnconfigured) {
       if (auto s = co_await await_status([&](auto d) { stand_->connect(d); }); !s) co_return named("stand", s);

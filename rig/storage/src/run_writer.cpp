@@ -136,6 +136,16 @@ struct RunWriter::Open {
       error = e.what();
     }
   }
+  // Opens the point's transaction and inserts its row ('recording'); a failure marks the point,
+  // so its rows are skipped and its commit reports it.
+  void open(Db& db, int64_t run, const sweep::PointSpec& p) {
+    point = -1;  // open, but the row is not in yet
+    if (auto s = db.exec("BEGIN"); !s) {
+      error = s.error().message;
+      return;
+    }
+    row([&] { point = insert_point_row(db, run, p); });
+  }
   void close(Db& db, bool commit) {
     if (point != 0) db.exec(commit ? "COMMIT" : "ROLLBACK");  // (a failed BEGIN: nothing to roll back)
     point = 0;
@@ -181,12 +191,7 @@ void RunWriter::log_event(int64_t run, const std::string& kind, const std::strin
 void RunWriter::begin_point(int64_t run, const sweep::PointSpec& p) {
   w_.post([o = open_, run, p](Db& db) {
     o->close(db, false);  // a point left open by a lost abort is not kept
-    o->point = -1;        // open, but the row is not in yet
-    if (auto s = db.exec("BEGIN"); !s) {
-      o->error = s.error().message;  // its rows are skipped and its commit reports this
-      return;
-    }
-    o->row([&] { o->point = insert_point_row(db, run, p); });
+    o->open(db, run, p);
   });
 }
 
@@ -237,13 +242,7 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
                              const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a,
                              Writer::Done done) {
   auto job = [o = open_, run, p, status, reason, a](Db& db) {
-    if (o->point == 0) {  // no recording (the point failed before it started): open it now
-      o->point = -1;
-      if (auto s = db.exec("BEGIN"); !s)
-        o->error = s.error().message;
-      else
-        o->row([&] { o->point = insert_point_row(db, run, p); });
-    }
+    if (o->point == 0) o->open(db, run, p);  // no recording (failed before it started): open it now
     o->row([&] {
       Statement(db,
                 "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ? "

@@ -79,7 +79,8 @@ class DeviceSet {
   devices::CrtpDrone& drone() { return *drone_; }
 
  private:
-  boost::asio::awaitable<Status> bring_up_devices();
+  boost::asio::awaitable<Status> bring_up_devices();  ///< connect_all, recorded in up_ / bring_up_error_
+  boost::asio::awaitable<Status> connect_all();
   boost::asio::awaitable<Status> home_stand();
   boost::asio::awaitable<Status> drone_telemetry();
   boost::asio::awaitable<Status> retry(std::string device, std::function<void(std::function<void(Status)>)> connect,
