@@ -1,6 +1,6 @@
 // rig-sim: the simulated rig. One process, one world, every device on its real transport.
 //
-//   rig-sim --config fixtures/sim.json [--seed N] [--run-dir DIR]
+//   rig-sim --config fixtures/sim.json [--seed N] [--run-dir DIR] [--sched fifo|rr|off[:PRIO]]
 //
 // Prints exactly one line to stdout once every endpoint is open:
 //   READY {"evalkit":"<dir>/evalkit", "control":"<dir>/control.sock", ...}
@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -20,9 +21,11 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <nlohmann/json.hpp>
 
 #include "control/control_server.hpp"
+#include "rig/core/scheduling.hpp"
 #include "protocols/json_fields.hpp"
 #include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
@@ -36,11 +39,14 @@ namespace {
 using namespace rig::sim;
 using rig::protocols::JsonReader;
 using rig::protocols::read_json_file;
+using rig::elevate_this_thread;
+using rig::SchedOutcome;
+using rig::SchedRequest;
 namespace fs = std::filesystem;
 
 int usage_error(const std::string& msg) {
   std::cerr << "rig-sim: " << msg << "\n"
-            << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports]\n";
+            << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports] [--sched POLICY]\n";
   return 2;
 }
 
@@ -56,6 +62,16 @@ std::string str_field(const nlohmann::json& req, const char* key) {
   return req[key].get<std::string>();
 }
 
+// Whether the simulated devices kept real time (rig/../lag_meter.hpp): rigd marks a point
+// recorded while "behind" grew as invalid.
+nlohmann::json sim_status(const EvalKitDevice& kit, const NatNetDevice& mocap, const Crazyflie& cf) {
+  const uint64_t behind = kit.lag().behind() + mocap.lag().behind() + cf.lag().behind();
+  return {{"fell_behind", behind > 0},
+          {"behind", behind},
+          {"behind_limit_ms", LagMeter::kBehindS * 1e3},
+          {"lag", {{"evalkit", kit.lag().to_json()}, {"natnet", mocap.lag().to_json()}, {"crazyflie", cf.lag().to_json()}}}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -63,19 +79,24 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "-h" || a == "--help") {
-      std::cout << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports]\n"
-                   "  --ephemeral-ports  bind UDP endpoints to free ports (parallel test runs); READY lists them\n";
+      std::cout << "usage: rig-sim --config FILE [--seed N] [--run-dir DIR] [--ephemeral-ports] [--sched POLICY]\n"
+                   "  --ephemeral-ports  bind UDP endpoints to free ports (parallel test runs); READY lists them\n"
+                   "  --sched            fifo|rr|off[:PRIO] for the I/O and synthesis threads (default\n"
+                   "                     $RIG_SCHED, else fifo:10; nice -10 where not permitted)\n";
       return 0;
     }
     if (a == "--ephemeral-ports") {
       opt[a] = "1";
       continue;
     }
-    if (a != "--config" && a != "--seed" && a != "--run-dir") return usage_error("unknown option '" + a + "'");
+    if (a != "--config" && a != "--seed" && a != "--run-dir" && a != "--sched") return usage_error("unknown option '" + a + "'");
     if (i + 1 >= argc) return usage_error("option " + a + " needs a value");
     opt[a] = argv[++i];
   }
   if (!opt.count("--config")) return usage_error("--config FILE is required");
+  const auto sched_or = rig::resolve_sched(opt.count("--sched") ? &opt["--sched"] : nullptr, SchedRequest{});
+  if (!sched_or) return usage_error(sched_or.error().message);
+  const SchedRequest sched = sched_or.value();
   uint64_t seed = 1;
   if (opt.count("--seed")) {
     char* end = nullptr;
@@ -162,6 +183,7 @@ int main(int argc, char** argv) {
           const std::string cmd = req["cmd"];
           const double now = time.now();
           if (cmd == "ping") return {{"t", now}};
+          if (cmd == "status") return sim_status(kit, mocap, cf);
           if (cmd == "truth") {
             const Truth t = world.truth(now);
             const auto m = stand.mpos();
@@ -260,6 +282,14 @@ int main(int argc, char** argv) {
               kit.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 64));
             } else if (kind == "no-echo") {
               kit.faults().no_echo_sensor = static_cast<int>(num_field(req, "sensor"));
+            } else if (kind == "lag") {
+              const double ms = num_field(req, "ms");
+              if (!(ms >= 0 && ms <= 10000)) throw std::runtime_error("field 'ms' must be in [0, 10000]");
+              kit.faults().lag_s = ms / 1e3;
+            } else if (kind == "drop-records") {
+              const double n = num_field(req, "count");
+              if (!(n >= 1 && n <= 1e6)) throw std::runtime_error("field 'count' must be in [1, 1e6]");
+              kit.faults().drop_records = static_cast<uint64_t>(n);
             } else if (kind == "saturate") {
               kit.faults().saturate_sensor = static_cast<int>(num_field(req, "sensor"));
             } else if (kind == "clear") {
@@ -274,9 +304,31 @@ int main(int argc, char** argv) {
         },
         [&] { return time.now(); });
 
+    // Once a second: a device that fell further behind is logged in truth.jsonl.
+    boost::asio::steady_timer lag_timer(io);
+    uint64_t logged_behind = 0;
+    std::function<void()> watch_lag = [&] {
+      lag_timer.expires_after(std::chrono::seconds(1));
+      lag_timer.async_wait([&](boost::system::error_code ec) {
+        if (ec) return;
+        nlohmann::json st = sim_status(kit, mocap, cf);
+        if (st["behind"].get<uint64_t>() > logged_behind) {
+          logged_behind = st["behind"];
+          st["event"] = "fell_behind";
+          control.log(st);
+        }
+        watch_lag();
+      });
+    };
+    watch_lag();
+
     boost::asio::signal_set signals(io, SIGINT, SIGTERM);
     signals.async_wait([&](boost::system::error_code, int) { io.stop(); });
 
+    // The simulated devices must keep real time like the hardware they stand in for.
+    const SchedOutcome io_sched = elevate_this_thread(sched), synth_sched = worker.elevate(sched);
+    std::cerr << "rig-sim: scheduling: I/O thread " << io_sched.summary << ", synthesis " << synth_sched.summary
+              << "\n";
     const nlohmann::json ready = {{"evalkit", kit.endpoint().link()},
                                   {"stand", stand.endpoint().link()},
                                   {"natnet", "127.0.0.1:" + std::to_string(mocap.command_port())},
@@ -287,6 +339,9 @@ int main(int argc, char** argv) {
                                   {"truth_log", dir + "/truth.jsonl"},
                                   {"run_dir", dir},
                                   {"seed", seed},
+                                  {"scheduling", {{"io", io_sched.summary}, {"synthesis", synth_sched.summary}}},
+                                  {"fell_behind", false},
+                                  {"behind_limit_ms", LagMeter::kBehindS * 1e3},
                                   {"pid", ::getpid()}};
     {
       std::ofstream f(dir + "/ready.json");

@@ -32,6 +32,7 @@ rig_add_test(test_scenario SOURCES unit/test_scenario.cpp LIBS rig::sim_acoustic
 rig_add_test(test_world SOURCES unit/test_world.cpp LIBS rig::sim_world)
 rig_add_test(test_storage SOURCES unit/test_storage.cpp LIBS rig::storage)
 rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
+rig_add_test(test_scheduling SOURCES unit/test_scheduling.cpp LIBS rig::core)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
 rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::api)
 # The stand and kit drivers against scripted transcripts: no rig-sim.
@@ -61,6 +62,8 @@ rig_add_integration_test(test_rigd SOURCES integration/test_rigd.cpp LIBS rig::s
 add_dependencies(test_rigd rigd)
 rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control.cpp LIBS rig::storage)
 add_dependencies(test_rigd_control rigd rigctl)
+rig_add_integration_test(test_rigd_busy_host SOURCES integration/test_rigd_busy_host.cpp LIBS rig::storage)
+add_dependencies(test_rigd_busy_host rigd rig-sim)
 rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::storage rig::http)
 add_dependencies(test_api rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)

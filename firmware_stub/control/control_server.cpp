@@ -30,12 +30,7 @@ struct ControlServer::Session : std::enable_shared_from_this<Session> {
       }
       reply = server.handler_(req);
       reply["ok"] = true;
-      if (req["cmd"] != "truth" && req["cmd"] != "ping") {
-        nlohmann::json entry = req;
-        entry["t_sim"] = server.now_();
-        server.log_ << entry.dump() << "\n";
-        server.log_.flush();
-      }
+      if (req["cmd"] != "truth" && req["cmd"] != "ping" && req["cmd"] != "status") server.log(req);
     } catch (const nlohmann::json::parse_error& e) {
       reply = {{"ok", false}, {"error", std::string("not JSON: ") + e.what()}};
     } catch (const std::exception& e) {
@@ -71,6 +66,12 @@ ControlServer::~ControlServer() {
   boost::system::error_code ec;
   acceptor_.close(ec);
   std::remove(path_.c_str());
+}
+
+void ControlServer::log(nlohmann::json entry) {
+  entry["t_sim"] = now_();
+  log_ << entry.dump() << "\n";
+  log_.flush();
 }
 
 void ControlServer::accept() {

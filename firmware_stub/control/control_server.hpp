@@ -24,6 +24,8 @@ class ControlServer {
                 std::function<double()> now);
   ~ControlServer();
   const std::string& path() const { return path_; }
+  /// Appends `entry` to the ground-truth log with the simulation time (an event, not a command).
+  void log(nlohmann::json entry);
 
  private:
   void accept();

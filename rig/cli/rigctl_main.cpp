@@ -112,9 +112,9 @@ void print_status(const json& st) {
   }
   if (st.contains("run") && st["run"].is_object()) {
     const auto& r = st["run"];
-    std::printf("run %lld (%s): point %lld of %lld, %lld done, %lld failed, ETA %s\n", r.value("id", 0LL),
-                r.value("sweep", "").c_str(), r.value("current", 0LL) + 1, r.value("points", 0LL), r.value("done", 0LL),
-                r.value("failed", 0LL), fmt_s(r.value("eta_s", 0.0)).c_str());
+    std::printf("run %lld (%s): point %lld of %lld, %lld done, %lld failed, %lld invalid, ETA %s\n",
+                r.value("id", 0LL), r.value("sweep", "").c_str(), r.value("current", 0LL) + 1, r.value("points", 0LL),
+                r.value("done", 0LL), r.value("failed", 0LL), r.value("invalid", 0LL), fmt_s(r.value("eta_s", 0.0)).c_str());
     if (!r["prompt"].empty()) {
       std::printf("operator prompt:\n");
       for (const auto& a : r["prompt"]) std::printf("  - %s\n", a.get<std::string>().c_str());
@@ -301,13 +301,13 @@ int main(int argc, char** argv) {
       if (!r) return 2;
       if (c.as_json) return out(*r);
       std::printf("%6s  %-20s  %-16s %-8s %-9s %-8s %s\n", "run", "created", "sweep", "bench", "status", "outcome",
-                  "points done/failed");
+                  "points done/failed/invalid");
       for (const auto& x : (*r)["runs"]) {
-        std::printf("%6lld  %-20s  %-16s %-8s %-9s %-8s %lld/%lld\n", x.value("id", 0LL),
+        std::printf("%6lld  %-20s  %-16s %-8s %-9s %-8s %lld/%lld/%lld\n", x.value("id", 0LL),
                     x.value("created_at", "").c_str(), x.value("sweep_name", "").c_str(),
                     x.value("bench_id", "").c_str(), x.value("status", "").c_str(),
                     x["outcome"].is_string() ? x["outcome"].get<std::string>().c_str() : "-",
-                    x.value("points_done", 0LL), x.value("points_failed", 0LL));
+                    x.value("points_done", 0LL), x.value("points_failed", 0LL), x.value("points_invalid", 0LL));
       }
       if (!(*r)["next_cursor"].is_null())
         std::printf("(more: --cursor %s)\n", (*r)["next_cursor"].get<std::string>().c_str());

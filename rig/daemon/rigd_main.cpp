@@ -51,7 +51,11 @@ const char* kUsage =
     "  --serve      keep serving after --run/--resume ends (the default without them)\n"
     "  --http       listen address (default: the bench's api.listen); port 0 picks a free one\n"
     "  --operator   simulated bench: who does changeovers for --run (default sim; prompt asks)\n"
-    "  --attach     simulated bench: use a running rig-sim instead of starting one\n";
+    "  --attach     simulated bench: use a running rig-sim instead of starting one\n"
+    "  --debug-hooks  tests only: POST /api/v1/debug/stall blocks the I/O thread\n"
+    "  --sched      elevated scheduling for the I/O thread and a launched rig-sim (default:\n"
+    "               $RIG_SCHED, else the bench's scheduling, else fifo:10; falls back to nice -10\n"
+    "               where not permitted)\n";
 
 }  // namespace
 
@@ -61,7 +65,7 @@ int main(int argc, char** argv) {
   ::signal(SIGPIPE, SIG_IGN);
   std::map<std::string, std::string> opt;
   const std::set<std::string> valued = {"--bench", "--run", "--resume", "--dry-run",    "--db",      "--seed",
-                                        "--http",  "--web", "--attach", "--token-file", "--operator"};
+                                        "--http",  "--web", "--attach", "--token-file", "--operator", "--sched"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
@@ -75,7 +79,7 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
-    if (a == "--serve" || a == "--no-http") {
+    if (a == "--serve" || a == "--no-http" || a == "--debug-hooks") {
       opt[a] = "1";
       continue;
     }
@@ -99,6 +103,11 @@ int main(int argc, char** argv) {
       if (opt.count(m)) sw = sweep::load_sweep(opt[m]);
   } catch (const std::exception& e) {
     return fail(e.what());
+  }
+  if (auto s = resolve_sched(opt.count("--sched") ? &opt["--sched"] : nullptr, bench.scheduling); s) {
+    bench.scheduling = s.value();
+  } else {
+    return fail(s.error().message);
   }
   const fs::path bench_dir = fs::path(opt["--bench"]).parent_path();
   if (sw) {
@@ -143,7 +152,8 @@ int main(int argc, char** argv) {
     const std::string sim_cfg = (bench_dir / bench.sim_config).string();
     if (opt.count("--attach")) {
       if (auto s = sim->attach(opt["--attach"]); !s) return fail(s.error().message);
-    } else if (auto s = sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir);
+    } else if (auto s = sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir,
+                                   bench.scheduling);
                !s) {
       return fail(s.error().message);
     }
@@ -168,6 +178,7 @@ int main(int argc, char** argv) {
   http::Router router;
   api::ApiContext api{io, rigd, *readers};
   api.sweeps_dir = bench_dir / "sweeps";
+  api.debug_hooks = opt.count("--debug-hooks") > 0;
   api.openapi = fs::path(RIG_SOURCE_DIR) / "protocols" / "openapi.json";
   std::unique_ptr<http::Server> server;
   std::string listen_address;
@@ -241,6 +252,11 @@ int main(int argc, char** argv) {
       if (!serve) stop(nullptr);
     });
   }
+  // Only this thread keeps real time: the writer, readers and workers started above stay at
+  // normal priority, and threads started later do not inherit it (SCHED_RESET_ON_FORK).
+  const SchedOutcome sched = elevate_this_thread(bench.scheduling);
+  rigd.set_scheduling(sched.summary);
+  std::fprintf(stderr, "rigd: I/O thread scheduling: %s\n", sched.summary.c_str());
   io.run();
   readers.reset();  // joins the reader threads (their late replies go to the stopped io_context)
   writer->flush();

@@ -40,3 +40,9 @@ target_link_libraries(bench_api PRIVATE rig::warnings rig_test_sim rig::http rig
 target_include_directories(bench_api PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 set_target_properties(bench_api PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 add_dependencies(bench_api rigd rig-sim)
+
+add_executable(bench_load bench_load.cpp)
+target_link_libraries(bench_load PRIVATE rig::warnings rig::storage nlohmann_json::nlohmann_json)
+target_compile_definitions(bench_load PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+set_target_properties(bench_load PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+add_dependencies(bench_load rigd rig-sim)

@@ -53,3 +53,34 @@ TEST_CASE("the tracker keeps bounded minima and converges on the drift") {
   CHECK(f.drift == Approx(-25e-6).margin(2e-6));
   CHECK_FALSE(f.poor);
 }
+
+TEST_CASE("a stretch where the host was late neither tilts the drift nor counts as jitter") {
+  // 60 s at 50 Hz; for 15 s near the end every sample arrives 80–150 ms late (a starved reader).
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> late(0.08, 0.15);
+  std::exponential_distribution<double> jitter(1 / 0.0003);
+  std::vector<double> d, h;
+  const double drift = -40e-6;
+  for (int i = 0; i < 3000; ++i) {
+    const double t = i * 0.02;
+    const bool starved = t > 40 && t < 55;
+    d.push_back(t);
+    h.push_back(7.0 + (1 + drift) * t + 0.001 + jitter(rng) + (starved ? late(rng) : 0.0));
+  }
+  const auto f = fit_min_delay(d, h);
+  CHECK(f.drift == Approx(drift).margin(2e-6));
+  CHECK(f.to_host(50.0) == Approx(7.0 + (1 + drift) * 50.0 + 0.001).margin(2e-4));
+  CHECK(f.used < f.n);                // the late stretch is left out of the fit …
+  CHECK(f.residual_rms_s < 0.001);    // … and of the jitter figure
+  CHECK(f.residual_max_s > 0.08);     // but the longest delay is still reported
+  CHECK_FALSE(f.poor);
+}
+
+TEST_CASE("an impossible drift makes the fit poor") {
+  std::vector<double> d, h;
+  for (int i = 0; i < 100; ++i) {
+    d.push_back(i * 0.1);
+    h.push_back(i * 0.1 * 1.01);  // 10 000 ppm: no crystal clock drifts like that
+  }
+  CHECK(fit_min_delay(d, h).poor);
+}

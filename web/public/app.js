@@ -144,7 +144,7 @@ async function loadRuns(reset) {
     $("runs").tBodies[0].append(el("tr", { class: "clickable", "data-run": x.id, onclick: () => { location.hash = `#runs/${x.id}`; } },
       el("td", {}, x.id), el("td", {}, x.created_at), el("td", {}, x.sweep_name), el("td", {}, x.bench_id),
       el("td", {}, x.status), el("td", { class: x.outcome || "" }, x.outcome || "—"),
-      el("td", {}, `${x.points_done} done / ${x.points_failed} failed`), el("td", {}, (x.surfaces || []).join(", "))));
+      el("td", {}, `${x.points_done} done / ${x.points_failed} failed` + (x.points_invalid ? ` / ${x.points_invalid} invalid` : "")), el("td", {}, (x.surfaces || []).join(", "))));
   }
   runsCursor = r.next_cursor;
   $("runs-more").hidden = !runsCursor;

@@ -371,6 +371,7 @@ void Crazyflie::run_block(uint8_t id, uint64_t gen, double due) {
   auto it = blocks_.find(id);
   if (it == blocks_.end() || !it->second.running) return;
   Block& b = it->second;
+  lag_.record(std::max(0.0, time_.now() - due));
   crtp::LogData ld;
   ld.block = id;
   ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(due) * 1000)) & 0xFFFFFF;

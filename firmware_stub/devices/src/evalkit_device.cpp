@@ -20,7 +20,13 @@ constexpr double kDataPathS = 4e-3;
 
 EvalKitDevice::EvalKitDevice(boost::asio::io_context& io, World& world, const SimTime& time, IqWorker& worker,
                              std::string link, double baud)
-    : io_(io), world_(world), time_(time), worker_(worker), pty_(io, std::move(link), baud), timer_(io) {
+    : io_(io),
+      world_(world),
+      time_(time),
+      worker_(worker),
+      pty_(io, std::move(link), baud),
+      timer_(io),
+      flush_timer_(io) {
   tx_cycles_ = world_.config().acoustics.tx_cycles;
   pty_.start([this](std::string_view b) { on_bytes(b); });
 }
@@ -142,7 +148,17 @@ void EvalKitDevice::on_line(std::string_view line) {
   }
   if (std::holds_alternative<ek::Stop>(cmd)) {
     stop();
-    return reply(ek::OkReply{"stop"});
+    // Records already triggered leave before the reply, as from the firmware's record queue, even
+    // when synthesis made them late here; but no longer than LagMeter::kBehindS (a simulator that
+    // far behind is reported as such, and what it never sent is counted there).
+    if (pending_ == 0) return reply(ek::OkReply{"stop"});
+    flushing_ = true;
+    flush_timer_.expires_after(std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(LagMeter::kBehindS)));
+    flush_timer_.async_wait([this](boost::system::error_code ec) {
+      if (!ec) finish_stop();
+    });
+    return;
   }
   if (std::holds_alternative<ek::Status>(cmd)) {
     ek::StatusReply r;
@@ -196,6 +212,7 @@ void EvalKitDevice::write_header() {
 }
 
 void EvalKitDevice::start(std::optional<uint32_t> count, std::optional<uint32_t> period_us, bool once) {
+  finish_stop();  // a !start right behind a !stop: the stop's reply comes first
   ++generation_;
   running_ = true;
   ++log_id_;
@@ -217,6 +234,12 @@ void EvalKitDevice::stop() {
   running_ = false;
   ++generation_;
   timer_.cancel();
+}
+
+void EvalKitDevice::finish_stop() {
+  if (!std::exchange(flushing_, false)) return;
+  flush_timer_.cancel();
+  reply(ek::OkReply{"stop"});
 }
 
 void EvalKitDevice::schedule_next() {
@@ -261,22 +284,35 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
   worker_.submit(std::move(job), [this, gen, slot, s, t_trig, last, due](SynthRecord rec) {
     auto send = [this, gen, slot, s, t_trig, last, due](SynthRecord r) {
       --pending_;
-      if (gen != generation_ && running_) return;  // a newer !start superseded this stream
-      const double behind = std::chrono::duration<double>(std::chrono::steady_clock::now() - due).count();
-      emit(slot, s, t_trig, std::move(r), std::max(0.0, behind));
-      if (last) reply(ek::DoneReply{records_});
+      const double behind =
+          std::max(0.0, std::chrono::duration<double>(std::chrono::steady_clock::now() - due).count());
+      if (gen == generation_ || flushing_) {
+        emit(slot, s, t_trig, std::move(r), behind);
+        if (last) reply(ek::DoneReply{records_});
+      } else {
+        lag_.record(behind);  // superseded by a newer !start, or still unsent when "ok stop" went out
+      }
+      if (pending_ == 0 && flushing_) finish_stop();
     };
-    if (std::chrono::steady_clock::now() >= due) {
+    const auto leave = due + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                 std::chrono::duration<double>(faults_.lag_s));
+    if (std::chrono::steady_clock::now() >= leave) {
       ++late_;
       send(std::move(rec));
       return;
     }
-    auto t = std::make_shared<boost::asio::steady_timer>(io_, due);
+    auto t = std::make_shared<boost::asio::steady_timer>(io_, leave);
     t->async_wait([t, send, r = std::move(rec)](boost::system::error_code) mutable { send(std::move(r)); });
   });
 }
 
 void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, SynthRecord rec, double behind_s) {
+  lag_.record(behind_s);
+  if (faults_.drop_records > 0) {  // lost in the UART, like any overrun
+    --faults_.drop_records;
+    ++overruns_;
+    return;
+  }
   // Receiver faults.
   if (s.rx == faults_.no_echo_sensor) {
     // A receiver that hears nothing: its front end's noise floor only (the record's level is

@@ -1,5 +1,7 @@
 #include "sim/devices/iq_worker.hpp"
 
+#include <future>
+
 #include <boost/asio/post.hpp>
 
 namespace rig::sim {
@@ -10,6 +12,13 @@ IqWorker::IqWorker(boost::asio::io_context& io, IqModel model)
 IqWorker::~IqWorker() {
   pool_.stop();
   pool_.join();
+}
+
+SchedOutcome IqWorker::elevate(const SchedRequest& req) {
+  std::promise<SchedOutcome> got;
+  auto f = got.get_future();
+  boost::asio::post(pool_, [&got, req] { got.set_value(elevate_this_thread(req, 1)); });
+  return f.get();
 }
 
 void IqWorker::submit(IqJob job, std::function<void(SynthRecord)> done) {

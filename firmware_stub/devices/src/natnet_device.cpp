@@ -107,6 +107,7 @@ void NatNetDevice::tick() {
   timer_.async_wait([this, t_exp](boost::system::error_code ec) {
     if (ec) return;
     const double now = time_.now();
+    lag_.record(std::max(0.0, now - (t_exp + cfg_.latency_s)));
     for (auto it = clients_.begin(); it != clients_.end();) {
       it = now - it->second > cfg_.client_timeout_s ? clients_.erase(it) : std::next(it);
     }

@@ -1,5 +1,6 @@
 #include "rig/analysis/point_analysis.hpp"
 
+#include <cstdio>
 #include <algorithm>
 #include <cmath>
 
@@ -159,8 +160,11 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   a.host = r.host;
   for (auto [name, f] :
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
-    if (f->poor)
-      a.notes.push_back(std::string("poor clock alignment for ") + name + " (" + std::to_string(f->n) + " samples)");
+    if (!f->poor) continue;
+    char why[160];
+    std::snprintf(why, sizeof why, "alignment poor: %s residual %.1f ms RMS over %zu samples, drift %.0f ppm", name,
+                  f->residual_rms_s * 1e3, f->n, f->drift * 1e6);
+    a.invalid.emplace_back(why);
   }
   const Series truth = truth_from_mocap(r, a.mocap, a);
   ultrasonic(r, sw, bench, a);

@@ -16,7 +16,7 @@ std::string metrics_text(const ApiContext& ctx) {
          static_cast<double>(c.telemetry_samples));
   o << "# HELP rigd_points_total Sweep points committed, by status.\n# TYPE rigd_points_total counter\n"
     << "rigd_points_total{status=\"done\"} " << c.points_done << "\nrigd_points_total{status=\"failed\"} "
-    << c.points_failed << "\n";
+    << c.points_failed << "\nrigd_points_total{status=\"invalid\"} " << c.points_invalid << "\n";
   metric("rigd_runs_started_total", "counter", "Runs started or resumed.", static_cast<double>(c.runs_started));
   metric("rigd_estops_total", "counter", "E-stops.", static_cast<double>(c.estops));
   metric("rigd_pulse_pair_rate", "gauge", "Pulse pairs per second over the last point.", c.last_pair_rate);

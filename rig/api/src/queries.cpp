@@ -70,6 +70,7 @@ nlohmann::json list_runs(storage::Db& db, const Query& q) {
       "SELECT id, created_at, finished_at, sweep_name, bench_id, status, outcome, resumed, "
       "(SELECT count(*) FROM points p WHERE p.run_id = runs.id AND p.status = 'done') AS points_done, "
       "(SELECT count(*) FROM points p WHERE p.run_id = runs.id AND p.status = 'failed') AS points_failed, "
+      "(SELECT count(*) FROM points p WHERE p.run_id = runs.id AND p.status = 'invalid') AS points_invalid, "
       "(SELECT json_group_array(DISTINCT json_extract(p.params_json, '$.surface')) FROM points p "
       " WHERE p.run_id = runs.id) AS surfaces "
       "FROM runs WHERE " +

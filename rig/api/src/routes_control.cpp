@@ -3,7 +3,9 @@
 #include "request.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 namespace rig::api {
 
@@ -145,11 +147,25 @@ void add_command_routes(http::Router& r, ApiContext& ctx) {
   });
 }
 
+// rigd --debug-hooks only: blocks the I/O thread for `seconds` (≤ 5), as a busy host would, so a
+// test can show that a stall is measured and recorded and loses nothing the buffers hold.
+void add_debug_routes(http::Router& r) {
+  r.add("POST", "/api/v1/debug/stall", Access::kWrite, [](Request& rq, std::shared_ptr<Exchange> ex) {
+    guarded(ex, [&] {
+      const double s = num_field(body_object(rq), "seconds");
+      if (!(s > 0 && s <= 5)) throw ApiError(400, "field 'seconds' must be in (0, 5]", "seconds");
+      std::this_thread::sleep_for(std::chrono::duration<double>(s));  // deliberately on the I/O thread
+      ex->reply(Response::json(200, {{"stalled_s", s}}));
+    });
+  });
+}
+
 }  // namespace
 
 void add_control_routes(http::Router& r, ApiContext& ctx) {
   add_sweep_routes(r, ctx);
   add_command_routes(r, ctx);
+  if (ctx.debug_hooks) add_debug_routes(r);
 }
 
 }  // namespace rig::api

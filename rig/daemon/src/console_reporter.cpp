@@ -47,7 +47,8 @@ void ConsoleReporter::on_state(const nlohmann::json& d) {
 }
 
 void ConsoleReporter::on_point(const nlohmann::json& d) {
-  if (d.value("status", "") != "done") return;
+  const std::string status = d.value("status", "");
+  if (status != "done" && status != "invalid") return;
   const auto host = d.value("host", nlohmann::json::object());
   std::fprintf(out_,
                "  timing: %.1f pairs/s (kit min gap %u us), daemon overhead %.0f ms, writer queue max %zu, "
@@ -62,6 +63,7 @@ void ConsoleReporter::on_point(const nlohmann::json& d) {
       mse("batrig"), mse("paper"), mse("flow"), mse("onboard"), d.value("verdict", "").c_str());
   for (const auto& n : d.value("notes", nlohmann::json::array()))
     std::fprintf(out_, "  note: %s\n", n.get<std::string>().c_str());
+  if (status == "invalid") std::fprintf(out_, "  point invalid (not graded): %s\n", d.value("reason", "").c_str());
 }
 
 // A point's failure carries "point" (no "device"); a device's recovery "device"; a run-level

@@ -59,6 +59,7 @@ nlohmann::json Daemon::status() const {
   st["devices"] = devices_.status();
   st["lease"] = manual_.status();
   st["writer_queue"] = writer_.queue_depth();
+  st["scheduling"] = scheduling_;
   return st;
 }
 

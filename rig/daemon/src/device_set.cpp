@@ -4,6 +4,7 @@
 #include <boost/asio/detached.hpp>
 
 #include "rig/core/await.hpp"
+#include "rig/core/time.hpp"
 
 namespace rig::daemon {
 namespace asio = boost::asio;
@@ -105,6 +106,28 @@ asio::awaitable<Status> DeviceSet::connect_all() {
   if (kit_->lifecycle() == Lifecycle::kUnconfigured) {
     if (auto s = co_await await_status([&](auto d) { kit_->connect(d); }); !s) co_return named("evalkit", s);
   }
+  if (kit_clock_.buckets() == 0) co_return co_await kit_warm_up([this] { return connect_mocap_and_drone(); });
+  co_return co_await connect_mocap_and_drone();
+}
+
+// The kit streams (its default window) while `meanwhile` connects the rest, for at least
+// kKitWarmUpS: its records only seed the clock tracker.
+asio::awaitable<Status> DeviceSet::kit_warm_up(std::function<asio::awaitable<Status>()> meanwhile) {
+  const double t0 = steady_now_s();
+  devices::KitSettings small;  // a short readout: the link stays far from full
+  small.count = 32;
+  Status kit = co_await await_status([&](auto d) { kit_->configure(small, d); });
+  if (kit) kit = co_await await_status([&](auto d) { start_kit(d); });
+  const Status rest = co_await meanwhile();
+  if (kit) {
+    if (const double left = kKitWarmUpS - (steady_now_s() - t0); rest && left > 0) co_await sleep_for(left);
+    kit = co_await await_status([&](auto d) { kit_->stop(d); });
+  }
+  if (!rest) co_return rest;
+  co_return kit ? kit : named("evalkit warm-up", kit);
+}
+
+asio::awaitable<Status> DeviceSet::connect_mocap_and_drone() {
   if (mocap_->lifecycle() == Lifecycle::kUnconfigured) {
     if (auto s = co_await await_status([&](auto d) { mocap_->connect(d); }); !s) co_return named("mocap", s);
   }
@@ -205,14 +228,20 @@ analysis::PointRecording DeviceSet::new_recording() const {
 }
 
 void DeviceSet::on_kit_record(const devices::KitRecord& k) {
-  if (!recording_) return;
+  // The kit stamps the trigger; the record can only leave once it is complete (the minimum gap:
+  // window + kit overhead) and is whole at the host once its last byte is through the link; both
+  // change with the window from point to point. Align that instant so only transport delay remains.
+  kit_clock_.add(static_cast<double>(k.time_us) * 1e-6 + kit_record_latency_s(), k.host_time_s);
+  if (!recording_) return;  // the warm-up: the tracker only
   recording_->pulses.push_back(k);
   ++counters_.pulses;
-  // The kit stamps the trigger; the record can only leave once it is complete (the minimum gap:
-  // window + kit overhead), which changes with the window from point to point. Align the
-  // data-ready instant so that only transport delay remains.
-  kit_clock_.add(static_cast<double>(k.time_us) * 1e-6 + kit_->timing().min_gap_us * 1e-6, k.host_time_s);
   store_.pulse(seq_++, k);
+}
+
+double DeviceSet::kit_record_latency_s() const {
+  const auto& t = kit_->timing();
+  const double on_link = t.link_bytes_per_s ? static_cast<double>(t.record_bytes) / t.link_bytes_per_s : 0.0;
+  return t.min_gap_us * 1e-6 + on_link;
 }
 
 void DeviceSet::start_kit(std::function<void(Status)> done) {

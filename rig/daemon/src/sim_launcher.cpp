@@ -25,11 +25,12 @@ SimLauncher::~SimLauncher() {
   if (out_ >= 0) ::close(out_);
 }
 
-Status SimLauncher::start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& dir) {
+Status SimLauncher::start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& dir,
+                          const SchedRequest& sched) {
   // Free UDP ports: several simulated benches (parallel tests, two technicians) can run at once;
   // rigd takes the endpoints from READY anyway.
   std::vector<std::string> args = {binary, "--config",         config, "--seed", std::to_string(seed), "--run-dir",
-                                   dir,    "--ephemeral-ports"};
+                                   dir,    "--ephemeral-ports", "--sched", sched.to_string()};
   // The simulated rig does not outlive rigd, even after kill -9.
   auto child = spawn(args, ChildStderr::kInherit, true);
   if (!child) return child.error();
@@ -83,13 +84,20 @@ Result<std::string> SimLauncher::resolve(const std::string& spec) const {
   return ready_[key].is_string() ? ready_[key].get<std::string>() : ready_[key].dump();
 }
 
-Status sim_control(const std::string& path, const nlohmann::json& request) {
+Result<nlohmann::json> sim_query(const std::string& path, const nlohmann::json& request) {
   auto reply = unix_line_request(path, request.dump());
-  if (!reply) return Error{reply.error().code, "simulated operator: " + reply.error().message};
-  const auto j = nlohmann::json::parse(*reply, nullptr, false);
-  if (j.is_discarded() || !j.value("ok", false)) {
-    return Error{Errc::kRejected, "simulated operator: " + (j.is_discarded() ? *reply : j.value("error", *reply))};
+  if (!reply) return Error{reply.error().code, "rig-sim control: " + reply.error().message};
+  auto j = nlohmann::json::parse(*reply, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.value("ok", false)) {
+    return Error{Errc::kRejected,
+                 "rig-sim control: " + (j.is_discarded() || !j.is_object() ? *reply : j.value("error", *reply))};
   }
+  return j;
+}
+
+Status sim_control(const std::string& path, const nlohmann::json& request) {
+  auto r = sim_query(path, request);
+  if (!r) return Error{r.error().code, "simulated operator: " + r.error().message};
   return ok_status();
 }
 

@@ -102,7 +102,7 @@ asio::awaitable<Status> SweepRunner::set_up_point(Run& run, const sweep::PointSp
   if (auto s = co_await await_status([&](auto d) { kit.configure(ks, d); }); !s) co_return s;
   if (abort_) co_return Error{Errc::kCancelled, "aborted"};
   rec.height_m = p.height_m;
-  rec.kit_ready_s = kit.timing().min_gap_us * 1e-6;
+  rec.kit_ready_s = dev_.kit_record_latency_s();
   for (auto& si : rec.header.sensors) {
     si.nb_samples = ks.first + (ks.count ? ks.count : ks.samples - ks.first);
     si.first_skipped = ks.first;
@@ -208,7 +208,13 @@ asio::awaitable<Status> SweepRunner::run_point(Run& run, const sweep::PointSpec&
   waited_s_ = 0;
   if (auto s = co_await set_up_point(run, p, rec); !s) co_return s;
   Recorded r;
+  const nlohmann::json lag_before = co_await sim_lag();
   if (auto s = co_await record_point(run, p, rec, r); !s) co_return s;
+  if (const nlohmann::json lag_after = co_await sim_lag(); lag_before.is_object() && lag_after.is_object()) {
+    rec.host.sim_behind = lag_after.value("behind", uint64_t{0}) - lag_before.value("behind", uint64_t{0});
+    rec.host.sim_lag = lag_after.value("lag", nlohmann::json::object());
+    rec.host.sim_behind_limit_ms = lag_after.value("behind_limit_ms", 0.0);
+  }
   rec.host.io_stall_max_s = loop_.max_since_reset();
   rec.host.kit_arrival_gap_s = longest_arrival_gap(rec.pulses, r.start_s, r.end_s);
   rec.host.telemetry_arrival_gap_s = longest_arrival_gap(rec.telemetry, r.start_s, r.end_s);

@@ -19,7 +19,7 @@ struct SweepRunner::Run {
   int exit_code = 0;
   double started_s = 0;
   std::vector<std::string> prompt;
-  std::size_t points_done = 0, points_failed = 0;
+  std::size_t points_done = 0, points_failed = 0, points_invalid = 0;
 };
 
 }  // namespace rig::daemon

@@ -146,7 +146,7 @@ nlohmann::json SweepRunner::status() const {
   if (!run_) return st;
   const Run& r = *run_;
   nlohmann::json run = {{"id", r.id},           {"sweep", r.sweep.name}, {"points", r.plan.order.size()},
-                        {"current", r.current}, {"done", r.points_done}, {"failed", r.points_failed},
+                        {"current", r.current}, {"done", r.points_done}, {"failed", r.points_failed}, {"invalid", r.points_invalid},
                         {"prompt", r.prompt},   {"running", running_}};
   run["eta_s"] = running_ ? eta_s(r) : 0.0;
   run["elapsed_s"] = steady_now_s() - r.started_s;
@@ -181,6 +181,21 @@ asio::awaitable<Status> SweepRunner::sim_hands(const sweep::PointSpec& p) {
   };
   auto done = offload(workers_, std::move(job));
   co_return co_await std::move(done);
+}
+
+// The simulated devices' lag figures (rig-sim's control "status"); null for a real bench or when
+// the simulator cannot be asked (then the point is not judged on it, and a fault says why).
+asio::awaitable<nlohmann::json> SweepRunner::sim_lag() {
+  if (!sim_) co_return nlohmann::json();
+  const std::string ctl = sim_->ready().value("control", "");
+  auto job = [ctl]() -> Result<nlohmann::json> { return sim_query(ctl, {{"cmd", "status"}}); };
+  auto asked = offload(workers_, std::move(job));
+  auto got = co_await std::move(asked);
+  if (!got) {
+    bus_.emit("fault", {{"error", got.error().what()}});
+    co_return nlohmann::json();
+  }
+  co_return *got;
 }
 
 asio::awaitable<Status> SweepRunner::changeover(Run& run, const sweep::Changeover& c, const sweep::PointSpec& p) {
@@ -266,20 +281,34 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
     co_return !co_await point_failed(r, p, failed);
   }
   const auto a = *analysed;
-  if (!co_await commit(r, p, "done", "", a)) co_return false;
+  // Data that cannot be graded (misaligned, or a simulator that fell behind) is kept, not graded.
+  std::vector<std::string> invalid = a->invalid;
+  if (rec.host.sim_behind > 0) {
+    invalid.push_back("simulator fell behind: " + std::to_string(rec.host.sim_behind) + " samples sent more than " +
+                      std::to_string(std::lround(rec.host.sim_behind_limit_ms)) + " ms late during the point");
+  }
+  std::string reason;
+  for (const auto& w : invalid) reason += (reason.empty() ? "" : "; ") + w;
+  const std::string status = invalid.empty() ? "done" : "invalid";
+  if (!co_await commit(r, p, status, reason, a)) co_return false;
   r.done.insert(p.index);
-  ++r.points_done;
-  ++counters_.points_done;
+  if (invalid.empty()) {
+    ++r.points_done;
+    ++counters_.points_done;
+  } else {
+    point_invalid(r);
+  }
   const double overhead_ms = (steady_now_s() - t_point - waited_s_) * 1e3;
   counters_.last_pair_rate = pair_rate(rec);
   nlohmann::json mse;
   for (const auto& [m, res] : a->methods) mse[m] = analysis::headline(res.score).best.mse;
-  if (a->verdict != sweep::Verdict::kPass) r.exit_code = std::max(r.exit_code, 1);
+  if (a->verdict != sweep::Verdict::kPass || !invalid.empty()) r.exit_code = std::max(r.exit_code, 1);
   bus_.emit("point",
             {{"run", r.id},
              {"point", p.index},
-             {"status", "done"},
-             {"verdict", sweep::to_string(a->verdict)},
+             {"status", status},
+             {"reason", reason},
+             {"verdict", invalid.empty() ? sweep::to_string(a->verdict) : "not graded"},
              {"mse", mse},
              {"notes", a->notes},
              {"pair_rate", counters_.last_pair_rate},
@@ -292,6 +321,13 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
              {"host", rec.host.to_json()}},
             "rigd", false);
   co_return true;
+}
+
+// An invalid point counts as neither done nor failed: the run's table leaves it out, and the
+// run's exit code says not every point passed.
+void SweepRunner::point_invalid(Run& r) {
+  ++r.points_invalid;
+  ++counters_.points_invalid;
 }
 
 void SweepRunner::finish(Run& r, const std::string& status) {

@@ -22,7 +22,7 @@ Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
   info.resumed = true;
   Statement(db, "UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = ?").bind(1, info.id).run();
   // Rows of a point that was open when rigd died were rolled back with its transaction.
-  Statement d(db, "SELECT idx FROM points WHERE run_id = ? AND status IN ('done','failed','skipped')");
+  Statement d(db, "SELECT idx FROM points WHERE run_id = ? AND status IN ('done','failed','skipped','invalid')");
   d.bind(1, info.id);
   while (d.step()) info.done.push_back(static_cast<int>(d.integer(0)));
   return info;
@@ -248,7 +248,7 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
                 "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ? "
                 "WHERE id = ?")
           .bind(1, status)
-          .bind(2, a ? sweep::to_string(a->verdict) : "")
+          .bind(2, a && status == "done" ? sweep::to_string(a->verdict) : "")  // invalid: not graded
           .bind(3, reason)
           .bind(4, iso_utc_now())
           .bind(5, a ? SqlValue(a->host.to_json().dump()) : SqlValue())

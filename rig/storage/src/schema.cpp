@@ -29,7 +29,7 @@ CREATE TABLE points (
   run_id INTEGER NOT NULL REFERENCES runs(id),
   idx INTEGER NOT NULL,
   params_json TEXT NOT NULL,
-  status TEXT NOT NULL,            -- done, failed, skipped
+  status TEXT NOT NULL,            -- recording, done, failed, invalid (recorded, not graded), skipped
   outcome TEXT,
   reason TEXT,
   started_at TEXT,

@@ -38,7 +38,8 @@ transport::PortSpec port_spec(const JsonReader& dev, const std::string& key) {
 
 Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   JsonReader r(j, origin);
-  r.only({"id", "description", "simulated", "sim_config", "database", "stand", "evalkit", "mocap", "crazyflie", "api"});
+  r.only({"id", "description", "simulated", "sim_config", "database", "scheduling", "stand", "evalkit", "mocap",
+          "crazyflie", "api"});
   Bench b;
   b.origin = origin;
   b.id = r.string("id");
@@ -47,6 +48,11 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   b.sim_config = r.string("sim_config", "");
   if (b.simulated && b.sim_config.empty()) r.fail("sim_config", "is required when simulated is true");
   b.database = r.string("database", b.database);
+  if (r.has("scheduling")) {
+    auto s = parse_sched(r.string("scheduling"));
+    if (!s) r.fail("scheduling", s.error().message);
+    b.scheduling = s.value();
+  }
   for (const char* dev : {"stand", "evalkit", "mocap", "crazyflie"})
     if (!r.has(dev)) r.fail(dev, "is required");
 

@@ -34,6 +34,7 @@
 
 #include "protocols/crtp.hpp"
 #include "sim/devices/evalkit_device.hpp"
+#include "sim/runtime/lag_meter.hpp"
 #include "sim/runtime/pty_endpoint.hpp"
 #include "sim/world/world.hpp"
 
@@ -60,6 +61,8 @@ class Crazyflie {
   double thrust() const { return thrust_; }
   uint16_t supervisor_bits() const;
   std::size_t log_blocks() const { return blocks_.size(); }
+  /// How late log blocks left against their grid.
+  const LagMeter& lag() const { return lag_; }
 
  private:
   struct Param {
@@ -122,6 +125,7 @@ class Crazyflie {
   std::array<double, 2> flow_accum_{}, flow_delta_{};
   double squal_ = 0, zrange_mm_ = 0, next_zrange_ = 0, v_est_ = 0, vbat_ = 4.1, t_sensor_ = 0;
   double gyro_bias_ = 0;
+  LagMeter lag_;
 };
 
 /// CRTP over UDP: one datagram per packet; answers cflib's scan byte 0xFF.

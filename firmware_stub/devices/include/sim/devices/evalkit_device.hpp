@@ -20,6 +20,7 @@
 
 #include "protocols/evalkit.hpp"
 #include "sim/devices/iq_worker.hpp"
+#include "sim/runtime/lag_meter.hpp"
 #include "sim/runtime/pty_endpoint.hpp"
 #include "sim/world/world.hpp"
 
@@ -41,6 +42,8 @@ class SimTime {
 struct EvalKitFaults {
   int no_echo_sensor = -1;   ///< this receiver hears nothing but noise
   int saturate_sensor = -1;  ///< this receiver clips at full scale
+  double lag_s = 0;  ///< records leave this much after they are due: a simulator behind real time
+  uint64_t drop_records = 0;  ///< the next N records are lost (an overrun), as a host too slow to read loses them
 };
 
 class EvalKitDevice {
@@ -52,6 +55,8 @@ class EvalKitDevice {
 
   PtyEndpoint& endpoint() { return pty_; }
   EvalKitFaults& faults() { return faults_; }
+  /// How late records left against their data-ready instant (+ the kit's data path).
+  const LagMeter& lag() const { return lag_; }
   /// Fault injection: raw bytes into the output stream.
   void inject_garbage(std::size_t n);
 
@@ -69,6 +74,7 @@ class EvalKitDevice {
                                           std::optional<uint32_t> period_us) const;
   void start(std::optional<uint32_t> count, std::optional<uint32_t> period_us, bool once);
   void stop();
+  void finish_stop();
   void schedule_next();
   void fire(uint64_t generation, std::size_t slot, double t_trig);
   /// `behind_s`: how late the simulator emits this record (synthesis fell behind real time).
@@ -100,6 +106,9 @@ class EvalKitDevice {
   uint64_t cycle_ = 0;
   uint32_t log_id_ = 0;
   uint64_t records_ = 0, overruns_ = 0, pending_ = 0, late_ = 0;  // late: synthesis outran kDataPathS
+  bool flushing_ = false;  ///< stopped; records already triggered still leave, then "ok stop"
+  boost::asio::steady_timer flush_timer_;
+  LagMeter lag_;
 };
 
 }  // namespace rig::sim

@@ -10,6 +10,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/thread_pool.hpp>
 
+#include "rig/core/scheduling.hpp"
 #include "sim/acoustics/iq_model.hpp"
 
 namespace rig::sim {
@@ -28,6 +29,10 @@ class IqWorker {
   ~IqWorker();
   /// `done` runs on the io_context with the record.
   void submit(IqJob job, std::function<void(SynthRecord)> done);
+  /// Elevated scheduling for the worker thread, one priority step below the I/O thread's: the
+  /// records are due 4 ms after their window ends, so synthesis keeps real time too. Blocks until
+  /// the worker has applied it (start-up only).
+  SchedOutcome elevate(const SchedRequest& req);
   /// Device draws (f_op, phases): fixed at construction, safe to read from any thread.
   const std::vector<SensorDevice>& devices() const { return devices_; }
 

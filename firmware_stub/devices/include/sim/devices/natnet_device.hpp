@@ -18,6 +18,7 @@
 
 #include "protocols/natnet.hpp"
 #include "sim/devices/evalkit_device.hpp"
+#include "sim/runtime/lag_meter.hpp"
 #include "sim/world/world.hpp"
 
 namespace rig::sim {
@@ -45,6 +46,8 @@ class NatNetDevice {
   /// Fault: the server stops sending frames (and answering) until resumed.
   void set_silent(bool s) { silent_ = s; }
   std::size_t clients() const { return clients_.size(); }
+  /// How late frames left against their exposure grid (+ the configured latency).
+  const LagMeter& lag() const { return lag_; }
 
  private:
   void receive();
@@ -66,6 +69,7 @@ class NatNetDevice {
   int32_t frame_ = 0;
   double t0_ = 0, dropout_until_ = -1;
   bool silent_ = false;
+  LagMeter lag_;
 };
 
 }  // namespace rig::sim

@@ -25,10 +25,20 @@ struct HostTiming {
   double io_stall_max_s = 0;     ///< the I/O thread's longest lateness during the recording
   double kit_arrival_gap_s = 0;  ///< longest stretch without a kit record arriving (host clock)
   double telemetry_arrival_gap_s = 0;
+  /// Simulated bench: samples rig-sim sent later than a real device would during the recording
+  /// (its LagMeter "behind" counts), and its devices' lag figures at the end of the point.
+  uint64_t sim_behind = 0;
+  double sim_behind_limit_ms = 0;  ///< what rig-sim counts as behind (its LagMeter::kBehindS)
+  nlohmann::json sim_lag;
   nlohmann::json to_json() const {
-    return {{"io_stall_max_ms", io_stall_max_s * 1e3},
-            {"kit_arrival_gap_ms", kit_arrival_gap_s * 1e3},
-            {"telemetry_arrival_gap_ms", telemetry_arrival_gap_s * 1e3}};
+    nlohmann::json j = {{"io_stall_max_ms", io_stall_max_s * 1e3},
+                        {"kit_arrival_gap_ms", kit_arrival_gap_s * 1e3},
+                        {"telemetry_arrival_gap_ms", telemetry_arrival_gap_s * 1e3}};
+    if (!sim_lag.is_null()) {
+      j["sim_behind"] = sim_behind;
+      j["sim_lag"] = sim_lag;
+    }
+    return j;
   }
 };
 
@@ -39,7 +49,7 @@ struct PointRecording {
   double host_static_end = 0;  ///< end of the at-rest segment (host clock)
   double height_m = 0.56, temperature_c = 20, humidity_pct = 50;
   protocols::RsHeader header;  ///< sensors as the kit reported them, with the readout window
-  double kit_ready_s = 0;  ///< trigger → record complete (the kit's minimum gap): the tracker fits data-ready times
+  double kit_ready_s = 0;  ///< trigger → record whole at the host (minimum gap + time on the link): what the tracker fits
   /// Device clocks on the host clock: the run's continuous trackers (timesync::ClockTracker), fitted
   /// when the point ended. The kit's is fitted at its data-ready instant (trigger + kit_ready_s).
   timesync::ClockFit kit_clock, mocap_clock, drone_clock;
@@ -61,7 +71,10 @@ struct PointAnalysis {
   std::map<std::string, std::vector<std::pair<double, double>>> series;
   std::map<std::string, MethodResult> methods;  ///< paper, batrig, batrig_raw, flow, onboard
   sweep::Verdict verdict = sweep::Verdict::kPass;
-  std::vector<std::string> notes;  ///< e.g. poor alignment
+  std::vector<std::string> notes;
+  /// Why this point's data cannot be graded (e.g. "alignment poor: evalkit residual 15.5 ms RMS");
+  /// rigd stores such a point as "invalid": kept for inspection, never graded or summarised.
+  std::vector<std::string> invalid;
 };
 
 /// Pure: the same recording gives the same analysis. Any thread (rigd runs it on a worker).

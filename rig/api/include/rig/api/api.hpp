@@ -32,6 +32,8 @@ struct ApiContext {
   std::filesystem::path openapi;     ///< protocols/openapi.json
   std::set<std::shared_ptr<http::Stream>> streams;
   std::unique_ptr<boost::asio::steady_timer> heartbeat;
+  /// rigd --debug-hooks: POST /api/v1/debug/stall blocks the I/O thread (tests of a busy host).
+  bool debug_hooks = false;
 };
 
 void add_api_routes(http::Router& router, ApiContext& ctx);

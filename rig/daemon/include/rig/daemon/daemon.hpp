@@ -62,6 +62,8 @@ class Daemon {
   }
 
   nlohmann::json status() const;
+  /// What the I/O thread got from elevate_this_thread (shown in status).
+  void set_scheduling(std::string summary) { scheduling_ = std::move(summary); }
   bool busy() const { return runner_.running(); }
   const sweep::Bench& bench() const { return bench_; }
   const DaemonCounters& counters() const { return counters_; }
@@ -93,6 +95,7 @@ class Daemon {
   SweepRunner runner_;
   ManualControl manual_;
   std::function<void()> after_run_;  ///< shutdown's continuation, once the sweep has ended
+  std::string scheduling_ = "not set";
 };
 
 }  // namespace rig::daemon

@@ -41,6 +41,9 @@ class DeviceSet {
   /// A device that dropped out is retried with backoff (0.25 s doubling to 2 s) for this long
   /// before a point, so a replug or a device reboot costs one point, not the rest of the sweep.
   static constexpr double kReconnectWindowS = 10;
+  /// The kit streams this long at bring-up, into its clock tracker only, so that the first point
+  /// of a run aligns on as long a baseline as the tenth (docs/protocols.md §5).
+  static constexpr double kKitWarmUpS = 2.5;
 
   DeviceSet(boost::asio::io_context& io, const sweep::Bench& bench, const Endpoints& ep, storage::RunWriter& store,
             EventBus& bus, DaemonCounters& counters);
@@ -61,6 +64,9 @@ class DeviceSet {
   analysis::PointRecording new_recording() const;
   /// Starts the kit's stream into the current recording.
   void start_kit(std::function<void(Status)> done);
+  /// Trigger → record whole at the host, at the configured window: the kit's minimum gap plus the
+  /// record's time on the link (its timing reply).
+  double kit_record_latency_s() const;
   /// The run's continuous clock trackers, fitted now, into `rec`.
   void fit_clocks(analysis::PointRecording& rec) const;
 
@@ -83,6 +89,8 @@ class DeviceSet {
   boost::asio::awaitable<Status> connect_all();
   boost::asio::awaitable<Status> home_stand();
   boost::asio::awaitable<Status> drone_telemetry();
+  boost::asio::awaitable<Status> connect_mocap_and_drone();
+  boost::asio::awaitable<Status> kit_warm_up(std::function<boost::asio::awaitable<Status>()> meanwhile);
   boost::asio::awaitable<Status> retry(std::string device, std::function<void(std::function<void(Status)>)> connect,
                                        std::function<bool()> cancelled);
   boost::asio::awaitable<Status> recover_stand(std::function<bool()> cancelled);

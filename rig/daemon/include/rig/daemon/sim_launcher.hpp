@@ -7,14 +7,16 @@
 #include <nlohmann/json.hpp>
 
 #include "rig/core/result.hpp"
+#include "rig/core/scheduling.hpp"
 
 namespace rig::daemon {
 
 class SimLauncher {
  public:
   ~SimLauncher();
-  /// `binary`: path of rig-sim; `config`: its config file.
-  Status start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& run_dir);
+  /// `binary`: path of rig-sim; `config`: its config file; `sched`: its --sched (rigd's own).
+  Status start(const std::string& binary, const std::string& config, uint64_t seed, const std::string& run_dir,
+               const SchedRequest& sched);
   /// Uses a rig-sim that is already running (its ready.json); it is not stopped by us.
   Status attach(const std::string& ready_json);
   const nlohmann::json& ready() const { return ready_; }
@@ -27,6 +29,9 @@ class SimLauncher {
   nlohmann::json ready_;
 };
 
+/// One request on the simulator's control channel; its reply object, or an error naming why.
+/// Blocking: call it off the I/O thread.
+Result<nlohmann::json> sim_query(const std::string& socket, const nlohmann::json& request);
 /// Simulated operator: performs a changeover through the simulator's control channel.
 Status sim_control(const std::string& socket, const nlohmann::json& request);
 

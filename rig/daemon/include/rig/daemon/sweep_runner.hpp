@@ -66,7 +66,7 @@ class SweepRunner {
   void stop();
 
   bool running() const { return running_; }
-  /// {"state", "surface", "height_m", "run": {id, sweep, points, current, done, failed, prompt, …}}
+  /// {"state", "surface", "height_m", "run": {id, sweep, points, current, done, failed, invalid, prompt, …}}
   nlohmann::json status() const;
 
   /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal/failed points, 2 error.
@@ -80,6 +80,7 @@ class SweepRunner {
   boost::asio::awaitable<bool> run_position(Run& r, std::size_t i, std::size_t& next_changeover);
   boost::asio::awaitable<Status> changeover(Run& run, const sweep::Changeover& c, const sweep::PointSpec& p);
   boost::asio::awaitable<Status> sim_hands(const sweep::PointSpec& p);
+  boost::asio::awaitable<nlohmann::json> sim_lag();
   boost::asio::awaitable<Status> run_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec);
   boost::asio::awaitable<Status> set_up_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec);
   boost::asio::awaitable<Status> record_point(Run& run, const sweep::PointSpec& p, analysis::PointRecording& rec,
@@ -88,6 +89,7 @@ class SweepRunner {
   boost::asio::awaitable<Status> commit(Run& r, const sweep::PointSpec& p, const std::string& status,
                                         const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a);
   boost::asio::awaitable<bool> point_failed(Run& r, const sweep::PointSpec& p, const Status& s);
+  void point_invalid(Run& r);
   boost::asio::awaitable<bool> point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
                                           double t_point);
   void finish(Run& r, const std::string& status);

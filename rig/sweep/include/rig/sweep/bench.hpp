@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rig/core/scheduling.hpp"
 #include "rig/transport/port_discovery.hpp"
 
 namespace rig::sweep {
@@ -61,6 +62,9 @@ struct Bench {
   bool simulated = false;
   std::string sim_config;  ///< rig-sim config when simulated (the simulated operator's control socket comes from READY)
   std::string database = "batrig.sqlite";
+  /// Elevated scheduling for rigd's I/O thread and a launched rig-sim ("fifo", "rr", "off",
+  /// optionally ":PRIORITY"; rig/core/scheduling.hpp). rigd --sched overrides it.
+  SchedRequest scheduling;
   StandBench stand;
   KitBench kit;
   MocapBench mocap;

@@ -4,8 +4,12 @@
 // negative, so h ≥ offset + (1 + drift)·d + min_delay, and the fastest samples lie on the lower
 // envelope. The fit is the supporting line of the lower convex hull that minimises the summed
 // residuals (the linear-programming minimum-delay estimator): robust to queueing spikes, exact
-// for a constant minimum delay. Residuals (≥ 0) measure the delay jitter; a fit with too few
-// samples or large residual RMS is flagged poor. Pure computation, any thread.
+// for a constant minimum delay. Weighted by delay: a first fit ranks the samples by residual, and
+// the fit is repeated on the least-delayed ones (those within max(keep_within_s, the median)), so
+// a stretch where the host was late (a busy machine, a stalled reader) neither tilts the drift nor
+// counts as jitter. Residuals (≥ 0) of the samples used measure the delay jitter; a fit with too
+// few samples, a large residual RMS or an impossible drift is flagged poor. Pure computation, any
+// thread.
 
 #include <cstddef>
 #include <map>
@@ -16,8 +20,9 @@ namespace rig::timesync {
 struct ClockFit {
   double offset_s = 0;  ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
   double drift = 0;     ///< fractional rate error (ppm × 1e-6)
-  double residual_rms_s = 0, residual_max_s = 0;
-  std::size_t n = 0;
+  double residual_rms_s = 0;  ///< over the samples the fit rests on (`used`)
+  double residual_max_s = 0;  ///< over all samples: the longest delay seen
+  std::size_t n = 0, used = 0;
   bool poor = true;
   double to_host(double d) const { return offset_s + (1 + drift) * d; }
 };
@@ -25,6 +30,8 @@ struct ClockFit {
 struct FitOptions {
   std::size_t min_samples = 20;
   double max_residual_rms_s = 0.005;
+  double keep_within_s = 0.002;  ///< samples this close to the first fit are always used
+  double max_drift = 1e-3;       ///< 1000 ppm: crystal clocks drift ±100 ppm; beyond this the fit is wrong
 };
 
 ClockFit fit_min_delay(const std::vector<double>& device_s, const std::vector<double>& host_s,
