@@ -47,8 +47,7 @@ std::vector<int> start_loops(int n) {
   for (int i = 0; i < n; ++i) {
     const int pid = ::fork();
     if (pid == 0) {
-      volatile unsigned long k = 0;
-      for (;;) k += 1;
+      for (;;) asm volatile("" ::: "memory");  // a busy loop the compiler keeps
     }
     pids.push_back(pid);
   }
