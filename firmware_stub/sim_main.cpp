@@ -12,8 +12,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <functional>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <optional>
@@ -25,8 +25,8 @@
 #include <nlohmann/json.hpp>
 
 #include "control/control_server.hpp"
-#include "rig/core/scheduling.hpp"
 #include "protocols/json_fields.hpp"
+#include "rig/core/scheduling.hpp"
 #include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
@@ -37,11 +37,11 @@
 namespace {
 
 using namespace rig::sim;
-using rig::protocols::JsonReader;
-using rig::protocols::read_json_file;
 using rig::elevate_this_thread;
 using rig::SchedOutcome;
 using rig::SchedRequest;
+using rig::protocols::JsonReader;
+using rig::protocols::read_json_file;
 namespace fs = std::filesystem;
 
 int usage_error(const std::string& msg) {
@@ -69,7 +69,8 @@ nlohmann::json sim_status(const EvalKitDevice& kit, const NatNetDevice& mocap, c
   return {{"fell_behind", behind > 0},
           {"behind", behind},
           {"behind_limit_ms", LagMeter::kBehindS * 1e3},
-          {"lag", {{"evalkit", kit.lag().to_json()}, {"natnet", mocap.lag().to_json()}, {"crazyflie", cf.lag().to_json()}}}};
+          {"lag",
+           {{"evalkit", kit.lag().to_json()}, {"natnet", mocap.lag().to_json()}, {"crazyflie", cf.lag().to_json()}}}};
 }
 
 }  // namespace
@@ -89,7 +90,8 @@ int main(int argc, char** argv) {
       opt[a] = "1";
       continue;
     }
-    if (a != "--config" && a != "--seed" && a != "--run-dir" && a != "--sched") return usage_error("unknown option '" + a + "'");
+    if (a != "--config" && a != "--seed" && a != "--run-dir" && a != "--sched")
+      return usage_error("unknown option '" + a + "'");
     if (i + 1 >= argc) return usage_error("option " + a + " needs a value");
     opt[a] = argv[++i];
   }

@@ -112,9 +112,9 @@ void print_status(const json& st) {
   }
   if (st.contains("run") && st["run"].is_object()) {
     const auto& r = st["run"];
-    std::printf("run %lld (%s): point %lld of %lld, %lld done, %lld failed, %lld invalid, ETA %s\n",
-                r.value("id", 0LL), r.value("sweep", "").c_str(), r.value("current", 0LL) + 1, r.value("points", 0LL),
-                r.value("done", 0LL), r.value("failed", 0LL), r.value("invalid", 0LL), fmt_s(r.value("eta_s", 0.0)).c_str());
+    std::printf("run %lld (%s): point %lld of %lld, %lld done, %lld failed, %lld invalid, ETA %s\n", r.value("id", 0LL),
+                r.value("sweep", "").c_str(), r.value("current", 0LL) + 1, r.value("points", 0LL), r.value("done", 0LL),
+                r.value("failed", 0LL), r.value("invalid", 0LL), fmt_s(r.value("eta_s", 0.0)).c_str());
     if (!r["prompt"].empty()) {
       std::printf("operator prompt:\n");
       for (const auto& a : r["prompt"]) std::printf("  - %s\n", a.get<std::string>().c_str());

@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
   // signal that kills the daemon with the motors on.
   ::signal(SIGPIPE, SIG_IGN);
   std::map<std::string, std::string> opt;
-  const std::set<std::string> valued = {"--bench", "--run", "--resume", "--dry-run",    "--db",      "--seed",
+  const std::set<std::string> valued = {"--bench", "--run", "--resume", "--dry-run",    "--db",       "--seed",
                                         "--http",  "--web", "--attach", "--token-file", "--operator", "--sched"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];

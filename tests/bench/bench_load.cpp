@@ -78,22 +78,26 @@ void read_store(const std::string& db_path, RunFigures& f) {
   auto db = rig::storage::Db::open(db_path, true);
   if (!db) return;
   auto& d = **db;
-  for (const auto& r : rig::storage::query_rows(d, "SELECT id, status, COALESCE(reason,''), host_timing_json FROM points")) {
+  for (const auto& r :
+       rig::storage::query_rows(d, "SELECT id, status, COALESCE(reason,'') AS reason, host_timing_json FROM points")) {
     const std::string status = r["status"];
     f.graded += status == "done";
     f.invalid += status == "invalid";
     f.failed += status == "failed";
-    if (status != "done" && !r["reason"].get<std::string>().empty()) f.reasons.push_back(status + ": " + r["reason"].get<std::string>());
+    if (status != "done" && !r["reason"].get<std::string>().empty())
+      f.reasons.push_back(status + ": " + r["reason"].get<std::string>());
     if (r["host_timing_json"].is_string())
-      f.stall_ms.push_back(nlohmann::json::parse(r["host_timing_json"].get<std::string>()).value("io_stall_max_ms", 0.0));
+      f.stall_ms.push_back(
+          nlohmann::json::parse(r["host_timing_json"].get<std::string>()).value("io_stall_max_ms", 0.0));
     static const std::regex lost(R"(evalkit: (\d+) records lost)");
     std::smatch m;
     const std::string reason = r["reason"];
     if (std::regex_search(reason, m, lost)) f.lost += std::stol(m[1]);
   }
   for (const auto& r : rig::storage::query_rows(
-           d, "SELECT m.method, m.mse FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.mse IS NOT NULL "
-              "ORDER BY p.id")) {
+           d,
+           "SELECT m.method, m.mse FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.mse IS NOT NULL "
+           "ORDER BY p.id")) {
     if (r["method"] == "batrig") f.batrig.push_back(r["mse"]);
     if (r["method"] == "paper") f.paper.push_back(r["mse"]);
   }
@@ -134,7 +138,8 @@ int main(int argc, char** argv) {
         f.overhead_ms.push_back(std::stod((*it)[1]));
       static const std::regex got(R"(rigd: I/O thread scheduling: ([^\n]*))");
       std::smatch m;
-      if (std::regex_search(out, m, got)) std::printf("sched %s, %d loops: rigd's I/O thread got %s\n", sched.c_str(), n, m[1].str().c_str());
+      if (std::regex_search(out, m, got))
+        std::printf("sched %s, %d loops: rigd's I/O thread got %s\n", sched.c_str(), n, m[1].str().c_str());
       read_store(db, f);
       runs.push_back(f);
       std::fflush(stdout);
@@ -145,17 +150,20 @@ int main(int argc, char** argv) {
               "failed", "lost", "batrig MSE per point", "paper MSE per point", "ovh50", "ovh95", "stall99",
               "kit res max");
   for (const auto& f : runs) {
-    std::printf("%-5s %2d %4d %6d %7d %6d %5ld %-27s %-27s %6.0f %6.0f %7.1f %9.3f\n", f.sched.c_str(), f.loops,
-                f.exit_code, f.graded, f.invalid, f.failed, f.lost, list(f.batrig, "%.4f").c_str(),
-                list(f.paper, "%.4f").c_str(), pct(f.overhead_ms, 0.5), pct(f.overhead_ms, 0.95), pct(f.stall_ms, 0.99),
-                f.kit_residual_ms.empty() ? NAN : *std::max_element(f.kit_residual_ms.begin(), f.kit_residual_ms.end()));
+    std::printf(
+        "%-5s %2d %4d %6d %7d %6d %5ld %-27s %-27s %6.0f %6.0f %7.1f %9.3f\n", f.sched.c_str(), f.loops, f.exit_code,
+        f.graded, f.invalid, f.failed, f.lost, list(f.batrig, "%.4f").c_str(), list(f.paper, "%.4f").c_str(),
+        pct(f.overhead_ms, 0.5), pct(f.overhead_ms, 0.95), pct(f.stall_ms, 0.99),
+        f.kit_residual_ms.empty() ? NAN : *std::max_element(f.kit_residual_ms.begin(), f.kit_residual_ms.end()));
   }
   std::printf("\nRatios against N = 0 with the same scheduling (overhead p50, p95; I/O stall p99; mean batrig MSE)\n");
   for (const auto& f : runs) {
     if (f.loops == 0) continue;
-    const auto base = std::find_if(runs.begin(), runs.end(), [&](const RunFigures& b) { return b.sched == f.sched && b.loops == 0; });
+    const auto base =
+        std::find_if(runs.begin(), runs.end(), [&](const RunFigures& b) { return b.sched == f.sched && b.loops == 0; });
     std::printf("  %-5s N=%d: overhead x%.2f / x%.2f, stall x%.2f, batrig MSE x%.2f\n", f.sched.c_str(), f.loops,
-                pct(f.overhead_ms, 0.5) / pct(base->overhead_ms, 0.5), pct(f.overhead_ms, 0.95) / pct(base->overhead_ms, 0.95),
+                pct(f.overhead_ms, 0.5) / pct(base->overhead_ms, 0.5),
+                pct(f.overhead_ms, 0.95) / pct(base->overhead_ms, 0.95),
                 pct(f.stall_ms, 0.99) / pct(base->stall_ms, 0.99), mean(f.batrig) / mean(base->batrig));
   }
   for (const auto& f : runs)

@@ -30,8 +30,7 @@ std::string one_point_sweep() {
       {"profile", {{"x_from_mm", -600}, {"x_to_mm", -200}, {"legs", 2}, {"settle_s", 0.5}, {"static_s", 1.0}}},
       {"pulses", {{"odr_div", 2}, {"count", 40}, {"mode", "binary"}, {"schedule", "interleaved"}}},
       {"limits", {{"batrig", {{"mse", {{"pass", 0.01}, {"marginal", 0.05}}}}}}},
-      {"on_fault", "skip"}}
-      .dump();
+      {"on_fault", "skip"}}.dump();
   return path;
 }
 
@@ -49,7 +48,9 @@ std::map<int, std::vector<std::string>> stored_points(const std::string& db) {
   rig::test::query(**conn,
                    "SELECT idx, status, COALESCE(reason, ''), COALESCE(outcome, ''), COALESCE(host_timing_json, '{}') "
                    "FROM points",
-                   [&](const auto& r) { points[std::stoi(*r[0])] = {*r[1], *r[2], *r[3], *r[4]}; });
+                   [&](const auto& r) {
+                     points[std::stoi(*r[0])] = {*r[1], *r[2], *r[3], *r[4]};
+                   });
   return points;
 }
 

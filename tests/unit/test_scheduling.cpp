@@ -28,7 +28,7 @@ TEST_CASE("scheduling spellings: policy and optional priority, errors name the p
   }
 }
 
-TEST_CASE("--sched beats RIG_SCHED, which beats the bench's setting") {
+TEST_CASE("the flag beats RIG_SCHED, which beats the bench's setting") {
   rig::SchedRequest bench;
   bench.policy = SchedPolicy::kRr;
   ::unsetenv("RIG_SCHED");

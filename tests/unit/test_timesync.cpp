@@ -70,9 +70,9 @@ TEST_CASE("a stretch where the host was late neither tilts the drift nor counts 
   const auto f = fit_min_delay(d, h);
   CHECK(f.drift == Approx(drift).margin(2e-6));
   CHECK(f.to_host(50.0) == Approx(7.0 + (1 + drift) * 50.0 + 0.001).margin(2e-4));
-  CHECK(f.used < f.n);                // the late stretch is left out of the fit …
-  CHECK(f.residual_rms_s < 0.001);    // … and of the jitter figure
-  CHECK(f.residual_max_s > 0.08);     // but the longest delay is still reported
+  CHECK(f.used < f.n);              // the late stretch is left out of the fit …
+  CHECK(f.residual_rms_s < 0.001);  // … and of the jitter figure
+  CHECK(f.residual_max_s > 0.08);   // but the longest delay is still reported
   CHECK_FALSE(f.poor);
 }
 

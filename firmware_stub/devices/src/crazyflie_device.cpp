@@ -94,8 +94,8 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
       {"supervisor", "info", L::kUint16, [this] { return supervisor_bits(); }},
   };
   gyro_bias_ = 0.2 * rng_.normal();
-  t_sensor_ = time_.now();
-  sensor_step();
+  t_sensor_ = time_.now() - kSensorDt;
+  sensor_tick();
 }
 
 uint16_t Crazyflie::supervisor_bits() const {
@@ -372,6 +372,7 @@ void Crazyflie::run_block(uint8_t id, uint64_t gen, double due) {
   if (it == blocks_.end() || !it->second.running) return;
   Block& b = it->second;
   lag_.record(std::max(0.0, time_.now() - due));
+  advance_sensors(due);  // the values at the block's own instant, however late this runs
   crtp::LogData ld;
   ld.block = id;
   ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(due) * 1000)) & 0xFFFFFF;
@@ -444,14 +445,30 @@ void Crazyflie::update_motors(double now) {
   }
 }
 
-void Crazyflie::sensor_step() {
+// The flow deck and the estimator run on a 100 Hz grid in absolute time, each step computing the
+// world at its own grid instant: a late process catches up with the samples it owed, never samples
+// "now" (docs/architecture.md §3.1).
+void Crazyflie::sensor_tick() {
   const double now = time_.now();
-  const double dt = std::max(1e-4, now - t_sensor_);
-  t_sensor_ = now;
   update_motors(now);
   // Link loss: the firmware deletes every log block once the link has been silent too long.
   if (!blocks_.empty() && now - last_rx_ > cfg_.link_timeout_s) blocks_.clear();
+  advance_sensors(now);
+  sensor_timer_.expires_at(time_.at(t_sensor_ + kSensorDt));
+  sensor_timer_.async_wait([this](boost::system::error_code ec) {
+    if (!ec) sensor_tick();
+  });
+}
 
+void Crazyflie::advance_sensors(double t) {
+  if (t - t_sensor_ > 1.0) t_sensor_ = t - kSensorDt;  // after a suspension the grid restarts
+  while (t_sensor_ + kSensorDt <= t + 1e-9) {
+    t_sensor_ += kSensorDt;
+    sensor_step(t_sensor_, kSensorDt);
+  }
+}
+
+void Crazyflie::sensor_step(double now, double dt) {
   const BodyState b = world_.body(now);
   const double h = std::max(0.02, b.pos.z - world_.config().platform.sensor_below_com_m);
   // PMW3901: the motion registers accumulate until read; texture and light set quality and noise.
@@ -485,11 +502,6 @@ void Crazyflie::sensor_step() {
   // featureless floor the frames with no motion pull it toward zero.
   v_est_ += 0.25 * (v_flow - v_est_);
   vbat_ = 4.1 - 0.35 * thrust_ - 2e-5 * now + 0.005 * rng_.normal();
-
-  sensor_timer_.expires_at(time_.at(now + kSensorDt));
-  sensor_timer_.async_wait([this](boost::system::error_code ec) {
-    if (!ec) sensor_step();
-  });
 }
 
 }  // namespace rig::sim

@@ -1,8 +1,8 @@
 #include "rig/analysis/point_analysis.hpp"
 
-#include <cstdio>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "rig/analysis/filter.hpp"
 #include "rig/analysis/series.hpp"

@@ -29,8 +29,9 @@ Status SimLauncher::start(const std::string& binary, const std::string& config, 
                           const SchedRequest& sched) {
   // Free UDP ports: several simulated benches (parallel tests, two technicians) can run at once;
   // rigd takes the endpoints from READY anyway.
-  std::vector<std::string> args = {binary, "--config",         config, "--seed", std::to_string(seed), "--run-dir",
-                                   dir,    "--ephemeral-ports", "--sched", sched.to_string()};
+  std::vector<std::string> args = {
+      binary, "--config",          config,    "--seed",         std::to_string(seed), "--run-dir",
+      dir,    "--ephemeral-ports", "--sched", sched.to_string()};
   // The simulated rig does not outlive rigd, even after kill -9.
   auto child = spawn(args, ChildStderr::kInherit, true);
   if (!child) return child.error();

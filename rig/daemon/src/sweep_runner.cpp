@@ -145,9 +145,15 @@ nlohmann::json SweepRunner::status() const {
   nlohmann::json st = {{"state", state_}, {"surface", surface_}, {"height_m", height_}};
   if (!run_) return st;
   const Run& r = *run_;
-  nlohmann::json run = {{"id", r.id},           {"sweep", r.sweep.name}, {"points", r.plan.order.size()},
-                        {"current", r.current}, {"done", r.points_done}, {"failed", r.points_failed}, {"invalid", r.points_invalid},
-                        {"prompt", r.prompt},   {"running", running_}};
+  nlohmann::json run = {{"id", r.id},
+                        {"sweep", r.sweep.name},
+                        {"points", r.plan.order.size()},
+                        {"current", r.current},
+                        {"done", r.points_done},
+                        {"failed", r.points_failed},
+                        {"invalid", r.points_invalid},
+                        {"prompt", r.prompt},
+                        {"running", running_}};
   run["eta_s"] = running_ ? eta_s(r) : 0.0;
   run["elapsed_s"] = steady_now_s() - r.started_s;
   if (r.current < r.plan.order.size()) run["point"] = r.plan.order[r.current].to_json();

@@ -93,7 +93,9 @@ class Crazyflie {
   void send(uint8_t port, uint8_t channel, std::string data, bool reuse = false);
   void log_control(const Packet& p);
   void run_block(uint8_t id, uint64_t gen, double due);
-  void sensor_step();
+  void sensor_tick();                     ///< timer: motors, link watchdog, sensors up to now
+  void advance_sensors(double t);         ///< runs the sensor grid up to t
+  void sensor_step(double t, double dt);  ///< one flow/estimator step at grid instant t
   void update_motors(double now);
   uint32_t toc_crc(bool log) const;
   int find_param(const std::string& g, const std::string& n) const;

@@ -40,9 +40,9 @@ class SimTime {
 };
 
 struct EvalKitFaults {
-  int no_echo_sensor = -1;   ///< this receiver hears nothing but noise
-  int saturate_sensor = -1;  ///< this receiver clips at full scale
-  double lag_s = 0;  ///< records leave this much after they are due: a simulator behind real time
+  int no_echo_sensor = -1;    ///< this receiver hears nothing but noise
+  int saturate_sensor = -1;   ///< this receiver clips at full scale
+  double lag_s = 0;           ///< records leave this much after they are due: a simulator behind real time
   uint64_t drop_records = 0;  ///< the next N records are lost (an overrun), as a host too slow to read loses them
 };
 

@@ -49,7 +49,8 @@ struct PointRecording {
   double host_static_end = 0;  ///< end of the at-rest segment (host clock)
   double height_m = 0.56, temperature_c = 20, humidity_pct = 50;
   protocols::RsHeader header;  ///< sensors as the kit reported them, with the readout window
-  double kit_ready_s = 0;  ///< trigger → record whole at the host (minimum gap + time on the link): what the tracker fits
+  double kit_ready_s =
+      0;  ///< trigger → record whole at the host (minimum gap + time on the link): what the tracker fits
   /// Device clocks on the host clock: the run's continuous trackers (timesync::ClockTracker), fitted
   /// when the point ended. The kit's is fitted at its data-ready instant (trigger + kit_ready_s).
   timesync::ClockFit kit_clock, mocap_clock, drone_clock;

@@ -18,8 +18,8 @@
 namespace rig::timesync {
 
 struct ClockFit {
-  double offset_s = 0;  ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
-  double drift = 0;     ///< fractional rate error (ppm × 1e-6)
+  double offset_s = 0;        ///< h ≈ offset + (1 + drift)·d (includes the minimum transport delay)
+  double drift = 0;           ///< fractional rate error (ppm × 1e-6)
   double residual_rms_s = 0;  ///< over the samples the fit rests on (`used`)
   double residual_max_s = 0;  ///< over all samples: the longest delay seen
   std::size_t n = 0, used = 0;
