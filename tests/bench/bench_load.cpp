@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <regex>
 #include <string>
 #include <vector>
@@ -66,6 +67,10 @@ std::string run_rigd(const std::string& sched, const std::string& db, int& exit_
                           "/fixtures/sweeps/demo.json --db " + db + " --http 127.0.0.1:0 --sched " + sched + " 2>&1";
   std::string out;
   FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) {
+    std::perror("bench_load: popen");
+    std::exit(2);
+  }
   char buf[4096];
   std::size_t n;
   while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
@@ -97,7 +102,7 @@ void read_store(const std::string& db_path, RunFigures& f) {
   for (const auto& r : rig::storage::query_rows(
            d,
            "SELECT m.method, m.mse FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.mse IS NOT NULL "
-           "ORDER BY p.id")) {
+           "AND p.status = 'done' ORDER BY p.id")) {  // graded points only
     if (r["method"] == "batrig") f.batrig.push_back(r["mse"]);
     if (r["method"] == "paper") f.paper.push_back(r["mse"]);
   }

@@ -4,6 +4,8 @@
 
 #include <sched.h>
 #include <stdlib.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <thread>
 
@@ -45,16 +47,26 @@ TEST_CASE("the flag beats RIG_SCHED, which beats the bench's setting") {
 }
 
 TEST_CASE("asking for elevated scheduling reports what the thread got, and touches only that thread") {
+  const int nice_before = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
   rig::SchedOutcome got;
-  std::thread t([&] { got = rig::elevate_this_thread(parse_sched("fifo:5").value()); });
+  int policy = -1, nice = 0;  // what the kernel says the worker thread has afterwards
+  std::thread t([&] {
+    got = rig::elevate_this_thread(parse_sched("fifo:5").value());
+    policy = ::sched_getscheduler(0) & ~SCHED_RESET_ON_FORK;
+    nice = ::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
+  });
   t.join();
   CHECK_FALSE(got.summary.empty());
   if (got.realtime) {
     CHECK(got.summary == "SCHED_FIFO priority 5");
+    CHECK(policy == SCHED_FIFO);
   } else {
     CHECK_THAT(got.summary, Catch::Contains("SCHED_FIFO not permitted"));  // the fallback says why
+    CHECK(policy == SCHED_OTHER);
+    CHECK(nice == got.nice);  // nice -10, or unchanged where that was refused too
   }
   CHECK(::sched_getscheduler(0) == SCHED_OTHER);  // this thread is as it was
+  CHECK(::getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid())) == nice_before);
   const auto off = rig::elevate_this_thread(parse_sched("off").value());
   CHECK_FALSE(off.realtime);
   CHECK_THAT(off.summary, Catch::Contains("off"));

@@ -19,6 +19,8 @@ TEST_CASE("shipped bench and sweep files load") {
   const Bench real = load_bench(kFix + "/bench-example.json");
   CHECK(real.stand.port.vid == 0x2341);
   CHECK(real.stand.has_z);
+  CHECK(real.scheduling.policy == rig::SchedPolicy::kFifo);
+  CHECK(real.scheduling.priority == 10);
   const Sweep paper = load_sweep(kFix + "/sweeps/paper.json");
   REQUIRE(paper.points.size() == 2);
   CHECK(paper.points[1].height_m == 0.55);
@@ -33,6 +35,10 @@ TEST_CASE("bad bench and sweep files are refused with the file and field named")
   bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
   bench["evalkit"]["port"] = nlohmann::json{{"vid", "zz"}};
   CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("'evalkit.port.vid' must be a 4-digit hex"));
+  bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["scheduling"] = "realtime";
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"),
+                    Catch::Contains("field 'scheduling'") && Catch::Contains("fifo, rr or off"));
   auto sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
   sw["axes"]["height_m"] = {0.4, "high"};
   CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("'axes.height_m' must contain numbers only"));

@@ -70,8 +70,8 @@ function renderStatus(st) {
     const p = run.point || {};
     $("run-point").textContent = `point ${run.current + 1}/${run.points}: ${p.surface}, ${fmt(p.height_m, 2)} m, ${fmt(p.speed_mps, 2)} m/s, thrust ${fmt(p.thrust, 2)}`;
     $("run-progress").max = run.points;
-    $("run-progress").value = run.done + run.failed;
-    $("run-count").textContent = `${run.done} done, ${run.failed} failed, state ${st.state}`;
+    $("run-progress").value = run.done + run.failed + (run.invalid || 0);
+    $("run-count").textContent = `${run.done} done, ${run.failed} failed, ${run.invalid || 0} invalid, state ${st.state}`;
     $("run-eta").textContent = fmtS(run.eta_s);
     if (run.prompt && run.prompt.length && !$("prompt").open) showPrompt(run.prompt);
   }
@@ -168,7 +168,7 @@ async function showRun(id) {
   const cells = {};
   for (const p of run.points) {
     const m = p.metrics.batrig;
-    if (!m || typeof m.mse !== "number") continue;
+    if (p.status !== "done" || !m || typeof m.mse !== "number") continue;  // invalid points are not graded
     const key = `${p.params.height_m}|${p.params.speed_mps}`;
     (cells[key] = cells[key] || []).push(m.mse);
   }

@@ -453,7 +453,9 @@ void Crazyflie::sensor_tick() {
   update_motors(now);
   // Link loss: the firmware deletes every log block once the link has been silent too long.
   if (!blocks_.empty() && now - last_rx_ > cfg_.link_timeout_s) blocks_.clear();
-  advance_sensors(now);
+  // One step per tick: after a stall the owed ticks (and the log blocks due between them) run in
+  // expiry order, so no block reads a step later than its own instant.
+  advance_sensors(std::min(now, t_sensor_ + kSensorDt));
   sensor_timer_.expires_at(time_.at(t_sensor_ + kSensorDt));
   sensor_timer_.async_wait([this](boost::system::error_code ec) {
     if (!ec) sensor_tick();

@@ -151,8 +151,8 @@ void EvalKitDevice::on_line(std::string_view line) {
     // Records already triggered leave before the reply, as from the firmware's record queue, even
     // when synthesis made them late here; but no longer than LagMeter::kBehindS (a simulator that
     // far behind is reported as such, and what it never sent is counted there).
-    if (pending_ == 0) return reply(ek::OkReply{"stop"});
-    flushing_ = true;
+    if (pending_ == 0 && stops_due_ == 0) return reply(ek::OkReply{"stop"});
+    if (stops_due_++ > 0) return;  // already flushing: this one is answered with the first
     flush_timer_.expires_after(std::chrono::duration_cast<std::chrono::steady_clock::duration>(
         std::chrono::duration<double>(LagMeter::kBehindS)));
     flush_timer_.async_wait([this](boost::system::error_code ec) {
@@ -237,9 +237,8 @@ void EvalKitDevice::stop() {
 }
 
 void EvalKitDevice::finish_stop() {
-  if (!std::exchange(flushing_, false)) return;
   flush_timer_.cancel();
-  reply(ek::OkReply{"stop"});
+  for (; stops_due_ > 0; --stops_due_) reply(ek::OkReply{"stop"});
 }
 
 void EvalKitDevice::schedule_next() {
@@ -286,13 +285,13 @@ void EvalKitDevice::fire(uint64_t gen, std::size_t slot, double t_trig) {
       --pending_;
       const double behind =
           std::max(0.0, std::chrono::duration<double>(std::chrono::steady_clock::now() - due).count());
-      if (gen == generation_ || flushing_) {
+      if (gen == generation_ || stops_due_ > 0) {
         emit(slot, s, t_trig, std::move(r), behind);
         if (last) reply(ek::DoneReply{records_});
       } else {
         lag_.record(behind);  // superseded by a newer !start, or still unsent when "ok stop" went out
       }
-      if (pending_ == 0 && flushing_) finish_stop();
+      if (pending_ == 0 && stops_due_ > 0) finish_stop();
     };
     const auto leave = due + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                  std::chrono::duration<double>(faults_.lag_s));

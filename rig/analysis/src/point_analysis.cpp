@@ -162,8 +162,8 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
     if (!f->poor) continue;
     char why[160];
-    std::snprintf(why, sizeof why, "alignment poor: %s residual %.1f ms RMS over %zu samples, drift %.0f ppm", name,
-                  f->residual_rms_s * 1e3, f->n, f->drift * 1e6);
+    std::snprintf(why, sizeof why, "alignment poor: %s residual %.1f ms RMS over %zu of %zu samples, drift %.0f ppm",
+                  name, f->residual_rms_s * 1e3, f->used, f->n, f->drift * 1e6);
     a.invalid.emplace_back(why);
   }
   const Series truth = truth_from_mocap(r, a.mocap, a);

@@ -28,13 +28,13 @@ std::string export_csv(storage::Db& db, int64_t run) {
   run_row(db, run);
   std::string o =
       "run,point,surface,height_m,speed_mps,thrust,repeat,t_host_s,v_truth,v_paper,v_raw,v,coherence,snr_db,"
-      "height_est_m,reject,paper_reject\n";
+      "height_est_m,reject,paper_reject,point_status\n";
   storage::Statement e(
       db,
       "SELECT p.idx, json_extract(p.params_json,'$.surface'), json_extract(p.params_json,'$.height_m'), "
       "json_extract(p.params_json,'$.speed_mps'), json_extract(p.params_json,'$.thrust'), "
       "json_extract(p.params_json,'$.repeat'), e.t, e.v_truth, e.v_paper, e.v_raw, e.v, e.coherence, e.snr_db, "
-      "e.height_m, e.reject, e.paper_reject FROM estimates e JOIN points p ON p.id = e.point_id "
+      "e.height_m, e.reject, e.paper_reject, p.status FROM estimates e JOIN points p ON p.id = e.point_id "
       "WHERE p.run_id = ? ORDER BY p.idx, e.t");
   e.bind(1, run);
   char b[64];
@@ -49,7 +49,7 @@ std::string export_csv(storage::Db& db, int64_t run) {
         o += ",";
       }
     }
-    o += "," + e.text(14) + "," + e.text(15) + "\n";
+    o += "," + e.text(14) + "," + e.text(15) + "," + e.text(16) + "\n";  // invalid: recorded, not graded
   }
   return o;
 }

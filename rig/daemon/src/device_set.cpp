@@ -106,7 +106,12 @@ asio::awaitable<Status> DeviceSet::connect_all() {
   if (kit_->lifecycle() == Lifecycle::kUnconfigured) {
     if (auto s = co_await await_status([&](auto d) { kit_->connect(d); }); !s) co_return named("evalkit", s);
   }
-  if (kit_clock_.buckets() == 0) co_return co_await kit_warm_up([this] { return connect_mocap_and_drone(); });
+  if (kit_clock_.buckets() == 0) {
+    // Named, not temporaries in the co_await: GCC 12 destroys those twice.
+    std::function<asio::awaitable<Status>()> rest = [this] { return connect_mocap_and_drone(); };
+    auto warmed = kit_warm_up(std::move(rest));
+    co_return co_await std::move(warmed);
+  }
   co_return co_await connect_mocap_and_drone();
 }
 

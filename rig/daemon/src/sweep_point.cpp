@@ -210,10 +210,14 @@ asio::awaitable<Status> SweepRunner::run_point(Run& run, const sweep::PointSpec&
   Recorded r;
   const nlohmann::json lag_before = co_await sim_lag();
   if (auto s = co_await record_point(run, p, rec, r); !s) co_return s;
-  if (const nlohmann::json lag_after = co_await sim_lag(); lag_before.is_object() && lag_after.is_object()) {
-    rec.host.sim_behind = lag_after.value("behind", uint64_t{0}) - lag_before.value("behind", uint64_t{0});
-    rec.host.sim_lag = lag_after.value("lag", nlohmann::json::object());
-    rec.host.sim_behind_limit_ms = lag_after.value("behind_limit_ms", 0.0);
+  if (const nlohmann::json lag_after = co_await sim_lag(); sim_) {
+    if (lag_before.is_object() && lag_after.is_object()) {
+      rec.host.sim_behind = lag_after.value("behind", uint64_t{0}) - lag_before.value("behind", uint64_t{0});
+      rec.host.sim_lag = lag_after.value("lag", nlohmann::json::object());
+      rec.host.sim_behind_limit_ms = lag_after.value("behind_limit_ms", 0.0);
+    } else {
+      rec.host.sim_status_unknown = true;  // most likely a starved simulator: not graded
+    }
   }
   rec.host.io_stall_max_s = loop_.max_since_reset();
   rec.host.kit_arrival_gap_s = longest_arrival_gap(rec.pulses, r.start_s, r.end_s);

@@ -80,6 +80,10 @@ void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(
       }
       run->id = info->id;
       run->done.insert(info->done.begin(), info->done.end());
+      // Points committed before a crash still count towards the run's exit code.
+      run->points_failed = info->failed;
+      run->points_invalid = info->invalid;
+      if (info->invalid > 0) run->exit_code = 1;
       ++counters_.runs_started;
       bus_.set_run(run->id);
       bus_.emit("state", {{"event", info->resumed ? "resumed" : "started"},
@@ -293,6 +297,8 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
     invalid.push_back("simulator fell behind: " + std::to_string(rec.host.sim_behind) + " samples sent more than " +
                       std::to_string(std::lround(rec.host.sim_behind_limit_ms)) + " ms late during the point");
   }
+  if (rec.host.sim_status_unknown)
+    invalid.emplace_back("simulator status unavailable: rig-sim did not report whether it kept real time");
   std::string reason;
   for (const auto& w : invalid) reason += (reason.empty() ? "" : "; ") + w;
   const std::string status = invalid.empty() ? "done" : "invalid";

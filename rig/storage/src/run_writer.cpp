@@ -22,9 +22,15 @@ Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
   info.resumed = true;
   Statement(db, "UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = ?").bind(1, info.id).run();
   // Rows of a point that was open when rigd died were rolled back with its transaction.
-  Statement d(db, "SELECT idx FROM points WHERE run_id = ? AND status IN ('done','failed','skipped','invalid')");
+  Statement d(db,
+              "SELECT idx, status FROM points WHERE run_id = ? AND status IN ('done','failed','skipped','invalid')");
   d.bind(1, info.id);
-  while (d.step()) info.done.push_back(static_cast<int>(d.integer(0)));
+  while (d.step()) {
+    info.done.push_back(static_cast<int>(d.integer(0)));
+    const std::string status = d.text(1);
+    info.failed += status == "failed";
+    info.invalid += status == "invalid";
+  }
   return info;
 }
 
@@ -73,7 +79,8 @@ void insert_estimates(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
 }
 
 // The stored metrics are the headline (analysis::headline): the figures every report shows.
-void insert_metrics(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
+// `graded` false (an invalid point): the figures are kept, the verdicts are not.
+void insert_metrics(Db& db, int64_t pid, const analysis::PointAnalysis& a, bool graded) {
   Statement m(db,
               "INSERT INTO metrics(point_id, method, n, rejected, mse, rmse, bias, std, mse_all, shift_s, verdict, "
               "mse_zero_shift) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
@@ -89,7 +96,7 @@ void insert_metrics(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
         .bind(8, h.best.std)
         .bind(9, r.score.all_best.mse)
         .bind(10, h.shift_s)
-        .bind(11, r.graded ? sweep::to_string(r.verdict) : "")
+        .bind(11, graded && r.graded ? sweep::to_string(r.verdict) : "")
         .bind(12, h.mse_zero_shift)
         .run();
   }
@@ -256,7 +263,7 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
           .run();
       if (a) {
         insert_estimates(db, o->point, *a);
-        insert_metrics(db, o->point, *a);
+        insert_metrics(db, o->point, *a, status == "done");
       }
     });
     if (!o->error.empty()) {

@@ -78,7 +78,7 @@ ClockFit fit_min_delay(const std::vector<double>& d, const std::vector<double>& 
   for (const auto& q : kept) ss += residual(line, q) * residual(line, q);
   for (const auto& q : p) f.residual_max_s = std::max(f.residual_max_s, residual(line, q));
   f.residual_rms_s = std::sqrt(ss / static_cast<double>(std::max<std::size_t>(1, kept.size())));
-  f.poor = f.used < opt.min_samples || f.residual_rms_s > opt.max_residual_rms_s || std::abs(f.drift) > opt.max_drift;
+  f.poor = f.n < opt.min_samples || f.residual_rms_s > opt.max_residual_rms_s || std::abs(f.drift) > opt.max_drift;
   return f;
 }
 

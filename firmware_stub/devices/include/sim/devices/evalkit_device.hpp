@@ -106,7 +106,7 @@ class EvalKitDevice {
   uint64_t cycle_ = 0;
   uint32_t log_id_ = 0;
   uint64_t records_ = 0, overruns_ = 0, pending_ = 0, late_ = 0;  // late: synthesis outran kDataPathS
-  bool flushing_ = false;  ///< stopped; records already triggered still leave, then "ok stop"
+  int stops_due_ = 0;  ///< stopped; records already triggered still leave, then one "ok stop" per !stop
   boost::asio::steady_timer flush_timer_;
   LagMeter lag_;
 };

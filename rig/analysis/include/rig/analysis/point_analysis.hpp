@@ -28,12 +28,14 @@ struct HostTiming {
   /// Simulated bench: samples rig-sim sent later than a real device would during the recording
   /// (its LagMeter "behind" counts), and its devices' lag figures at the end of the point.
   uint64_t sim_behind = 0;
-  double sim_behind_limit_ms = 0;  ///< what rig-sim counts as behind (its LagMeter::kBehindS)
+  double sim_behind_limit_ms = 0;   ///< what rig-sim counts as behind (its LagMeter::kBehindS)
+  bool sim_status_unknown = false;  ///< rig-sim did not answer its status query around the point
   nlohmann::json sim_lag;
   nlohmann::json to_json() const {
     nlohmann::json j = {{"io_stall_max_ms", io_stall_max_s * 1e3},
                         {"kit_arrival_gap_ms", kit_arrival_gap_s * 1e3},
                         {"telemetry_arrival_gap_ms", telemetry_arrival_gap_s * 1e3}};
+    if (sim_status_unknown) j["sim_status"] = "unknown";
     if (!sim_lag.is_null()) {
       j["sim_behind"] = sim_behind;
       j["sim_lag"] = sim_lag;

@@ -1,8 +1,8 @@
 #pragma once
-// Elevated scheduling for the threads that must keep real time (docs/architecture.md §1.8):
+// Elevated scheduling for the threads that must keep real time (docs/architecture.md §1.7):
 // rigd's I/O thread and rig-sim's I/O and synthesis threads. A busy lab PC runs builds and
 // browsers at the same priority; without this, a stall of the I/O thread longer than the kernel's
-// tty buffering (about 45 ms at the demo's kit data rate on a USB-serial adapter) loses kit data.
+// tty buffering (about 50 ms at the demo's kit data rate on a USB-serial adapter) loses kit data.
 //
 // Policy: SCHED_FIFO (default) or SCHED_RR at a fixed priority (kDefaultPriority, below the
 // kernel's threaded interrupts at 50), with SCHED_RESET_ON_FORK so children (rig-sim, a shell)

@@ -76,7 +76,8 @@ class Daemon {
   /// The last events (for an SSE client that reconnects with Last-Event-ID).
   const std::deque<Event>& recent_events() const { return bus_.recent(); }
 
-  /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal/failed points, 2 error.
+  /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal, failed or invalid
+  /// points, 2 error.
   std::function<void(int64_t run, int exit_code)> on_run_end;
 
   /// Stops whatever runs (feed hold, motors off) and closes the devices; `done` when quiet.

@@ -69,7 +69,8 @@ class SweepRunner {
   /// {"state", "surface", "height_m", "run": {id, sweep, points, current, done, failed, invalid, prompt, …}}
   nlohmann::json status() const;
 
-  /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal/failed points, 2 error.
+  /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal, failed or invalid
+  /// points, 2 error.
   std::function<void(int64_t run, int exit_code)> on_run_end;
 
  private:

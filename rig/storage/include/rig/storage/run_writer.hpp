@@ -30,7 +30,8 @@ namespace rig::storage {
 struct RunInfo {
   int64_t id = 0;
   bool resumed = false;
-  std::vector<int> done;  ///< point indices already committed
+  std::vector<int> done;                ///< point indices already committed
+  std::size_t failed = 0, invalid = 0;  ///< of those, failed and invalid ones (a resumed run's exit code)
 };
 
 /// The paper-style table of a run: summary[method][surface] = mean headline MSE over its done
