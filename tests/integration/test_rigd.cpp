@@ -3,6 +3,8 @@
 // restart with --resume continue at the first unfinished point with committed points intact.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -72,7 +74,7 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
         **d,
         std::string("SELECT AVG(m.mse) FROM metrics m JOIN points p ON p.id = m.point_id WHERE m.method = '") + m +
             "' AND p.params_json LIKE '%\"surface\":\"" + surface + "\"%'",
-        [&](const auto& r) { v = std::stod(*r[0]); });
+        [&](const auto& r) { v = r[0] ? std::stod(*r[0]) : NAN; });  // NULL: no such point was graded
     return v;
   };
   CHECK(mse("batrig", "table") < mse("flow", "table"));
