@@ -66,7 +66,8 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
              {"motion", "disable", P::kUint8, 0},
              {"firmware", "revision0", P::kUint32 | P::kReadOnly | P::kCore, 0x2b1e5e01}};
   namespace L = crtp::ltype;
-  auto body = [this] { return world_.body(time_.now()); };
+  // The body at the instant being logged (a block's grid instant), not whenever this process runs.
+  auto body = [this] { return world_.body(sample_t_); };
   logs_ = {
       {"motion", "deltaX", L::kInt16, [this] { return flow_delta_[0]; }},
       {"motion", "deltaY", L::kInt16, [this] { return flow_delta_[1]; }},
@@ -373,6 +374,7 @@ void Crazyflie::run_block(uint8_t id, uint64_t gen, double due) {
   Block& b = it->second;
   lag_.record(std::max(0.0, time_.now() - due));
   advance_sensors(due);  // the values at the block's own instant, however late this runs
+  sample_t_ = due;
   crtp::LogData ld;
   ld.block = id;
   ld.timestamp_ms = static_cast<uint32_t>(static_cast<int64_t>(world_.clock("crazyflie").local(due) * 1000)) & 0xFFFFFF;

@@ -126,6 +126,7 @@ class Crazyflie {
   // Sensors.
   std::array<double, 2> flow_accum_{}, flow_delta_{};
   double squal_ = 0, zrange_mm_ = 0, next_zrange_ = 0, v_est_ = 0, vbat_ = 4.1, t_sensor_ = 0;
+  double sample_t_ = 0;  ///< the instant log values describe: the running block's grid instant
   double gyro_bias_ = 0;
   LagMeter lag_;
 };
