@@ -44,7 +44,8 @@ TEST_CASE("rigctl status, pause between points, resume, bad commands refused") {
   CHECK(code == 0);
   CHECK_THAT(out, Catch::Contains("stand") && Catch::Contains("run "));
   CHECK(d.rigctl("pause").first == 0);
-  REQUIRE(d.read_until("-> "));  // the running point finishes first (its result line)
+  // The running point finishes first (done, invalid or failed: its event says which).
+  REQUIRE(d.wait_event("point", [](const nlohmann::json& e) { return e.value("point", -1) == 0; }));
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < until && d.api("GET", "/api/v1/status").body["state"] != "paused") {
   }
