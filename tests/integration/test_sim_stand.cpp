@@ -199,9 +199,11 @@ TEST_CASE("a hard limit trips ALARM:1, blocks until reset and reports the pin") 
   send(stand, "G1 X-700 F6000");
   REQUIRE(test::control(sim.path("control"),
                         {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}, {"axis", "X"}})["ok"]);
-  CHECK_THAT(stand.read_line_with("Reset to continue"), Catch::Contains("ALARM:1\r\n[MSG:Reset to continue]\r\n"));
+  CHECK_THAT(stand.read_line_with("ALARM:"), Catch::Contains("ALARM:1\r\n"));
+  stand.write("\x18");  // before "[MSG:Reset to continue]" (0.5 s later): real Grbl discards it
+  CHECK_THAT(stand.read_line_with("Reset to continue"), Catch::Contains("[MSG:Reset to continue]\r\n"));
   stand.write("?");
-  CHECK(stand.read_for(std::chrono::milliseconds(300)).empty());  // critical alarm: no status
+  CHECK(stand.read_for(std::chrono::milliseconds(300)).empty());  // critical alarm: no status, no banner
   stand.write("\x18");
   const std::string after = stand.read_line_with("unlock");
   CHECK_THAT(after, Catch::Contains("[MSG:Check Limits]"));

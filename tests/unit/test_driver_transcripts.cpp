@@ -5,6 +5,8 @@
 // completion fires; timeouts are short per-request timeouts, never sleeps.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <memory>
 #include <optional>
 
@@ -180,6 +182,38 @@ TEST_CASE("Grbl transcript: an alarm mid-move fails it and faults the stand") {
   CHECK_THAT(move->error().message, Catch::Contains("ALARM:1"));
   CHECK(s.stand->health().level == HealthLevel::kFaulted);
   CHECK(s.stand->lifecycle() == Lifecycle::kInactive);
+}
+
+TEST_CASE("Grbl transcript: after ALARM:1 the soft reset waits for [MSG:Reset to continue]") {
+  // Real Grbl discards a reset that arrives between the alarm and that message.
+  Stand s;
+  s.connect();
+  s.home();
+  s.port->inject("ALARM:1\r\n");
+  s.h.until([&] { return s.stand->health().level == HealthLevel::kFaulted; });
+  auto resets = [&] { return std::count(s.port->written().begin(), s.port->written().end(), kReset); };
+  const auto before = resets();
+  std::optional<Status> reset;
+  s.stand->reset([&](Status r) { reset = std::move(r); });  // a driver that does not wait writes now
+  CHECK(resets() == before);
+  CHECK_FALSE(reset.has_value());
+  s.port->expect(kReset, kBanner + kLocked);
+  s.port->inject("[MSG:Reset to continue]\r\n");
+  s.h.until([&] { return reset.has_value(); });
+  CHECK(reset->ok());
+  CHECK(s.port->steps_left() == 0);
+}
+
+TEST_CASE("Grbl transcript: a controller that never says 'Reset to continue' still gets its reset") {
+  Stand s;
+  s.connect();
+  s.port->inject("ALARM:2\r\n");
+  s.h.until([&] { return s.stand->health().level == HealthLevel::kFaulted; });
+  s.port->expect(kReset, kBanner + kLocked);
+  std::optional<Status> reset;
+  s.stand->reset([&](Status r) { reset = std::move(r); });
+  s.h.until([&] { return reset.has_value(); });  // after kCriticalMessageWaitS
+  CHECK(reset->ok());
 }
 
 TEST_CASE("Grbl transcript: a vanished port fails everything pending as Disconnected") {

@@ -27,6 +27,7 @@ GrblDevice::GrblDevice(boost::asio::io_context& io, World& world, const SimTime&
       pty_(io, std::move(link), baud),
       timer_(io),
       dwell_timer_(io),
+      critical_timer_(io),
       cfg_(std::move(cfg)) {
   restore_defaults();
   // Power-up: Grbl believes it is at machine zero wherever the carriage is.
@@ -115,7 +116,9 @@ void GrblDevice::process() {
 }
 
 void GrblDevice::realtime(uint8_t b) {
-  if (b == g::rt::kReset) return soft_reset();
+  // Real Grbl clears a pending reset as it enters its critical-event loop: one that arrives
+  // between ALARM:1/2 and "[MSG:Reset to continue]" is lost.
+  if (b == g::rt::kReset) return critical_ && !critical_loop_ ? void() : soft_reset();
   if (critical_) return;  // critical alarm: only a reset is served
   switch (b) {
     case g::rt::kStatus:
@@ -232,8 +235,16 @@ void GrblDevice::critical_alarm(int code) {
   current_.reset();
   pending_.clear();
   critical_ = true;
+  critical_loop_ = false;
   state_ = State::Alarm;
-  send("ALARM:" + std::to_string(code) + "\r\n[MSG:Reset to continue]\r\n");
+  send("ALARM:" + std::to_string(code) + "\r\n");
+  // Grbl 1.1h on grbl-sim prints the critical-event message about 0.5 s after the alarm.
+  critical_timer_.expires_after(std::chrono::milliseconds(kCriticalMessageDelayMs));
+  critical_timer_.async_wait([this](boost::system::error_code ec) {
+    if (ec || !critical_) return;
+    critical_loop_ = true;
+    send("[MSG:" + std::string(g::kResetToContinue) + "]\r\n");
+  });
 }
 
 void GrblDevice::trip_limit(char axis) {

@@ -110,6 +110,9 @@ struct Alarm {
 struct Message {
   std::string text;  ///< inside [MSG:…]
 };
+/// The message of Grbl's critical-event loop (after ALARM:1/2): only a reset is served, and a
+/// reset received before it was printed has been discarded.
+inline constexpr std::string_view kResetToContinue = "Reset to continue";
 struct Feedback {
   std::string kind, text;  ///< [GC:…], [VER:…], [OPT:…], [HLP:…], [G54:…], [PRB:…], [echo:…]
 };

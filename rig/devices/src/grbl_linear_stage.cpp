@@ -66,6 +66,20 @@ void GrblLinearStage::connect(Done done) {
 void GrblLinearStage::soft_reset(Done on_banner, std::string timeout_reason) {
   on_banner_ = std::move(on_banner);
   requests_.hold();  // nothing goes out until the banner
+  if (!critical_) return send_reset(std::move(timeout_reason));
+  // Grbl prints the message once it is in its critical loop, which clears any reset already
+  // received (protocol.c): a reset sent earlier is lost. A controller that never prints it gets
+  // the reset after kCriticalMessageWaitS anyway.
+  deferred_reset_ = std::move(timeout_reason);
+  sync_timer_.expires_after(rig::seconds(kCriticalMessageWaitS));
+  sync_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
+    if (ec || !*alive || deferred_reset_.empty()) return;
+    critical_ = false;
+    send_reset(std::exchange(deferred_reset_, std::string()));
+  });
+}
+
+void GrblLinearStage::send_reset(std::string timeout_reason) {
   link_->write(std::string(1, static_cast<char>(g::rt::kReset)));
   sync_timer_.expires_after(rig::seconds(3.0));
   sync_timer_.async_wait([this, alive = alive_, why = std::move(timeout_reason)](boost::system::error_code ec) {
@@ -107,6 +121,7 @@ void GrblLinearStage::on_line(std::string_view line) {
     return;
   }
   if (auto* a = std::get_if<g::Alarm>(&r)) {
+    critical_ = a->code == g::alarm::kHardLimit || a->code == g::alarm::kSoftLimit;
     fault("ALARM:" + std::to_string(a->code) + " (" + g::alarm_text(a->code) + ")");
     state_.state = "Alarm";
     lifecycle_ = Lifecycle::kInactive;
@@ -122,8 +137,14 @@ void GrblLinearStage::on_line(std::string_view line) {
     state_.stamp_s = steady_now_s();
     return;
   }
+  if (auto* m = std::get_if<g::Message>(&r); m && m->text == g::kResetToContinue) {
+    critical_ = false;
+    if (!deferred_reset_.empty()) send_reset(std::exchange(deferred_reset_, std::string()));
+    return;
+  }
   if (std::holds_alternative<g::Banner>(r)) {
     synced_ = true;
+    critical_ = false;
     if (on_banner_) {
       sync_timer_.cancel();
       // Grbl discarded whatever was sent before the reset; nothing was sent since (held).

@@ -42,6 +42,8 @@ struct GrblConfig {
 
 class GrblDevice {
  public:
+  /// ALARM:1/2 → "[MSG:Reset to continue]" (measured on Grbl 1.1h in grbl-sim); a reset before it is lost.
+  static constexpr int kCriticalMessageDelayMs = 500;
   GrblDevice(boost::asio::io_context& io, World& world, const SimTime& time, std::string link, GrblConfig cfg,
              double baud = 115200);
 
@@ -96,7 +98,7 @@ class GrblDevice {
   World& world_;
   const SimTime& time_;
   PtyEndpoint pty_;
-  boost::asio::steady_timer timer_, dwell_timer_;
+  boost::asio::steady_timer timer_, dwell_timer_, critical_timer_;
   GrblConfig cfg_;
   std::map<int, double> settings_;
   protocols::grbl::LineIntake intake_;
@@ -105,6 +107,7 @@ class GrblDevice {
   State state_ = State::Idle;
   int hold_sub_ = 0;
   bool critical_ = false;             // ALARM:1/2: nothing but 0x18 is served
+  bool critical_loop_ = false;        // "[MSG:Reset to continue]" printed: a reset is now taken
   bool line_waiting_ok_ = false;      // a line's ok is held (planner full, dwell, sync)
   bool wait_full_ = false;            // ... because the planner was full
   std::function<void()> on_drained_;  // runs when the planner has emptied (G4)

@@ -59,6 +59,9 @@ struct GrblConfig {
 
 class GrblLinearStage {
  public:
+  /// How long a reset after ALARM:1/2 waits for "[MSG:Reset to continue]" (real Grbl 1.1h prints
+  /// it about 0.5 s after the alarm, measured on grbl-sim).
+  static constexpr double kCriticalMessageWaitS = 1.5;
   using Done = std::function<void(Status)>;
 
   /// Over a serial port at cfg.path.
@@ -97,8 +100,11 @@ class GrblLinearStage {
   void on_data(std::string_view b);
   void on_line(std::string_view line);
   Error timed_out(const Requests::Request& r);
-  /// Sends a soft reset; `on_banner` gets Grbl's banner, or a Timeout after 3 s.
+  /// Sends a soft reset; `on_banner` gets Grbl's banner, or a Timeout after 3 s. After a critical
+  /// alarm the reset waits for "[MSG:Reset to continue]" (at most kCriticalMessageWaitS): Grbl
+  /// discards a reset that arrives before it enters its critical-event loop.
   void soft_reset(Done on_banner, std::string timeout_reason);
+  void send_reset(std::string timeout_reason);
   void banner_done(Status s);
   void poll();
   void fault(std::string reason);
@@ -114,7 +120,9 @@ class GrblLinearStage {
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
   uint64_t garbled_ = 0;
-  bool synced_ = false;  ///< a banner was seen since the port was opened
+  bool synced_ = false;         ///< a banner was seen since the port was opened
+  bool critical_ = false;       ///< ALARM:1/2 seen, "[MSG:Reset to continue]" not yet
+  std::string deferred_reset_;  ///< a reset waiting for that message: its timeout reason
   double last_garbled_s_ = -1e9;
   std::string last_garbled_;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
