@@ -10,11 +10,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <filesystem>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -26,6 +27,7 @@
 namespace {
 
 using nlohmann::json;
+using rig::test::ApiReply;
 using rig::test::Rigd;
 using rig::test::temp_db;
 const std::string kSrc = RIG_SOURCE_DIR;
@@ -167,6 +169,26 @@ TEST_CASE("API: bad input, auth failures, traversal and oversize requests get cl
     CHECK(d.api("DELETE", "/api/v1/lease/" + l).status == 200);
     CHECK(d.api("DELETE", "/api/v1/lease/" + l).status == 409);
   }
+}
+
+TEST_CASE("API: a jog ended by a feed hold (the e-stop) answers 409 with the reason") {
+  Rigd d({"--serve", "--db", temp_db()});
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until && d.api("GET", "/api/v1/status").body["devices_up"] != true) {
+  }
+  auto lease = d.api("POST", "/api/v1/lease", {{"who", "tech"}, {"seconds", 60}});
+  REQUIRE(lease.status == 201);
+  const std::string l = lease.body["lease"];
+  ApiReply jog;  // a slow jog: its reply comes when the motion ends
+  std::thread t([&] { jog = d.api("POST", "/api/v1/jog", {{"lease", l}, {"x_mm", -700}, {"feed_mm_min", 600}}); });
+  until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < until &&
+         d.api("GET", "/api/v1/status").body["devices"]["stand"]["state"] != "Run") {
+  }
+  CHECK(d.api("POST", "/api/v1/estop", nlohmann::json::object()).status == 200);
+  t.join();
+  CHECK(jog.status == 409);
+  CHECK_THAT(jog.body["error"]["message"].get<std::string>(), Catch::Contains("feed hold"));
 }
 
 TEST_CASE("API: a sweep submitted over HTTP prompts the operator, streams events and serves its results") {

@@ -12,6 +12,7 @@ int status_for(Errc e) {
     case Errc::kInvalidArgument:
       return 400;
     case Errc::kRejected:
+    case Errc::kCancelled:  // stopped by a feed hold, an e-stop or an abort: a conflict, not a fault
       return 409;
     case Errc::kTimeout:
       return 504;
