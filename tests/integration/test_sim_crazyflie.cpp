@@ -205,6 +205,41 @@ void start_squal_block(Link& l, Toc& log, int period_10ms) {
   l.request(bytes({0x5D, 0x03, 0x01, period_10ms}), 0x51);
 }
 
+TEST_CASE("a 100 Hz log block over 10 s: 10 ms steps, 100.0 Hz on the drone's clock") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  start_squal_block(l, log, 1);  // period 10 ms
+  std::vector<uint32_t> stamps;
+  auto next_ping = std::chrono::steady_clock::now();
+  while (stamps.size() < 1001) {
+    if (std::chrono::steady_clock::now() >= next_ping) {  // the link stays alive, as cflib's 10 Hz pings keep it
+      l.send(bytes({0xF0, 0x01}));                        // a link echo: any packet counts as link activity
+      next_ping += std::chrono::milliseconds(100);
+    }
+    const std::string d = l.recv({0x52});
+    REQUIRE(!d.empty());
+    const auto ld = crtp::decode_log_data(std::string_view(d).substr(1));
+    REQUIRE(ld);
+    stamps.push_back(ld->timestamp_ms);
+  }
+  // Steps are 10 ms on the drone's clock, ±2 ms where its timestamp jitter (300 µs in sim.json)
+  // and the ms truncation meet; a block re-armed after its callback would show steps up to 21 ms
+  // and fall behind (93–99 Hz), which the total over 1000 periods shows.
+  int off_grid = 0;
+  std::string odd;
+  for (std::size_t i = 1; i < stamps.size(); ++i) {
+    const uint32_t step = (stamps[i] - stamps[i - 1]) & 0xFFFFFF;
+    if (step < 8 || step > 12) {
+      ++off_grid;
+      odd += std::to_string(i) + ":" + std::to_string(step) + " ";
+    }
+  }
+  INFO("steps off the grid (index:ms): " << odd);
+  CHECK(off_grid == 0);
+  CHECK(((stamps.back() - stamps.front()) & 0xFFFFFF) == Approx(10000).margin(3));  // 1000 periods: 100.0 Hz
+}
+
 TEST_CASE("optical flow quality follows the surface: poor on the table, good on carpet") {
   rig::test::SimProcess sim(kConfig);
   Link l(sim.path("crtp_udp"));
