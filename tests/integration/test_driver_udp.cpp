@@ -79,5 +79,5 @@ TEST_CASE("drone driver: connect, params, telemetry, thrust, and the watchdog wh
   cf.reset();
   h.until([&] { return truth(sim, "thrust") == 0.0; }, 5);
   const auto bits = static_cast<int>(truth(sim, "cf_supervisor"));
-  CHECK((bits & 64) != 0);  // locked by the e-stop watchdog
+  CHECK(bits == 0x44);  // locked by the e-stop watchdog, and disarmed on entering Locked (auto-arm | locked)
 }

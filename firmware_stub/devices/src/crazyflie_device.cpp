@@ -99,6 +99,13 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
   sensor_tick();
 }
 
+// Entering Locked disarms (supervisor.c): the info then reads 0x44 (auto-arm | locked), and
+// cflib's is_armed is false.
+void Crazyflie::lock() {
+  locked_ = true;
+  armed_ = false;
+}
+
 uint16_t Crazyflie::supervisor_bits() const {
   const bool can_fly = armed_ && !locked_;
   namespace S = crtp::supervisor;
@@ -149,7 +156,7 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
       return supervisor_port(p);
     case crtp::port::kLocalization:
       if (p.channel == crtp::localization::kGenericChannel) {
-        if (first_byte(p) == crtp::localization::kEmergencyStop) locked_ = true;  // latching
+        if (first_byte(p) == crtp::localization::kEmergencyStop) lock();  // latching
         if (first_byte(p) == crtp::localization::kEmergencyStopWatchdog) {
           estop_wd_armed_ = true;
           estop_wd_last_ = now;
@@ -237,7 +244,7 @@ void Crazyflie::param_write(const Packet& p) {
   const auto v = crtp::unpack_param_value(std::string_view(d).substr(2), e.type);
   if (!v) return;  // wrong length: the firmware copies what it gets; we ignore it
   e.value = *v;
-  if (e.group == "stabilizer" && e.name == "stop" && *v != 0) locked_ = true;
+  if (e.group == "stabilizer" && e.name == "stop" && *v != 0) lock();
   send(crtp::port::kParam, crtp::param::kWriteChannel, d, true);
   update_motors(time_.now());
 }
@@ -415,7 +422,7 @@ void Crazyflie::supervisor_port(const Packet& p) {
                 bytes({reply, ok ? uint8_t{1} : uint8_t{0}, armed_ ? uint8_t{1} : uint8_t{0}}));
   }
   if (cmd == S::kRecoverSystem) return send(crtp::port::kSupervisor, S::kCommandChannel, bytes({reply, 0, 1}));
-  if (cmd == S::kEmergencyStop) locked_ = true;
+  if (cmd == S::kEmergencyStop) lock();
   if (cmd == S::kEmergencyStopWatchdog) {
     estop_wd_armed_ = true;
     estop_wd_last_ = time_.now();
@@ -425,9 +432,9 @@ void Crazyflie::supervisor_port(const Packet& p) {
 
 void Crazyflie::update_motors(double now) {
   // Supervisor conditions.
-  if (estop_wd_armed_ && now - estop_wd_last_ > crtp::kEmergencyStopWatchdogMs / 1000.0) locked_ = true;
+  if (estop_wd_armed_ && now - estop_wd_last_ > crtp::kEmergencyStopWatchdogMs / 1000.0) lock();
   const double age = now - setpoint_t_;
-  if (flying_ && age > 2.0) locked_ = true;  // commander watchdog: free fall, then Locked
+  if (flying_ && age > 2.0) lock();  // commander watchdog: free fall, then Locked
   const bool allowed = armed_ && !locked_;
   const double cmd = allowed && age <= 2.0 ? setpoint_thrust_ : 0.0;
   for (std::size_t i = 0; i < 4; ++i) motor_ratio_[i] = std::clamp(cmd, 0.0, 65535.0);

@@ -93,6 +93,7 @@ class Crazyflie {
   void send(uint8_t port, uint8_t channel, std::string data, bool reuse = false);
   void log_control(const Packet& p);
   void run_block(uint8_t id, uint64_t gen, double due);
+  void lock();                            ///< the supervisor's Locked state (e-stop, its watchdog, stabilizer.stop)
   void sensor_tick();                     ///< timer: motors, link watchdog, sensors up to now
   void advance_sensors(double t);         ///< runs the sensor grid up to t
   void sensor_step(double t, double dt);  ///< one flow/estimator step at grid instant t
