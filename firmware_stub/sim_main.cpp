@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "control/control_server.hpp"
+#include "protocols/grbl_json.hpp"
 #include "protocols/json_fields.hpp"
 #include "rig/core/scheduling.hpp"
 #include "sim/devices/crazyflie_device.hpp"
@@ -135,7 +136,8 @@ int main(int argc, char** argv) {
     }
     CrazyflieConfig cc;
     if (auto c = top.object("crazyflie")) {
-      c->only({"udp_port", "link_timeout_ms", "protocol_version", "light"});
+      c->only({"udp_port", "link_timeout_ms", "protocol_version", "light", "hover_thrust"});
+      cc.hover_thrust = c->number("hover_thrust", cc.hover_thrust, 0, 1);
       cc.udp_port = static_cast<uint16_t>(c->number("udp_port", cc.udp_port, 0, 65535));
       cc.link_timeout_s = c->number("link_timeout_ms", cc.link_timeout_s * 1e3, 10, 1e6) * 1e-3;
       cc.protocol_version = static_cast<uint8_t>(c->number("protocol_version", cc.protocol_version, 1, 255));
@@ -145,19 +147,12 @@ int main(int argc, char** argv) {
     GrblConfig gc;
     gc.has_z = wc.has_z;
     if (auto s = top.object("stand")) {
-      s->only({"baud", "settings", "boot_x_mm", "boot_z_mm"});
+      s->only({"baud", "settings", "boot_x_mm", "boot_z_mm", "eeprom_lost"});
+      gc.eeprom_lost = s->boolean("eeprom_lost", false);
       stand_baud = s->number("baud", stand_baud, 0, 1e8);
       gc.boot_x_mm = s->number("boot_x_mm", gc.boot_x_mm, -10000, 0);
       gc.boot_z_mm = s->number("boot_z_mm", gc.boot_z_mm, -10000, 0);
-      if (auto st = s->object("settings")) {
-        for (auto it = st->raw().begin(); it != st->raw().end(); ++it) {
-          const std::string key = it.key();
-          char* end = nullptr;
-          const long n = key.size() > 1 && key[0] == '$' ? std::strtol(key.c_str() + 1, &end, 10) : -1;
-          if (n < 0 || *end != '\0' || !it.value().is_number()) st->fail(key, "must be \"$<n>\": <number>");
-          gc.settings[static_cast<int>(n)] = it.value().get<double>();
-        }
-      }
+      if (auto st = s->object("settings")) gc.settings = rig::protocols::grbl::settings_from_json(*st);
     }
 
     std::string dir = opt.count("--run-dir") ? opt["--run-dir"] : "";
@@ -230,6 +225,9 @@ int main(int argc, char** argv) {
                 stand.trip_limit(axis[0]);
               } else if (kind == "limit-clear") {
                 stand.clear_limits();
+              } else if (kind == "reboot") {
+                stand.reboot(req.contains("eeprom_lost") && req.at("eeprom_lost").is_boolean() &&
+                             req.at("eeprom_lost").get<bool>());
               } else if (kind == "homing-fail") {
                 stand.fail_next_homing();
               } else if (kind == "stall") {

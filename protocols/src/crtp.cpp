@@ -278,3 +278,115 @@ std::optional<Decoder::Item> Decoder::poll() {
 
 }  // namespace cpx
 }  // namespace rig::protocols::crtp
+
+// --- setpoints -------------------------------------------------------------------------------
+namespace rig::protocols::crtp {
+namespace {
+float f32(std::string_view d, std::size_t off) {
+  float v = 0;
+  std::memcpy(&v, d.data() + off, 4);
+  return v;
+}
+std::string floats(uint8_t type, std::initializer_list<float> v) {
+  std::string o(1, static_cast<char>(type));
+  for (float f : v) o.append(reinterpret_cast<const char*>(&f), 4);
+  return o;
+}
+/// The payload size each generic type's decoder asserts (crtp_commander_generic.c structs);
+/// 0: variable (cppmEmu), checked by its decoder.
+constexpr std::size_t kGenericSize[generic::kTypeCount] = {0, 16, 16, 0, 16, 16, 28, 16, 16, 16, 16, 15};
+}  // namespace
+
+bool Setpoint::stop() const {
+  const auto off = Mode::kDisable;
+  return x == off && y == off && z == off && roll == off && pitch == off && yaw == off && thrust == 0;
+}
+
+std::optional<Setpoint> decode_generic_setpoint(std::string_view d) {
+  using M = Setpoint::Mode;
+  namespace G = generic;
+  if (d.empty()) return std::nullopt;
+  const uint8_t type = static_cast<uint8_t>(d[0]);
+  const std::string_view p = d.substr(1);
+  Setpoint s;
+  if (type >= G::kTypeCount || type == G::kStop) return s;  // zeroed: motors off
+  if (type == G::kCppmEmu) {
+    if (p.size() < 9 || p.size() > 9 + 2 * 10) return std::nullopt;  // header + 4 channels + aux
+  } else if (p.size() != kGenericSize[type]) {
+    return std::nullopt;
+  }
+  switch (type) {
+    case G::kVelocityWorld:
+    case G::kLegacyVelocityWorld:
+      s.x = s.y = s.z = s.yaw = M::kVelocity;
+      s.velocity[0] = f32(p, 0), s.velocity[1] = f32(p, 4), s.velocity[2] = f32(p, 8);
+      s.attitude_rate[2] = (type == G::kLegacyVelocityWorld ? -1 : 1) * f32(p, 12);
+      break;
+    case G::kHover:
+    case G::kLegacyHover:
+      s.x = s.y = s.yaw = M::kVelocity;
+      s.z = M::kAbs;
+      s.velocity_body = true;
+      s.velocity[0] = f32(p, 0), s.velocity[1] = f32(p, 4);
+      s.attitude_rate[2] = (type == G::kLegacyHover ? -1 : 1) * f32(p, 8);
+      s.position[2] = f32(p, 12);
+      break;
+    case G::kPosition:
+      s.x = s.y = s.z = s.yaw = M::kAbs;
+      s.position[0] = f32(p, 0), s.position[1] = f32(p, 4), s.position[2] = f32(p, 8);
+      s.attitude[2] = f32(p, 12);
+      break;
+    case G::kZDistance:
+    case G::kLegacyZDistance:
+      s.roll = s.pitch = s.z = M::kAbs;
+      s.yaw = M::kVelocity;
+      s.attitude[0] = f32(p, 0), s.attitude[1] = f32(p, 4);
+      s.attitude_rate[2] = (type == G::kLegacyZDistance ? -1 : 1) * f32(p, 8);
+      s.position[2] = f32(p, 12);
+      break;
+    case G::kAltHold:
+      s.roll = s.pitch = M::kAbs;
+      s.z = s.yaw = M::kVelocity;
+      s.attitude[0] = f32(p, 0), s.attitude[1] = f32(p, 4);
+      s.attitude_rate[2] = f32(p, 8);
+      s.velocity[2] = f32(p, 12);
+      break;
+    case G::kManual: {
+      const bool rate = p[14] != 0;
+      s.roll = s.pitch = rate ? M::kVelocity : M::kAbs;
+      s.yaw = M::kVelocity;
+      (rate ? s.attitude_rate : s.attitude)[0] = f32(p, 0);
+      (rate ? s.attitude_rate : s.attitude)[1] = -f32(p, 4);
+      s.attitude_rate[2] = f32(p, 8);
+      uint16_t t = 0;
+      std::memcpy(&t, p.data() + 12, 2);
+      s.thrust = t;
+      break;
+    }
+    default:  // cppmEmu, fullState: a controlled setpoint the rig does not model in detail
+      s.x = s.y = s.z = M::kAbs;
+      s.roll = s.pitch = M::kAbs;
+      s.yaw = M::kVelocity;
+      break;
+  }
+  return s;
+}
+
+std::string encode_stop_setpoint() {
+  return std::string(1, static_cast<char>(generic::kStop));
+}
+std::string encode_notify_setpoint_stop(uint32_t remain_valid_ms) {
+  std::string o(1, static_cast<char>(generic::kNotifySetpointsStop));
+  o.append(reinterpret_cast<const char*>(&remain_valid_ms), 4);
+  return o;
+}
+std::string encode_velocity_world_setpoint(float vx, float vy, float vz, float yawrate) {
+  return floats(generic::kVelocityWorld, {vx, vy, vz, yawrate});
+}
+std::string encode_hover_setpoint(float vx, float vy, float yawrate, float z) {
+  return floats(generic::kHover, {vx, vy, yawrate, z});
+}
+std::string encode_position_setpoint(float x, float y, float z, float yaw) {
+  return floats(generic::kPosition, {x, y, z, yaw});
+}
+}  // namespace rig::protocols::crtp

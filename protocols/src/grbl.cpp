@@ -18,6 +18,8 @@ const char* error_text(int c) {
       return "Negative value received for an expected positive value.";
     case 5:
       return "Homing cycle is not enabled via settings.";
+    case 7:
+      return "EEPROM read failed. Reset and restored to default values.";
     case 8:
       return "Grbl '$' command cannot be used unless Grbl is IDLE.";
     case 9:

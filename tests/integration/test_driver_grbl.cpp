@@ -7,6 +7,7 @@
 #include <boost/asio/io_context.hpp>
 
 #include "io_harness.hpp"
+#include "protocols/grbl_json.hpp"
 #include "rig/devices/grbl_linear_stage.hpp"
 #include "sim_process.hpp"
 
@@ -17,10 +18,17 @@ const std::string kConfig = std::string(RIG_SOURCE_DIR) + "/fixtures/sim.json";
 
 using Harness = rig::test::IoHarness;
 
+/// The settings the simulated stand's EEPROM holds (fixtures/sim.json), as a bench expects them.
+protocols::grbl::Settings sim_settings() {
+  const auto j = protocols::read_json_file(kConfig);
+  return protocols::grbl::settings_from_json(protocols::JsonReader(j.at("stand").at("settings"), kConfig));
+}
+
 devices::GrblConfig config(const test::SimProcess& sim) {
   devices::GrblConfig c;
   c.path = sim.path("stand");
   c.limits = {-800, 0, -400, 0, 90000};
+  c.expected = sim_settings();
   return c;
 }
 }  // namespace
@@ -87,4 +95,50 @@ TEST_CASE("Grbl driver: a stalled controller times out, a vanished port is Disco
   REQUIRE_FALSE(d);
   CHECK((d.error().code == Errc::kDisconnected || d.error().code == Errc::kTimeout));
   h.until([&] { return stand.health().level == HealthLevel::kFaulted; });
+}
+
+TEST_CASE("Grbl driver: a feed hold mid-move is settled, and the next move runs") {
+  test::SimProcess sim(kConfig);
+  Harness h;
+  devices::GrblLinearStage stand(h.io, config(sim));
+  REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+  REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
+  std::optional<Status> first;
+  stand.move_to(-700, std::nullopt, 6000, [&](Status s) { first = std::move(s); });
+  h.until([&] { return stand.state().state == "Run"; });
+  stand.feed_hold();
+  REQUIRE(first.has_value());
+  CHECK(first->error().code == Errc::kCancelled);
+  // Without the settle Grbl sits in Hold:0 with the old lines queued and this times out.
+  REQUIRE(h.wait([&](auto d) { stand.move_to(-300, std::nullopt, 30000, d); }, 30));
+  h.until([&] { return stand.state().state == "Idle"; });
+  CHECK(stand.state().x_mm == Approx(-300.0));
+  CHECK(stand.lifecycle() == Lifecycle::kActive);
+  CHECK(stand.health().level == HealthLevel::kOk);
+}
+
+TEST_CASE("Grbl driver: a controller that rebooted on a lost EEPROM is refused, and write_settings restores it") {
+  test::SimProcess sim(kConfig);
+  Harness h;
+  {
+    devices::GrblLinearStage stand(h.io, config(sim));
+    REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+    REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
+    REQUIRE(test::control(sim.path("control"),
+                          {{"cmd", "fault"}, {"device", "stand"}, {"kind", "reboot"}, {"eeprom_lost", true}})["ok"]);
+    h.until([&] { return stand.lifecycle() == Lifecycle::kInactive; });  // the unasked-for banner
+    const Status r = h.wait([&](auto d) { stand.reset(d); });
+    REQUIRE_FALSE(r);
+    CHECK_THAT(r.error().message, Catch::Contains("error:7") && Catch::Contains("$110=500.000") &&
+                                      Catch::Contains("$22=0 (homing cycle; wanted 1)"));
+    CHECK(h.wait([&](auto d) { stand.home(d); }).error().code == Errc::kRejected);
+    stand.close();
+  }
+  auto cfg = config(sim);
+  cfg.write_settings = true;
+  devices::GrblLinearStage stand(h.io, cfg);
+  REQUIRE(h.wait([&](auto d) { stand.connect(d); }));
+  CHECK(stand.settings().at(110) == Approx(90000));
+  REQUIRE(h.wait([&](auto d) { stand.home(d); }, 60));
+  REQUIRE(h.wait([&](auto d) { stand.move_to(-250, std::nullopt, 30000, d); }));
 }

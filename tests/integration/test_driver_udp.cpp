@@ -72,12 +72,24 @@ TEST_CASE("drone driver: connect, params, telemetry, thrust, and the watchdog wh
   });
   CHECK(too_big.error().code == Errc::kInvalidArgument);
 
+  CHECK(static_cast<int>(truth(sim, "cf_supervisor")) == 0x20E);  // idle: armed, can fly
   cf->spin(0.5);
   h.until([&] { return truth(sim, "thrust") > 0.49; });
   CHECK(truth(sim, "thrust") == Approx(0.5).margin(0.01));
+  // Stopped as Bitcraze's scripts stop: stop setpoint, then the high-level commander's null
+  // setpoints keep the supervisor's watchdog fed. The drone lands (isFlying clears 2 s after the
+  // motors) instead of locking, as it did when the stop left RPYT at priority and then went quiet.
+  cf->stop_motors();
+  h.until([&] { return truth(sim, "thrust") == 0.0; }, 5);
+  h.until([&] { return (static_cast<int>(truth(sim, "cf_supervisor")) & 0x50) != 0x10; }, 10);
+  CHECK(static_cast<int>(truth(sim, "cf_supervisor")) == 0x20E);  // not flying, not locked
+  cf->spin(0.5);                                                  // and it takes the commander back
+  h.until([&] { return truth(sim, "thrust") > 0.49; });
   // The host dies: no more setpoints, no more watchdog refreshes.
   cf.reset();
   h.until([&] { return truth(sim, "thrust") == 0.0; }, 5);
   const auto bits = static_cast<int>(truth(sim, "cf_supervisor"));
-  CHECK(bits == 0x44);  // locked by the e-stop watchdog, and disarmed on entering Locked (auto-arm | locked)
+  // Locked by the e-stop watchdog, and disarmed on entering Locked: auto-arm | locked | no
+  // trajectory (supervisor.c updateLogData).
+  CHECK(bits == 0x244);
 }

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <cstring>
+#include <functional>
 #include <map>
 
 #include "protocols/crtp.hpp"
@@ -104,8 +105,23 @@ std::pair<Toc, Toc> connect(Link& l) {
   CHECK(hex(ver) == "dd 00 0c 00 00 00");  // protocol version 12 (reused packet keeps cflib's bits)
   CHECK(hex(l.request(bytes({0x5D, 0x05}), 0x51)) == "5d 05 00 00");
   Toc log = fetch_toc(l, 5);
-  CHECK(hex(l.request(bytes({0x4C, 0x01}), 0x40)) == "40 01 00");
+  // Memories: the count, each one's info, then cflib reads the deck's one-wire memory.
+  CHECK(hex(l.request(bytes({0x4C, 0x01}), 0x40)) == "40 01 06");
+  const char* types[] = {"00", "12", "15", "01", "19", "20"};
+  for (int id = 0; id < 6; ++id) {
+    const std::string info = l.request(bytes({0x4C, 0x02, id}), 0x40);
+    REQUIRE(info.size() == 16u);  // header, cmd, id, type, u32 size, 8-byte serial
+    CHECK(hex(info.substr(0, 4)) == "40 02 0" + std::to_string(id) + " " + types[id]);
+  }
+  const std::string ow = l.request(bytes({0x4D, 3, 0, 0, 0, 0, 11}), 0x41);
+  CHECK(hex(ow) == "41 03 00 00 00 00 00 eb 00 00 00 00 bc 0f b6 00 0c 01");  // Flow deck v2, crc ok
   Toc param = fetch_toc(l, 2);
+  // cflib asks every parameter flagged extended for its extended type before "connected".
+  for (const auto& [name, item] : param.items) {
+    if (!(item.type & crtp::ptype::kExtended)) continue;
+    INFO(name);
+    CHECK(hex(l.request(bytes({0x2F, 0x07, item.id & 0xff, item.id >> 8}), 0x23)).substr(12) == "00 01");  // persistent
+  }
   CHECK(log.crc != param.crc);  // cflib's TOC cache is keyed on the CRC alone
   return {log, param};
 }
@@ -141,6 +157,118 @@ TEST_CASE("cflib's connect sequence: scan, TOCs, every param read with exact val
   // Unknown ids: the firmware's ENOENT forms.
   CHECK(hex(l.request(bytes({0x2D, 0xFF, 0x7F}), 0x21)) == "2d ff 7f 02");
   CHECK(hex(l.request(bytes({0x2C, 0x02, 0xFF, 0x7F}), 0x20)) == "20 02");
+}
+
+TEST_CASE("the parameters and log variables everyday scripts use, with the firmware's types") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const std::map<std::string, int> params = {
+      {"stabilizer.estimator", 0x28},   {"stabilizer.controller", 0x28}, {"stabilizer.stop", 0x28},
+      {"kalman.resetEstimation", 0x28}, {"kalman.pNAcc_xy", 0x36},       {"firmware.revision0", 0x6A},
+      {"firmware.revision1", 0x69},     {"firmware.modified", 0x68},     {"deck.bcFlow2", 0x68},
+      {"deck.bcZRanger2", 0x68},        {"commander.enHighLevel", 0x28}, {"motion.disable", 0x08}};
+  for (const auto& [name, type] : params) {
+    INFO(name);
+    REQUIRE(param.items.count(name));
+    CHECK(param.items[name].type == type);
+  }
+  const auto est = param.items["stabilizer.estimator"].id;
+  CHECK(hex(l.request(bytes({0x2D, est & 0xff, est >> 8}), 0x21)) ==
+        "2d " + hex(bytes({est & 0xff, est >> 8})) + " 00 02");
+  const std::map<std::string, int> logs = {{"stateEstimate.x", 7}, {"stateEstimate.z", 7}, {"pm.state", 4},
+                                           {"pm.batteryLevel", 1}, {"supervisor.info", 2}, {"motor.m1", 2},
+                                           {"range.zrange", 2},    {"motion.squal", 1}};
+  for (const auto& [name, type] : logs) {
+    INFO(name);
+    REQUIRE(log.items.count(name));
+    CHECK(log.items[name].type == type);
+  }
+}
+
+TEST_CASE("param default values: V2 and V1 forms for a parameter, ENOENT for read-only and unknown ones") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  auto [log, param] = connect(l);
+  const auto est = param.items["stabilizer.estimator"].id, flow = param.items["motion.flowStdFixed"].id,
+             rev = param.items["firmware.revision0"].id;
+  const std::string e = hex(bytes({est & 0xff, est >> 8}));
+  // The default is the flash initialiser (0: auto), not the value the deck set (2: Kalman).
+  CHECK(hex(l.request(bytes({0x2F, 0x08, est & 0xff, est >> 8}), 0x23)) == "2f 08 " + e + " 00 00");
+  CHECK(hex(l.request(bytes({0x2F, 0x06, est & 0xff, est >> 8}), 0x23)) == "2f 06 " + e + " 00");
+  const std::string f = l.request(bytes({0x2F, 0x08, flow & 0xff, flow >> 8}), 0x23);
+  REQUIRE(f.size() == 9u);
+  float v = 0;
+  std::memcpy(&v, f.data() + 5, 4);
+  CHECK(v == 2.0f);
+  CHECK(hex(l.request(bytes({0x2F, 0x08, rev & 0xff, rev >> 8}), 0x23)) ==
+        "2f 08 " + hex(bytes({rev & 0xff, rev >> 8})) + " 02");
+  CHECK(hex(l.request(bytes({0x2F, 0x08, 0xFF, 0x7F}), 0x23)) == "2f 08 ff 7f 02");
+}
+
+namespace {
+uint16_t supervisor(Link& l) {
+  const std::string r = l.request(bytes({0x9C, 0x0C}), 0x90);
+  REQUIRE(r.size() == 4);
+  uint16_t bits = 0;
+  std::memcpy(&bits, r.data() + 2, 2);
+  return bits;
+}
+std::string setpoint(const std::string& payload) {
+  return std::string(1, '\x7C') + payload;
+}
+/// Polls the supervisor every 50 ms until `done(bits)`; the bits then (0 after `max_polls`).
+uint16_t poll_supervisor(Link& l, const std::function<bool(uint16_t)>& done, int max_polls = 200) {
+  for (int i = 0; i < max_polls; ++i) {
+    const uint16_t b = supervisor(l);
+    if (done(b)) return b;
+    l.recv({0x00}, 50);  // nothing comes on port 0: a 50 ms wait on the socket
+  }
+  return 0;
+}
+}  // namespace
+
+TEST_CASE("generic setpoints: stop stops the motors, hover and velocity run them, position too") {
+  rig::test::SimProcess sim(kConfig);
+  Link l(sim.path("crtp_udp"));
+  connect(l);
+  l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}));        // RPYT thrust 0: unlock
+  l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x30, 0x75}));  // thrust 30000
+  CHECK(supervisor(l) & crtp::supervisor::kIsFlying);
+  CHECK(truth(sim, "thrust") == Approx(30000.0 / 65535).epsilon(1e-6));
+  l.send(setpoint(crtp::encode_stop_setpoint()));  // cflib's send_stop_setpoint(): 7C 00
+  supervisor(l);                                   // a round trip: the stop has been handled
+  CHECK(truth(sim, "thrust") == 0.0);
+  l.send(setpoint(crtp::encode_hover_setpoint(0.2f, 0, 0, 0.5f)));
+  supervisor(l);
+  CHECK(truth(sim, "thrust") == Approx(0.55).epsilon(1e-6));  // fixtures: the controller's hover thrust
+  l.send(setpoint(crtp::encode_stop_setpoint()));
+  l.send(setpoint(crtp::encode_velocity_world_setpoint(0.3f, 0, 0, 0)));
+  supervisor(l);
+  CHECK(truth(sim, "thrust") == Approx(0.55).epsilon(1e-6));
+  l.send(setpoint(crtp::encode_position_setpoint(0, 0, 0.5f, 0)));
+  l.send(setpoint(crtp::encode_stop_setpoint()));
+  supervisor(l);
+  CHECK(truth(sim, "thrust") == 0.0);
+}
+
+TEST_CASE("notify-setpoint-stop hands back to the high-level commander (no lock), and without it the watchdog locks") {
+  const auto run = [](bool notify) {
+    rig::test::SimProcess sim(kConfig);
+    Link l(sim.path("crtp_udp"));
+    connect(l);
+    l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}));
+    l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x30, 0x75}));
+    l.send(setpoint(crtp::encode_stop_setpoint()));
+    if (notify) l.send(std::string(1, '\x7D') + crtp::encode_notify_setpoint_stop(0));  // 7D 00 00 00 00 00
+    // Until the drone has landed (isFlying clears 2 s after the motors) or locked.
+    return poll_supervisor(
+        l, [](uint16_t b) { return !(b & crtp::supervisor::kIsFlying) || (b & crtp::supervisor::kLocked); });
+  };
+  const uint16_t relaxed = run(true);
+  CHECK(relaxed == 0x20E);
+  const uint16_t silent = run(false);
+  CHECK((silent & crtp::supervisor::kLocked) != 0);
 }
 
 TEST_CASE("motorPowerSet drives the world's thrust, read-only params get no reply") {
@@ -284,12 +412,9 @@ TEST_CASE("link loss deletes log blocks, the e-stop watchdog locks but motorPowe
   l.request(bytes({0x2E, m1 & 0xff, m1 >> 8, 0x10, 0x27}), 0x22);  // 10000
   l.request(bytes({0x2E, en & 0xff, en >> 8, 2}), 0x22);
   l.send(bytes({0x9D, 0x04}));
-  uint16_t bits = 0;
-  for (int i = 0; i < 500 && !(bits & 64); ++i) {
-    const std::string r = l.request(bytes({0x9C, 0x0C}), 0x90);
-    REQUIRE(r.size() == 4);
-    std::memcpy(&bits, r.data() + 2, 2);
-  }
+  // (The high-level commander's null setpoints keep the setpoint watchdog fed: only the e-stop
+  // watchdog's 1000 ms can lock it here.)
+  const uint16_t bits = poll_supervisor(l, [](uint16_t b) { return (b & crtp::supervisor::kLocked) != 0; });
   CHECK((bits & 64) != 0);                                               // locked
   CHECK((bits & 8) == 0);                                                // cannot fly
   CHECK(truth(sim, "thrust") == Approx(10000.0 / 65535).epsilon(1e-6));  // motorPowerSet still applies

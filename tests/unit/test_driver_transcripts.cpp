@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 
 #include <memory>
 #include <optional>
@@ -31,6 +32,20 @@ std::string status(const char* state, double x) {
   return std::string("<") + state + "|MPos:" + protocols::grbl::format_number(x, 3) + ",0.000,0.000|FS:0,0>\r\n";
 }
 
+using protocols::grbl::Settings;
+/// The bench's expected settings in these tests, and what the scripted controller holds unless a
+/// test says otherwise.
+const Settings kBenchSettings = {{20, 1}, {21, 1}, {22, 1}, {100, 80}, {110, 90000}, {120, 2000}, {130, 800}};
+/// Grbl 1.1h's DEFAULTS_GENERIC for the same settings (grbl-notes.md §6).
+const Settings kDefaults = {{20, 0}, {21, 0}, {22, 0}, {100, 250}, {110, 500}, {120, 10}, {130, 200}};
+
+/// `$$` as Grbl prints it (without the ok).
+std::string listing(const Settings& s) {
+  std::string out;
+  for (const auto& [n, v] : s) out += protocols::grbl::format_setting(n, v) + "\r\n";
+  return out;
+}
+
 /// A stand whose port is a script; `x` and `state` are what its status polls report.
 struct Stand {
   Harness h;
@@ -39,18 +54,24 @@ struct Stand {
   double x = 0;
   std::unique_ptr<devices::GrblLinearStage> stand;
 
-  explicit Stand(double command_timeout_s = 2.0) {
+  explicit Stand(double command_timeout_s = 2.0, bool write_settings = false) {
     auto s = std::make_unique<ScriptedStream>(h.io);
     port = s.get();
     port->always("?", [this] { return status(state.c_str(), x); });
     devices::GrblConfig cfg;
     cfg.path = "/dev/ttyACM-stand";
     cfg.command_timeout_s = command_timeout_s;
+    cfg.expected = kBenchSettings;
+    cfg.write_settings = write_settings;
     stand = std::make_unique<devices::GrblLinearStage>(h.io, cfg, std::move(s));
   }
   Status wait(const std::function<void(devices::GrblLinearStage::Done)>& op) { return h.wait(op, 10); }
+  /// A soft reset answered by `banner`, then the `$$` the driver reads after every banner.
+  void expect_reset(const std::string& banner = kBanner + kLocked, const Settings& held = kBenchSettings) {
+    port->expect(kReset, banner).expect("$$\n", listing(held) + "ok\r\n");
+  }
   void connect() {
-    port->expect(kReset, kBanner + kLocked);
+    expect_reset();
     REQUIRE(wait([&](auto d) { stand->connect(d); }));
   }
   void home() {
@@ -94,7 +115,7 @@ struct Kit {
 TEST_CASE("Grbl transcript: connect on the banner, home, a move ends on the G4 barrier") {
   Stand s;
   // Bytes before the first banner are the tail of an earlier line, not garbage.
-  s.port->expect(kReset, "F0,0>\r\n" + kBanner + kLocked);
+  s.expect_reset("F0,0>\r\n" + kBanner + kLocked);
   REQUIRE(s.wait([&](auto d) { s.stand->connect(d); }));
   CHECK(s.stand->lifecycle() == Lifecycle::kInactive);
   CHECK(s.stand->garbled_lines() == 0);
@@ -197,7 +218,7 @@ TEST_CASE("Grbl transcript: after ALARM:1 the soft reset waits for [MSG:Reset to
   s.stand->reset([&](Status r) { reset = std::move(r); });  // a driver that does not wait writes now
   CHECK(resets() == before);
   CHECK_FALSE(reset.has_value());
-  s.port->expect(kReset, kBanner + kLocked);
+  s.expect_reset();
   s.port->inject("[MSG:Reset to continue]\r\n");
   s.h.until([&] { return reset.has_value(); });
   CHECK(reset->ok());
@@ -209,11 +230,126 @@ TEST_CASE("Grbl transcript: a controller that never says 'Reset to continue' sti
   s.connect();
   s.port->inject("ALARM:2\r\n");
   s.h.until([&] { return s.stand->health().level == HealthLevel::kFaulted; });
-  s.port->expect(kReset, kBanner + kLocked);
+  s.expect_reset();
   std::optional<Status> reset;
   s.stand->reset([&](Status r) { reset = std::move(r); });
   s.h.until([&] { return reset.has_value(); });  // after kCriticalMessageWaitS
   CHECK(reset->ok());
+}
+
+TEST_CASE("Grbl transcript: settings that differ from the bench fault the stand and refuse motion") {
+  Stand s;
+  Settings held = kBenchSettings;
+  held[110] = 500;  // someone changed the max rate
+  held[20] = 0;     // and turned soft limits off
+  s.expect_reset(kBanner + kLocked, held);
+  const Status c = s.wait([&](auto d) { s.stand->connect(d); });
+  REQUIRE_FALSE(c);
+  CHECK(c.error().code == Errc::kRejected);
+  CHECK_THAT(c.error().message, Catch::Contains("$20=0 (soft limits; wanted 1)") &&
+                                    Catch::Contains("$110=500.000 (X max rate (mm/min); wanted 90000.000)"));
+  CHECK(s.stand->lifecycle() == Lifecycle::kInactive);  // connected, but it will not move
+  CHECK(s.stand->health().level == HealthLevel::kFaulted);
+  CHECK(s.stand->settings().at(110) == 500);
+  const auto written = s.port->written().size();
+  const Status home = s.wait([&](auto d) { s.stand->home(d); });
+  CHECK(home.error().code == Errc::kRejected);
+  CHECK_THAT(home.error().message, Catch::Contains("$110=500.000") && Catch::Contains("motion refused"));
+  const auto sent = [&] {
+    std::vector<std::string> w(s.port->written().begin() + static_cast<long>(written), s.port->written().end());
+    w.erase(std::remove(w.begin(), w.end(), "?"), w.end());
+    return w;
+  };
+  CHECK(sent().empty());  // no $H went out
+  // The technician sets them right; the next reset reads them back and the stand may move again.
+  s.expect_reset();
+  REQUIRE(s.wait([&](auto d) { s.stand->reset(d); }));
+  s.home();
+  CHECK(s.stand->health().level == HealthLevel::kOk);
+}
+
+TEST_CASE("Grbl transcript: a controller that rebooted with a lost EEPROM (error:7) is refused, naming it") {
+  Stand s;
+  s.connect();
+  s.home();
+  // Power-up after a brown-out: error:7, the defaults listed, the banner; nobody asked for it.
+  s.port->inject("error:7\r\n" + listing(kDefaults) + kBanner);
+  s.h.until([&] { return s.stand->lifecycle() == Lifecycle::kInactive; });
+  CHECK_THAT(s.stand->health().reason, Catch::Contains("reset unexpectedly"));
+  s.expect_reset(kBanner, kDefaults);
+  const Status r = s.wait([&](auto d) { s.stand->reset(d); });
+  REQUIRE_FALSE(r);
+  CHECK_THAT(r.error().message, Catch::Contains("error:7 (EEPROM read failed") &&
+                                    Catch::Contains("$100=250.000 (X steps/mm; wanted 80.000)") &&
+                                    Catch::Contains("$22=0 (homing cycle; wanted 1)"));
+  CHECK(s.wait([&](auto d) { s.stand->unlock(d); }).error().code == Errc::kRejected);
+}
+
+TEST_CASE("Grbl transcript: with write_settings the driver writes what differs ($22 first) and reads it back") {
+  Stand s(2.0, true);
+  s.port->expect(kReset, kBanner).expect("$$\n", listing(kDefaults) + "ok\r\n");
+  // $20=1 needs homing on (error:10 otherwise): $22 goes first.
+  for (const char* line :
+       {"$22=1\n", "$20=1\n", "$21=1\n", "$100=80.000\n", "$110=90000.000\n", "$120=2000.000\n", "$130=800.000\n"})
+    s.port->expect(line, "ok\r\n");
+  s.port->expect("$$\n", listing(kBenchSettings) + "ok\r\n");
+  REQUIRE(s.wait([&](auto d) { s.stand->connect(d); }));
+  CHECK(s.port->steps_left() == 0);
+  CHECK(s.port->unexpected().empty());
+  CHECK(s.stand->health().level == HealthLevel::kOk);
+}
+
+TEST_CASE("Grbl transcript: after a feed hold the driver settles the controller before the next move") {
+  Stand s;
+  s.connect();
+  s.home();
+  s.state = "Run";
+  s.port->expect("G90 G1 X-700.000 F6000\n", "ok\r\n").expect("G4 P0.01\n");  // moving
+  std::optional<Status> first, second;
+  s.stand->move_to(-700, std::nullopt, 6000, [&](Status r) { first = std::move(r); });
+  s.h.until([&] { return s.port->steps_left() == 0; });
+  s.port->expect("!");
+  s.stand->feed_hold();
+  REQUIRE(first.has_value());
+  CHECK(first->error().code == Errc::kCancelled);
+  CHECK_THAT(s.stand->health().reason, Catch::Contains("settling after a feed hold"));
+  CHECK_FALSE(s.stand->needs_resync());
+  // Asked for while Grbl still holds the old lines: it must not go out before the reset.
+  s.x = -350;
+  s.stand->move_to(-200, std::nullopt, 6000, [&](Status r) { second = std::move(r); });
+  s.h.until([&] { return s.stand->state().state == "Run"; });
+  CHECK(s.port->unexpected().empty());
+  s.expect_reset(kBanner);  // from Hold:0: no alarm, no lock, position kept
+  s.port->expect("G90 G1 X-200.000 F6000\n", "ok\r\n").expect("G4 P0.01\n", "ok\r\n");
+  s.state = "Hold:0";
+  s.h.until([&] { return second.has_value(); });
+  CHECK(second->ok());
+  CHECK(s.port->steps_left() == 0);
+  CHECK(s.port->unexpected().empty());
+  CHECK(s.stand->lifecycle() == Lifecycle::kActive);
+  CHECK(s.stand->health().level == HealthLevel::kOk);
+}
+
+TEST_CASE("Grbl transcript: a move's timeout follows from the distance and the controller's $110 and $120") {
+  Stand s;
+  Settings slow = kBenchSettings;
+  slow[110] = 6000;  // 100 mm/s
+  slow[120] = 200;   // mm/s²
+  s.stand = nullptr;
+  auto port = std::make_unique<ScriptedStream>(s.h.io);
+  s.port = port.get();
+  s.port->always("?", [&] { return status("Idle", 0); });
+  devices::GrblConfig cfg;
+  cfg.path = "/dev/ttyACM-stand";
+  s.stand = std::make_unique<devices::GrblLinearStage>(s.h.io, cfg, std::move(port));  // nothing expected
+  s.expect_reset(kBanner, slow);
+  REQUIRE(s.wait([&](auto d) { s.stand->connect(d); }));
+  // 500 mm at F90000 runs at $110: 0.5 s ramps (50 mm) and 4.5 s cruise, 5.5 s; ×1.25 + 2 s.
+  CHECK(s.stand->motion_timeout_s(-500, std::nullopt, 90000) == Approx(8.875));
+  // 10 mm never reaches the rate: 2·sqrt(d/a) = 0.447 s.
+  CHECK(s.stand->motion_timeout_s(-10, std::nullopt, 90000) == Approx(2 * std::sqrt(10.0 / 200) * 1.25 + 2));
+  // A slower feed than $110 is what limits it.
+  CHECK(s.stand->motion_timeout_s(-500, std::nullopt, 3000) == Approx((500.0 / 50 + 50.0 / 200) * 1.25 + 2));
 }
 
 TEST_CASE("Grbl transcript: a vanished port fails everything pending as Disconnected") {

@@ -80,3 +80,22 @@ TEST_CASE("responses are classified") {
   CHECK(std::holds_alternative<g::Unknown>(g::classify("error:x")));
   CHECK(std::string(g::error_text(9)).find("alarm") != std::string::npos);
 }
+
+TEST_CASE("settings: which exist, how $$ prints them, what differs from a bench") {
+  namespace gs = g::setting;
+  CHECK(g::is_setting(110));
+  CHECK(g::is_setting(132));
+  CHECK_FALSE(g::is_setting(133));
+  CHECK_FALSE(g::is_setting(7));
+  CHECK(g::format_setting(gs::kMaxRate, 90000) == "$110=90000.000");
+  CHECK(g::format_setting(gs::kSoftLimits, 1) == "$20=1");
+  CHECK(g::format_setting(30, 1000) == "$30=1000");  // RPM: whole numbers
+  const g::Settings want = {{20, 1}, {100, 80}, {110, 90000}};
+  // Equal at the printed precision (3 decimals) counts as equal; a missing one is a difference.
+  CHECK(g::compare_settings({{20, 1}, {100, 80.0004}, {110, 90000}}, want).empty());
+  const auto d = g::compare_settings({{20, 0}, {100, 80.001}}, want);
+  REQUIRE(d.size() == 3);
+  CHECK(g::describe(d[0]) == "$20=0 (soft limits; wanted 1)");
+  CHECK(g::describe(d[1]) == "$100=80.001 (X steps/mm; wanted 80.000)");
+  CHECK(g::describe(d[2]) == "$110 missing (X max rate (mm/min); wanted 90000.000)");
+}

@@ -21,6 +21,8 @@ TEST_CASE("shipped bench and sweep files load") {
   CHECK(real.stand.has_z);
   CHECK(real.scheduling.policy == rig::SchedPolicy::kFifo);
   CHECK(real.scheduling.priority == 10);
+  CHECK(real.stand.grbl_settings.at(110) == 72000);  // what the controller's $$ must show
+  CHECK(sim.stand.grbl_settings.at(20) == 1);
   const Sweep paper = load_sweep(kFix + "/sweeps/paper.json");
   REQUIRE(paper.points.size() == 2);
   CHECK(paper.points[1].height_m == 0.55);
@@ -39,6 +41,14 @@ TEST_CASE("bad bench and sweep files are refused with the file and field named")
   bench["scheduling"] = "realtime";
   CHECK_THROWS_WITH(bench_from_json(bench, "b.json"),
                     Catch::Contains("field 'scheduling'") && Catch::Contains("fifo, rr or off"));
+  bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["stand"]["grbl_settings"]["$999"] = 1;
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"),
+                    Catch::Contains("'stand.grbl_settings.$999' is not a Grbl 1.1 setting"));
+  bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["stand"]["grbl_settings"]["$110"] = 60000;  // 1 m/s: below the bench's 1.5 m/s
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"),
+                    Catch::Contains("'stand.max_speed_mps' exceeds the controller's $110"));
   auto sw = rig::protocols::read_json_file(kFix + "/sweeps/demo.json");
   sw["axes"]["height_m"] = {0.4, "high"};
   CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("'axes.height_m' must contain numbers only"));

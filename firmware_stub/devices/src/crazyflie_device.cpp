@@ -1,5 +1,7 @@
 #include "sim/devices/crazyflie_device.hpp"
 
+#include "crazyflie_bytes.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -8,6 +10,7 @@
 namespace rig::sim {
 namespace crtp = protocols::crtp;
 using crtp::Packet;
+using namespace cfbytes;
 
 namespace {
 constexpr double kSensorDt = 0.01;                 // flow deck and estimator task: 100 Hz
@@ -15,56 +18,13 @@ constexpr double kNpix = 35, kThetaPix = 0.71674;  // PMW3901: pixels across its
 constexpr double kCountsPerPx = 10;                // motion counts are 1/10 pixel (BatDeck paper, §V)
 constexpr double kRad2Deg = 180.0 / std::numbers::pi;
 constexpr double kG = 9.81;
+constexpr double kZRangePeriodS = 0.025;
 
-template <class T>
-T le(const std::string& d, std::size_t off) {
-  T v{};
-  if (off + sizeof(T) <= d.size()) std::memcpy(&v, d.data() + off, sizeof(T));
-  return v;
-}
-std::string u16(uint16_t v) {
-  return std::string{static_cast<char>(v & 0xff), static_cast<char>(v >> 8)};
-}
-std::string bytes(std::initializer_list<uint8_t> b) {
-  std::string s;
-  for (uint8_t c : b) s += static_cast<char>(c);
-  return s;
-}
-/// The command byte of a request; -1 when the packet is empty.
-int first_byte(const Packet& p) {
-  return p.data.empty() ? -1 : static_cast<uint8_t>(p.data[0]);
-}
-/// A TOC info V2 reply: command, count, CRC, then any port-specific bytes.
-std::string toc_info(std::size_t count, uint32_t crc) {
-  std::string r(1, static_cast<char>(crtp::toc::kGetInfoV2));
-  r += u16(static_cast<uint16_t>(count));
-  r.append(reinterpret_cast<const char*>(&crc), 4);
-  return r;
-}
-
-uint32_t crc32(const std::string& s) {
-  uint32_t c = 0xFFFFFFFF;
-  for (unsigned char b : s) {
-    c ^= b;
-    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
-  }
-  return ~c;
-}
 }  // namespace
 
 Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& time, CrazyflieConfig cfg, uint64_t seed)
     : io_(io), world_(world), time_(time), cfg_(cfg), rng_(hash_seed(seed, 71)), sensor_timer_(io) {
-  namespace P = crtp::ptype;
-  params_ = {{"motorPowerSet", "enable", P::kUint8 | P::kCore, 0},
-             {"motorPowerSet", "m1", P::kUint16 | P::kCore, 0},
-             {"motorPowerSet", "m2", P::kUint16 | P::kCore, 0},
-             {"motorPowerSet", "m3", P::kUint16 | P::kCore, 0},
-             {"motorPowerSet", "m4", P::kUint16 | P::kCore, 0},
-             {"stabilizer", "stop", P::kUint8 | P::kCore, 0},
-             {"deck", "bcFlow2", P::kUint8 | P::kReadOnly | P::kCore, 1},
-             {"deck", "bcZRanger2", P::kUint8 | P::kReadOnly, 1},
-             {"motion", "disable", P::kUint8, 0},
-             {"firmware", "revision0", P::kUint32 | P::kReadOnly | P::kCore, 0x2b1e5e01}};
+  params_ = param_table();
   namespace L = crtp::ltype;
   // The body at the instant being logged (a block's grid instant), not whenever this process runs.
   auto body = [this] { return world_.body(sample_t_); };
@@ -88,11 +48,20 @@ Crazyflie::Crazyflie(boost::asio::io_context& io, World& world, const SimTime& t
       {"acc", "y", L::kFloat, [this] { return 0.004 * rng_.normal(); }},
       {"acc", "z", L::kFloat, [this, body] { return 1.0 + body().acc.z / kG + 0.004 * rng_.normal(); }},
       {"pm", "vbat", L::kFloat, [this] { return vbat_; }},
-      {"motor", "m1", L::kUint32, [this] { return motor_ratio_[0]; }},
-      {"motor", "m2", L::kUint32, [this] { return motor_ratio_[1]; }},
-      {"motor", "m3", L::kUint32, [this] { return motor_ratio_[2]; }},
-      {"motor", "m4", L::kUint32, [this] { return motor_ratio_[3]; }},
+      {"motor", "m1", L::kUint16, [this] { return motor_ratio_[0]; }},
+      {"motor", "m2", L::kUint16, [this] { return motor_ratio_[1]; }},
+      {"motor", "m3", L::kUint16, [this] { return motor_ratio_[2]; }},
+      {"motor", "m4", L::kUint16, [this] { return motor_ratio_[3]; }},
       {"supervisor", "info", L::kUint16, [this] { return supervisor_bits(); }},
+      {"stateEstimate", "x", L::kFloat, [body] { return body().pos.x; }},
+      {"stateEstimate", "y", L::kFloat, [body] { return body().pos.y; }},
+      {"stateEstimate", "z", L::kFloat, [body] { return body().pos.z; }},
+      {"stateEstimate", "pitch", L::kFloat, [body] { return body().pitch * kRad2Deg; }},
+      {"pm", "state", L::kInt8, [] { return 0.0; }},  // on battery
+      {"pm", "batteryLevel", L::kUint8,
+       [this] { return std::clamp(std::round((vbat_ - 3.0) / 1.2 * 100), 0.0, 100.0); }},
+      {"sys", "canfly", L::kUint8, [this] { return armed_ && !locked_ ? 1.0 : 0.0; }},
+      {"sys", "isFlying", L::kUint8, [this] { return flying_ ? 1.0 : 0.0; }},
   };
   gyro_bias_ = 0.2 * rng_.normal();
   t_sensor_ = time_.now() - kSensorDt;
@@ -106,11 +75,14 @@ void Crazyflie::lock() {
   armed_ = false;
 }
 
+// With no trajectory loaded the high-level planner reports "finished" (bit 9): 0x020E idle,
+// 0x021E flying, 0x0244 locked.
 uint16_t Crazyflie::supervisor_bits() const {
   const bool can_fly = armed_ && !locked_;
   namespace S = crtp::supervisor;
   return static_cast<uint16_t>((!armed_ && !locked_ ? S::kCanBeArmed : 0) | (armed_ ? S::kIsArmed : 0) | S::kAutoArm |
-                               (can_fly ? S::kCanFly : 0) | (flying_ ? S::kIsFlying : 0) | (locked_ ? S::kLocked : 0));
+                               (can_fly ? S::kCanFly : 0) | (!locked_ && (flying_ || level_out_) ? S::kIsFlying : 0) |
+                               (locked_ ? S::kLocked : 0) | S::kTrajectoryFinished);
 }
 
 uint32_t Crazyflie::toc_crc(bool log) const {
@@ -145,9 +117,7 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
     case crtp::port::kPlatform:
       return platform_port(p);
     case crtp::port::kMem:
-      if (p.channel == crtp::mem::kInfoChannel && first_byte(p) == crtp::mem::kGetNumber)
-        return send(crtp::port::kMem, crtp::mem::kInfoChannel, bytes({crtp::mem::kGetNumber, 0}));  // no memories
-      return;
+      return mem_port(p);
     case crtp::port::kParam:
       return param_port(p);
     case crtp::port::kLog:
@@ -164,14 +134,9 @@ void Crazyflie::receive(const Packet& p, Sink sink) {
       }
       return;
     case crtp::port::kCommander:
-      if (p.channel == crtp::commander::kRpytChannel && p.data.size() >= crtp::commander::kRpytSize) {
-        const double thrust = le<uint16_t>(p.data, 12);
-        if (thrust == 0) thrust_unlocked_ = true;
-        setpoint_thrust_ = thrust_unlocked_ ? thrust : 0.0;
-        setpoint_t_ = now;
-        update_motors(now);
-      }
-      return;
+      return rpyt_port(p);
+    case crtp::port::kGenericSetpoint:
+      return generic_port(p);
     default:
       return;
   }
@@ -205,73 +170,6 @@ void Crazyflie::platform_port(const Packet& p) {
     return send(crtp::port::kPlatform, P::kCommandChannel, bytes({P::kArmSystem, ok ? uint8_t{1} : uint8_t{0}}), true);
   }
   send(crtp::port::kPlatform, P::kCommandChannel, p.data, true);
-}
-
-void Crazyflie::param_port(const Packet& p) {
-  namespace P = crtp::param;
-  const auto& d = p.data;
-  const uint8_t port = crtp::port::kParam;
-  if (p.channel == P::kTocChannel) {
-    if (first_byte(p) == crtp::toc::kGetInfoV2)
-      return send(port, P::kTocChannel, toc_info(params_.size(), toc_crc(false)));
-    if (first_byte(p) == crtp::toc::kGetItemV2 && d.size() >= 3) {
-      const uint16_t id = le<uint16_t>(d, 1);
-      if (id >= params_.size()) return send(port, P::kTocChannel, bytes({crtp::toc::kGetItemV2}));
-      const auto& e = params_[id];
-      return send(port, P::kTocChannel, crtp::encode_toc_item({id, e.type, e.group, e.name}));
-    }
-    return;
-  }
-  if (p.channel == P::kReadChannel && d.size() >= 2) {
-    const uint16_t id = le<uint16_t>(d, 0);
-    if (id >= params_.size()) return send(port, P::kReadChannel, u16(id) + bytes({crtp::errno_::kNoEnt}), true);
-    std::string r = u16(id) + bytes({crtp::errno_::kOk});
-    crtp::pack_param_value(r, params_[id].type, params_[id].value);
-    return send(port, P::kReadChannel, r, true);
-  }
-  if (p.channel == P::kWriteChannel && d.size() >= 2) return param_write(p);
-  if (p.channel == P::kMiscChannel && first_byte(p) == P::kSetByName) return param_set_by_name(p);
-}
-
-void Crazyflie::param_write(const Packet& p) {
-  // Echoed unchanged; a read-only parameter gets no reply at all.
-  const auto& d = p.data;
-  const uint16_t id = le<uint16_t>(d, 0);
-  if (id >= params_.size())
-    return send(crtp::port::kParam, crtp::param::kWriteChannel, u16(id) + bytes({crtp::errno_::kNoEnt}), true);
-  auto& e = params_[id];
-  if (e.type & crtp::ptype::kReadOnly) return;
-  const auto v = crtp::unpack_param_value(std::string_view(d).substr(2), e.type);
-  if (!v) return;  // wrong length: the firmware copies what it gets; we ignore it
-  e.value = *v;
-  if (e.group == "stabilizer" && e.name == "stop" && *v != 0) lock();
-  send(crtp::port::kParam, crtp::param::kWriteChannel, d, true);
-  update_motors(time_.now());
-}
-
-void Crazyflie::param_set_by_name(const Packet& p) {
-  const auto& d = p.data;
-  const auto g_end = d.find('\0', 1);
-  if (g_end == std::string::npos) return;
-  const auto n_end = d.find('\0', g_end + 1);
-  if (n_end == std::string::npos || n_end + 1 >= d.size()) return;
-  const std::string g = d.substr(1, g_end - 1), n = d.substr(g_end + 1, n_end - g_end - 1);
-  const uint8_t type = static_cast<uint8_t>(d[n_end + 1]);
-  const int i = find_param(g, n);
-  uint8_t err = crtp::errno_::kOk;
-  if (i < 0) {
-    err = crtp::errno_::kNoEnt;
-  } else if (params_[static_cast<std::size_t>(i)].type & crtp::ptype::kReadOnly) {
-    err = crtp::errno_::kAccess;
-  } else if ((params_[static_cast<std::size_t>(i)].type & ~(crtp::ptype::kCore | crtp::ptype::kReadOnly)) != type) {
-    err = crtp::errno_::kInval;
-  } else if (auto v = crtp::unpack_param_value(std::string_view(d).substr(n_end + 2), type)) {
-    params_[static_cast<std::size_t>(i)].value = *v;
-    update_motors(time_.now());
-  } else {
-    err = crtp::errno_::kInval;
-  }
-  send(crtp::port::kParam, crtp::param::kMiscChannel, d.substr(0, n_end + 1) + bytes({err}), true);
 }
 
 void Crazyflie::log_port(const Packet& p) {
@@ -430,35 +328,12 @@ void Crazyflie::supervisor_port(const Packet& p) {
   update_motors(time_.now());
 }
 
-void Crazyflie::update_motors(double now) {
-  // Supervisor conditions.
-  if (estop_wd_armed_ && now - estop_wd_last_ > crtp::kEmergencyStopWatchdogMs / 1000.0) lock();
-  const double age = now - setpoint_t_;
-  if (flying_ && age > 2.0) lock();  // commander watchdog: free fall, then Locked
-  const bool allowed = armed_ && !locked_;
-  const double cmd = allowed && age <= 2.0 ? setpoint_thrust_ : 0.0;
-  for (std::size_t i = 0; i < 4; ++i) motor_ratio_[i] = std::clamp(cmd, 0.0, 65535.0);
-  // motorPowerSet sits below the supervisor: it applies whatever the state.
-  const int en = static_cast<int>(param("motorPowerSet", "enable"));
-  if (en == 1) {
-    for (std::size_t i = 0; i < 4; ++i) motor_ratio_[i] = param("motorPowerSet", "m" + std::to_string(i + 1));
-  } else if (en >= 2) {
-    motor_ratio_.fill(param("motorPowerSet", "m1"));
-  }
-  double mean = 0;
-  for (double r : motor_ratio_) mean += r / 65535.0 / 4;
-  flying_ = mean > 0.1;
-  if (std::abs(mean - thrust_) > 1e-9) {
-    thrust_ = mean;
-    world_.set_thrust(now, mean);
-  }
-}
-
 // The flow deck and the estimator run on a 100 Hz grid in absolute time, each step computing the
 // world at its own grid instant: a late process catches up with the samples it owed, never samples
 // "now" (docs/architecture.md §3.1).
 void Crazyflie::sensor_tick() {
   const double now = time_.now();
+  high_level_feed();
   update_motors(now);
   // Link loss: the firmware deletes every log block once the link has been silent too long.
   if (!blocks_.empty() && now - last_rx_ > cfg_.link_timeout_s) blocks_.clear();
@@ -501,10 +376,10 @@ void Crazyflie::sensor_step(double now, double dt) {
     flow_delta_[i] = std::trunc(flow_accum_[i]);
     flow_accum_[i] -= flow_delta_[i];
   }
-  // VL53L1 ToF: a new range every 100 ms.
-  if (now >= next_zrange_) {
+  // VL53L1 ToF: a new range every 25 ms (zranger2.c: vTaskDelayUntil(M2T(25))).
+  if (now >= next_zrange_ - 1e-9) {
     zrange_mm_ = std::clamp(std::round(h * 1000 + 1.5 * rng_.normal()), 0.0, 65535.0);
-    next_zrange_ = now + 0.1;
+    next_zrange_ = now + kZRangePeriodS;
   }
   // Stand-in for the EKF: integrate the accelerometer, pull toward flow with a quality gain.
   const double v_flow = (flow_delta_[0] / (kCountsPerPx * dt * px_per_rad) + b.pitch_rate) * zrange_mm_ / 1000;

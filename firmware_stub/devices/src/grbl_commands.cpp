@@ -8,17 +8,6 @@
 namespace rig::sim {
 namespace g = protocols::grbl;
 
-namespace {
-bool known_setting(int n) {
-  static const std::set<int> k = {0,  1,  2,  3,  4,  5,   6,   10,  11,  12,  13,  20,  21,  22,  23,  24,  25,
-                                  26, 27, 30, 31, 32, 100, 101, 102, 110, 111, 112, 120, 121, 122, 130, 131, 132};
-  return k.count(n) > 0;
-}
-bool integer_setting(int n) {
-  return n <= 6 || n == 10 || n == 13 || (n >= 20 && n <= 23) || n == 26 || n == 32;
-}
-}  // namespace
-
 // Returns an error code, 0 for "ok now", or −1 when the ok comes later (planner full, dwell,
 // soft-limit alarm).
 int GrblDevice::gcode(const std::string& line, bool jog) {
@@ -201,12 +190,7 @@ int GrblDevice::system_command(const std::string& l) {
   }
   if (l == "$$") {
     if (state_ == State::Run || state_ == State::Hold) return g::err::kIdleError;
-    std::string out;
-    for (const auto& [n, val] : settings_) {
-      const double shown = n == 26 ? static_cast<double>(static_cast<uint8_t>(val)) : val;
-      out += "$" + std::to_string(n) + "=" + g::format_number(shown, integer_setting(n) ? 0 : 3) + "\r\n";
-    }
-    send(out);
+    send(settings_listing());
     return 0;
   }
   if (l == "$G") {
@@ -300,9 +284,9 @@ int GrblDevice::system_command(const std::string& l) {
   const double val = w[0].value;
   if (val < 0) return g::err::kNegativeValue;
   if (n == 0 && val < 3) return 6;
-  if (!known_setting(n)) return g::err::kInvalidStatement;
+  if (!g::is_setting(n)) return g::err::kInvalidStatement;
   if (n == 20 && val != 0 && setting(22) == 0) return g::err::kSoftLimitError;
-  settings_[n] = integer_setting(n) ? std::floor(val) : val;
+  settings_[n] = g::is_integer_setting(n) ? std::floor(val) : val;
   if (n == 26) settings_[n] = static_cast<uint8_t>(static_cast<int>(val));
   if (n == 22 && val == 0) settings_[20] = 0;
   return 0;

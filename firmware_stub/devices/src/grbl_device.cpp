@@ -29,22 +29,59 @@ GrblDevice::GrblDevice(boost::asio::io_context& io, World& world, const SimTime&
       dwell_timer_(io),
       critical_timer_(io),
       cfg_(std::move(cfg)) {
-  restore_defaults();
-  // Power-up: Grbl believes it is at machine zero wherever the carriage is.
-  offset_x_ = cfg_.boot_x_mm;
-  offset_z_ = cfg_.boot_z_mm;
+  settings_ = cfg_.settings;  // the stand's EEPROM, on top of the defaults for what it lacks
+  for (const auto& [n, v] : kDefaults) settings_.emplace(n, v);
   world_.stand().set_position(now(), {(cfg_.boot_x_mm + travel(0) / 2) / 1000, (cfg_.boot_z_mm + travel(2)) / 1000});
-  state_ = setting(22) != 0 ? State::Alarm : State::Idle;
-  std::string boot(g::kBanner);
-  if (state_ == State::Alarm) boot += kUnlockMsg;
-  pty_.write(boot);
+  power_up(cfg_.eeprom_lost);
   pty_.start([this](std::string_view b) { on_bytes(b); });
+}
+
+// main(): settings_init() reports a bad EEPROM as error:7, restores the defaults and lists
+// them, before the banner; Grbl believes it is at machine zero wherever the carriage is.
+void GrblDevice::power_up(bool eeprom_lost) {
+  const double t = now();
+  world_.stand().stop_at(t);
+  ++gen_;
+  timer_.cancel();
+  dwell_timer_.cancel();
+  critical_timer_.cancel();
+  queue_.clear();
+  current_.reset();
+  pending_.clear();
+  intake_.reset();
+  line_waiting_ok_ = status_deferred_ = critical_ = critical_loop_ = wait_full_ = false;
+  on_drained_ = nullptr;
+  std::string boot;
+  if (eeprom_lost) {
+    restore_defaults();
+    boot += "error:" + std::to_string(g::err::kEepromReadFail) + "\r\n" + settings_listing();
+  }
+  const auto p = physical(t);
+  offset_x_ = p[0];
+  offset_z_ = p[1];
+  state_ = setting(g::setting::kHoming) != 0 ? State::Alarm : State::Idle;
+  boot += g::kBanner;
+  if (state_ == State::Alarm) boot += kUnlockMsg;
+  soft_reset_state();
+  send(boot);
+}
+
+void GrblDevice::reboot(bool eeprom_lost) {
+  power_up(eeprom_lost);
 }
 
 void GrblDevice::restore_defaults() {
   settings_.clear();
   for (const auto& [n, v] : kDefaults) settings_[n] = v;
-  for (const auto& [n, v] : cfg_.settings) settings_[n] = v;  // the stand's own EEPROM
+}
+
+std::string GrblDevice::settings_listing() const {
+  std::string out;
+  for (const auto& [n, val] : settings_) {
+    const double shown = n == 26 ? static_cast<double>(static_cast<uint8_t>(val)) : val;
+    out += "$" + std::to_string(n) + "=" + g::format_number(shown, g::setting_decimals(n)) + "\r\n";
+  }
+  return out;
 }
 
 double GrblDevice::setting(int n) const {
@@ -205,21 +242,28 @@ void GrblDevice::soft_reset() {
   line_waiting_ok_ = status_deferred_ = critical_ = wait_full_ = false;
   on_drained_ = nullptr;
   dwell_timer_.cancel();
-  hold_sub_ = 0;
-  wco_counter_ = ov_counter_ = 0;
-  absolute_ = true;
-  inches_ = false;
-  rapid_ = true;
-  feed_ = 0;
+  soft_reset_state();
   const auto p = physical(t);
-  px_ = p[0] - offset_x_;
-  pz_ = p[1] - offset_z_;
   out += g::kBanner;
   if (next == State::Alarm && setting(21) != 0 && (limit_active(0, p[0]) || limit_active(2, p[1])))
     out += "[MSG:Check Limits]\r\n";
   if (next == State::Alarm) out += kUnlockMsg;
   state_ = next;
   send(out);
+}
+
+// What main()'s reset loop re-initialises: overrides and report counters, the parser's modal
+// state, and the parser position synced to the machine position.
+void GrblDevice::soft_reset_state() {
+  hold_sub_ = 0;
+  wco_counter_ = ov_counter_ = 0;
+  absolute_ = true;
+  inches_ = false;
+  rapid_ = true;
+  feed_ = 0;
+  const auto p = physical(now());
+  px_ = p[0] - offset_x_;
+  pz_ = p[1] - offset_z_;
 }
 
 void GrblDevice::critical_alarm(int code) {

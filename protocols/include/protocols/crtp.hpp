@@ -16,7 +16,7 @@ inline constexpr std::size_t kMaxPayload = 30;
 
 namespace port {
 inline constexpr uint8_t kConsole = 0, kParam = 2, kCommander = 3, kMem = 4, kLog = 5, kLocalization = 6,
-                         kSupervisor = 9, kPlatform = 13, kLink = 15;
+                         kGenericSetpoint = 7, kSupervisor = 9, kPlatform = 13, kLink = 15;
 }
 /// Channels and command bytes per port, as the firmware names them (protocols/docs/crtp-notes.md).
 /// Replies on the supervisor port carry the command with kReplyBit set.
@@ -35,8 +35,14 @@ inline constexpr uint8_t kGetProtocolVersion = 0;  ///< on kVersionChannel; repl
 inline constexpr uint8_t kMinProtocolVersion = 4;
 }  // namespace platform
 namespace mem {
-inline constexpr uint8_t kInfoChannel = 0;
-inline constexpr uint8_t kGetNumber = 1;  ///< reply: cmd, number of memories
+inline constexpr uint8_t kInfoChannel = 0, kReadChannel = 1, kWriteChannel = 2;
+inline constexpr uint8_t kGetNumber = 1;       ///< on kInfoChannel; reply: cmd, number of memories
+inline constexpr uint8_t kGetInfo = 2;         ///< on kInfoChannel, + id; reply: cmd, id, type, u32 size, 8-byte serial
+inline constexpr std::size_t kSerialSize = 8;  ///< memories without a serial send 8 zero bytes
+inline constexpr uint8_t kReadError = 5;       ///< EIO: the read/write reply's status byte
+/// Memory types (mem.h MemoryType_t).
+inline constexpr uint8_t kTypeEeprom = 0x00, kTypeOneWire = 0x01, kTypeTrajectory = 0x12, kTypeTester = 0x15,
+                         kTypeDeckMemory = 0x19, kTypeDeckCtrlDfu = 0x20;
 }  // namespace mem
 /// TOC commands, the same on the param and log ports' channel 0.
 namespace toc {
@@ -45,7 +51,10 @@ inline constexpr uint8_t kGetItemV2 = 2, kGetInfoV2 = 3;
 }  // namespace toc
 namespace param {
 inline constexpr uint8_t kTocChannel = toc::kChannel, kReadChannel = 1, kWriteChannel = 2, kMiscChannel = 3;
-inline constexpr uint8_t kSetByName = 0;  ///< on kMiscChannel
+// On kMiscChannel. Every reply reuses the request (cmd, u16 id, status, …).
+inline constexpr uint8_t kSetByName = 0, kValueUpdated = 1, kGetExtendedType = 2, kGetDefaultValue = 6,
+                         kGetExtendedTypeV2 = 7, kGetDefaultValueV2 = 8;
+inline constexpr uint8_t kExtendedPersistent = 1;  ///< the extended type of a persistent parameter
 }  // namespace param
 namespace logging {
 inline constexpr uint8_t kTocChannel = toc::kChannel, kControlChannel = 1, kDataChannel = 2;
@@ -61,7 +70,21 @@ namespace commander {
 inline constexpr uint8_t kRpytChannel = 0;
 inline constexpr std::size_t kRpytSize = 14;  ///< roll, pitch, yaw float32, thrust u16
 inline constexpr double kMaxThrust = 60000;   ///< the firmware clamps above this
+inline constexpr double kMinThrust = 1000;    ///< and sends 0 below this
+/// commander.h: a setpoint of lower priority than the active one is dropped.
+inline constexpr int kPriorityDisable = 0, kPriorityHighLevel = 1, kPriorityCrtp = 2, kPriorityExtRx = 3;
+/// The supervisor's setpoint watchdog (supervisor.c): level out, then free fall and Locked.
+inline constexpr int kWatchdogStabilizeMs = 500, kWatchdogShutdownMs = 2000;
 }  // namespace commander
+/// The generic setpoint port (crtp_commander_generic.c): channel 0 carries a type byte and its
+/// packed struct, channel 1 meta commands. No replies.
+namespace generic {
+inline constexpr uint8_t kSetpointChannel = 0, kMetaChannel = 1;
+inline constexpr uint8_t kStop = 0, kLegacyVelocityWorld = 1, kLegacyZDistance = 2, kCppmEmu = 3, kAltHold = 4,
+                         kLegacyHover = 5, kFullState = 6, kPosition = 7, kVelocityWorld = 8, kZDistance = 9,
+                         kHover = 10, kManual = 11, kTypeCount = 12;
+inline constexpr uint8_t kNotifySetpointsStop = 0;  ///< meta command, + u32 remainValidMillisecs (ignored)
+}  // namespace generic
 namespace localization {
 inline constexpr uint8_t kGenericChannel = 1;
 inline constexpr uint8_t kEmergencyStop = 3, kEmergencyStopWatchdog = 4;  ///< no replies
@@ -74,7 +97,8 @@ inline constexpr uint8_t kArmSystem = 0x01, kRecoverSystem = 0x02, kEmergencySto
 inline constexpr uint8_t kReplyBit = 0x80;
 /// State bitfield (supervisor.c updateLogData).
 inline constexpr uint16_t kCanBeArmed = 1 << 0, kIsArmed = 1 << 1, kAutoArm = 1 << 2, kCanFly = 1 << 3,
-                          kIsFlying = 1 << 4, kTumbled = 1 << 5, kLocked = 1 << 6, kCrashed = 1 << 7;
+                          kIsFlying = 1 << 4, kTumbled = 1 << 5, kLocked = 1 << 6, kCrashed = 1 << 7,
+                          kTrajectoryFinished = 1 << 9;  ///< set while no trajectory is loaded
 }  // namespace supervisor
 /// After the first watchdog packet (supervisor or localization), the drone locks if the next one
 /// is later than this.
@@ -101,13 +125,38 @@ struct Packet {
 /// One CRTP packet from a datagram (UDP: one packet per datagram); nullopt if empty or > 31 bytes.
 std::optional<Packet> parse(std::string_view bytes);
 
+// --- setpoints (port 3 RPYT, port 7 generic) ----------------------------------------------
+/// A decoded setpoint as the firmware's setpoint_t holds it (SI units, degrees for angles).
+struct Setpoint {
+  enum class Mode : uint8_t { kDisable = 0, kAbs = 1, kVelocity = 2 };
+  Mode x = Mode::kDisable, y = Mode::kDisable, z = Mode::kDisable;
+  Mode roll = Mode::kDisable, pitch = Mode::kDisable, yaw = Mode::kDisable;
+  double position[3]{}, velocity[3]{};  ///< m, m/s
+  double attitude[3]{};                 ///< roll, pitch, yaw [deg]
+  double attitude_rate[3]{};            ///< [deg/s]
+  double thrust = 0;                    ///< raw 0..60000 where the packet carries it
+  bool velocity_body = false;
+  bool stop() const;  ///< every mode Disable and thrust 0: the null setpoint (motors off)
+};
+/// Decodes channel 0 of the generic port (type byte first). nullopt: the payload size does not
+/// match the type (the firmware's ASSERT: it reboots). A type >= kTypeCount decodes as a stop,
+/// as the firmware submits its zeroed setpoint.
+std::optional<Setpoint> decode_generic_setpoint(std::string_view data);
+/// cflib's packets (commander.py, protocol >= 9), the payload after the header.
+std::string encode_stop_setpoint();
+std::string encode_notify_setpoint_stop(uint32_t remain_valid_ms = 0);  ///< for kMetaChannel
+std::string encode_velocity_world_setpoint(float vx, float vy, float vz, float yawrate_deg_s);
+std::string encode_hover_setpoint(float vx, float vy, float yawrate_deg_s, float z_m);
+std::string encode_position_setpoint(float x, float y, float z, float yaw_deg);
+
 // --- value types --------------------------------------------------------------------------
-/// Parameter type byte: bits 0–1 size (1/2/4/8 B), 0x04 float, 0x08 unsigned, 0x20 core,
-/// 0x40 read-only.
+/// Parameter type byte: bits 0–1 size (1/2/4/8 B), 0x04 float, 0x08 unsigned, 0x10 extended
+/// (an extended type to ask for: persistent), 0x20 core, 0x40 read-only.
 namespace ptype {
 inline constexpr uint8_t kInt8 = 0x00, kInt16 = 0x01, kInt32 = 0x02, kFloat = 0x06, kUint8 = 0x08, kUint16 = 0x09,
-                         kUint32 = 0x0A, kCore = 0x20, kReadOnly = 0x40;
-}
+                         kUint32 = 0x0A, kExtended = 0x10, kCore = 0x20, kReadOnly = 0x40;
+inline constexpr uint8_t kFlags = kExtended | kCore | kReadOnly;  ///< the bits that are not the value type
+}  // namespace ptype
 /// Log type codes (log.h): 1 u8, 2 u16, 3 u32, 4 i8, 5 i16, 6 i32, 7 float, 8 fp16.
 namespace ltype {
 inline constexpr uint8_t kUint8 = 1, kUint16 = 2, kUint32 = 3, kInt8 = 4, kInt16 = 5, kInt32 = 6, kFloat = 7, kFp16 = 8;

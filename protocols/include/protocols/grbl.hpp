@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -37,10 +38,11 @@ inline bool is_realtime(uint8_t b) {
 // Error and alarm codes used by batrig (doc/csv/error_codes_en_US.csv, alarm_codes_en_US.csv).
 namespace err {
 inline constexpr int kExpectedCommandLetter = 1, kBadNumberFormat = 2, kInvalidStatement = 3, kNegativeValue = 4,
-                     kSettingDisabled = 5, kIdleError = 8, kSystemGcLock = 9, kSoftLimitError = 10, kOverflow = 11,
-                     kTravelExceeded = 15, kInvalidJogCommand = 16, kUnsupportedCommand = 20, kModalGroupViolation = 21,
-                     kUndefinedFeedRate = 22, kCommandValueNotInteger = 23, kAxisCommandConflict = 24,
-                     kWordRepeated = 25, kNoAxisWords = 26, kValueWordMissing = 28, kUnusedWords = 36;
+                     kSettingDisabled = 5, kEepromReadFail = 7, kIdleError = 8, kSystemGcLock = 9, kSoftLimitError = 10,
+                     kOverflow = 11, kTravelExceeded = 15, kInvalidJogCommand = 16, kUnsupportedCommand = 20,
+                     kModalGroupViolation = 21, kUndefinedFeedRate = 22, kCommandValueNotInteger = 23,
+                     kAxisCommandConflict = 24, kWordRepeated = 25, kNoAxisWords = 26, kValueWordMissing = 28,
+                     kUnusedWords = 36;
 }
 namespace alarm {
 inline constexpr int kHardLimit = 1, kSoftLimit = 2, kAbortCycle = 3, kHomingFailReset = 6, kHomingFailDoor = 7,
@@ -48,6 +50,34 @@ inline constexpr int kHardLimit = 1, kSoftLimit = 2, kAbortCycle = 3, kHomingFai
 }
 const char* error_text(int code);  ///< short English description, "" if unknown
 const char* alarm_text(int code);
+
+/// The `$n` settings (grbl-notes.md §6). Axis settings are base + axis (0 X, 1 Y, 2 Z).
+namespace setting {
+inline constexpr int kStatusMask = 10, kSoftLimits = 20, kHardLimits = 21, kHoming = 22;
+inline constexpr int kStepsPerMm = 100, kMaxRate = 110, kAccel = 120, kTravel = 130;
+}  // namespace setting
+using Settings = std::map<int, double>;  ///< $n → value as `$$` prints it ($12x mm/s², $13x mm)
+/// True for the numbers Grbl 1.1h knows (`$n=v` with any other n is error:3).
+bool is_setting(int n);
+/// The settings Grbl stores as integers (masks, flags, $26); the rest are floats.
+bool is_integer_setting(int n);
+/// Decimals `$$` prints: 0 for the integer settings and the RPM limits, 3 for the rest.
+int setting_decimals(int n);
+/// "$110" → "X max rate (mm/min)"; "" when unknown.
+std::string setting_text(int n);
+/// "$110=90000.000", as `$$` prints it.
+std::string format_setting(int n, double v);
+/// A setting whose value differs from what is wanted (absent: `have` empty).
+struct SettingMismatch {
+  int number;
+  std::optional<double> have;
+  double want;
+};
+/// The wanted settings that `have` lacks or holds another value for, at the precision `$$`
+/// prints (half a unit of its last digit), in setting order.
+std::vector<SettingMismatch> compare_settings(const Settings& have, const Settings& want);
+/// "$110=500.000 (X max rate (mm/min); wanted 90000.000)", or "$110 missing (…; wanted …)".
+std::string describe(const SettingMismatch& m);
 
 /// Host → Grbl byte splitter.
 class LineIntake {

@@ -43,6 +43,8 @@ DeviceSet::DeviceSet(asio::io_context& io, const sweep::Bench& bench, const Endp
   gc.has_z = bench_.stand.has_z;
   gc.limits = {bench_.stand.x_min_mm, bench_.stand.x_max_mm, bench_.stand.z_min_mm, bench_.stand.z_max_mm,
                bench_.stand.max_speed_mps * 60000};
+  gc.expected = bench_.stand.grbl_settings;
+  gc.write_settings = bench_.stand.write_settings;
   stand_ = std::make_unique<devices::GrblLinearStage>(io, gc);
   kit_ = std::make_unique<devices::RedSwallowKit>(io, ep.kit, bench_.kit.baud);
   const auto [mh, mp] = host_port(ep.mocap);

@@ -266,6 +266,11 @@ void CrtpDrone::stop_log(uint8_t id, Done done) {
 
 void CrtpDrone::spin(double thrust) {
   thrust_ = std::clamp(thrust, 0.0, 1.0);
+  stops_left_ = 0;
+  if (commander_released_) {  // taking the commander back: thrust-0 first, as at the start
+    commander_released_ = false;
+    thrust_unlocked_ = false;
+  }
   if (!spinning_) {
     spinning_ = true;
     thrust_unlocked_ = false;
@@ -273,17 +278,30 @@ void CrtpDrone::spin(double thrust) {
   }
 }
 
+void CrtpDrone::stop_motors() {
+  thrust_ = 0;
+  if (spinning_ && !commander_released_) stops_left_ = kStopSetpoints;
+}
+
 void CrtpDrone::setpoint_tick() {
   // Watchdog first: from the first one, silence longer than 1000 ms locks the drone.
   link_->send(
       pk(port::kSupervisor, crtp::supervisor::kCommandChannel, bytes(crtp::supervisor::kEmergencyStopWatchdog)));
-  std::string sp(crtp::commander::kRpytSize - 2, '\0');  // roll, pitch, yaw 0: level
-  // Motor ratio = thrust / 65535 for a level setpoint; the firmware clamps thrust and needs one
-  // thrust-0 setpoint before it accepts any other.
-  const double t = thrust_unlocked_ ? std::min(crtp::commander::kMaxThrust, thrust_ * 65535) : 0.0;
-  thrust_unlocked_ = true;
-  sp += u16(static_cast<uint16_t>(std::lround(t)));
-  link_->send(pk(port::kCommander, crtp::commander::kRpytChannel, sp));
+  if (stops_left_ > 0) {
+    link_->send(pk(port::kGenericSetpoint, crtp::generic::kSetpointChannel, crtp::encode_stop_setpoint()));
+    if (--stops_left_ == 0) {
+      link_->send(pk(port::kGenericSetpoint, crtp::generic::kMetaChannel, crtp::encode_notify_setpoint_stop()));
+      commander_released_ = true;
+    }
+  } else if (!commander_released_) {
+    std::string sp(crtp::commander::kRpytSize - 2, '\0');  // roll, pitch, yaw 0: level
+    // Motor ratio = thrust / 65535 for a level setpoint; the firmware clamps thrust and needs one
+    // thrust-0 setpoint before it accepts any other.
+    const double t = thrust_unlocked_ ? std::min(crtp::commander::kMaxThrust, thrust_ * 65535) : 0.0;
+    thrust_unlocked_ = true;
+    sp += u16(static_cast<uint16_t>(std::lround(t)));
+    link_->send(pk(port::kCommander, crtp::commander::kRpytChannel, sp));
+  }
   setpoint_timer_.expires_after(seconds(kSetpointPeriodS));
   setpoint_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
     if (!ec && *alive && spinning_) setpoint_tick();

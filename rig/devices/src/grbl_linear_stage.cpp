@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "rig/core/time.hpp"
 #include "rig/transport/serial_stream.hpp"
@@ -25,7 +26,8 @@ GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg,
       link_(std::move(link)),
       requests_(io, [this](const Requests::Request& r) { return timed_out(r); }),
       poll_timer_(io),
-      sync_timer_(io) {}
+      sync_timer_(io),
+      settle_timer_(io) {}
 
 GrblLinearStage::~GrblLinearStage() {
   *alive_ = false;
@@ -37,7 +39,9 @@ void GrblLinearStage::fault(std::string reason) {
 }
 
 void GrblLinearStage::connect(Done done) {
-  synced_ = false;  // until Grbl's banner, the stream may start in the middle of a line
+  synced_ = false;
+  settling_ = false;
+  settle_timer_.cancel();  // until Grbl's banner, the stream may start in the middle of a line
   if (auto s = link_->open(cfg_.path, cfg_.baud); !s) {
     fault(s.error().message);
     return done(s.error());
@@ -54,17 +58,21 @@ void GrblLinearStage::connect(Done done) {
   // Synchronise on the banner that answers our own soft reset.
   soft_reset(
       [this, done = std::move(done)](Status s) {
-        if (!s) return done(s);
-        lifecycle_ = Lifecycle::kInactive;
-        health_ = {};
+        if (!s && settings_fault_.empty()) return done(s);
+        lifecycle_ = Lifecycle::kInactive;  // connected; with wrong settings it refuses to move
+        if (s) health_ = {};
         poll();
-        done(ok_status());
+        done(std::move(s));
       },
       "no Grbl banner within 3 s of a soft reset on " + cfg_.path);
 }
 
-void GrblLinearStage::soft_reset(Done on_banner, std::string timeout_reason) {
-  on_banner_ = std::move(on_banner);
+void GrblLinearStage::soft_reset(Done on_ready, std::string timeout_reason) {
+  // After the banner, `$$` goes out first; `on_ready` hears the settings check's verdict.
+  on_banner_ = [this, on_ready = std::move(on_ready)](Status s) mutable {
+    if (!s) return on_ready(std::move(s));
+    read_settings(std::move(on_ready), cfg_.write_settings);
+  };
   requests_.hold();  // nothing goes out until the banner
   if (!critical_) return send_reset(std::move(timeout_reason));
   // Grbl prints the message once it is in its critical loop, which clears any reset already
@@ -91,8 +99,9 @@ void GrblLinearStage::send_reset(std::string timeout_reason) {
 
 void GrblLinearStage::banner_done(Status s) {
   Done d = std::exchange(on_banner_, nullptr);
-  requests_.release();
-  d(std::move(s));
+  auto alive = alive_;
+  d(std::move(s));  // queues the settings check ahead of everything
+  if (*alive) requests_.release();
 }
 
 void GrblLinearStage::on_data(std::string_view b) {
@@ -114,6 +123,7 @@ void GrblLinearStage::on_line(std::string_view line) {
     return;
   }
   if (auto* e = std::get_if<g::Error>(&r)) {
+    if (!requests_.in_flight() && e->code == g::err::kEepromReadFail) eeprom_lost_ = true;  // at power-up
     if (const auto* head = requests_.in_flight()) {
       requests_.complete(Error{Errc::kRejected, "stand: '" + head->label + "': error:" + std::to_string(e->code) +
                                                     " (" + g::error_text(e->code) + ")"});
@@ -135,6 +145,12 @@ void GrblLinearStage::on_line(std::string_view line) {
     state_.feed_mm_min = s->feed;
     state_.pins = s->pins;
     state_.stamp_s = steady_now_s();
+    ++reports_seen_;
+    if (settling_) on_status_for_settle(*s);
+    return;
+  }
+  if (auto* st = std::get_if<g::Setting>(&r); st && reading_settings_) {
+    reading_[st->number] = std::strtod(st->value.c_str(), nullptr);
     return;
   }
   if (auto* m = std::get_if<g::Message>(&r); m && m->text == g::kResetToContinue) {
@@ -146,9 +162,9 @@ void GrblLinearStage::on_line(std::string_view line) {
     synced_ = true;
     critical_ = false;
     if (on_banner_) {
+      // Whatever was sent before the reset failed when it went out; what was asked for since
+      // waited (held) and goes out after the settings check.
       sync_timer_.cancel();
-      // Grbl discarded whatever was sent before the reset; nothing was sent since (held).
-      requests_.fail_all(Error{Errc::kCancelled, "stand: soft reset"});
       return banner_done(ok_status());
     }
     // Nobody asked for a reset: the controller rebooted (power, USB re-enumeration, watchdog).
@@ -195,6 +211,7 @@ Error GrblLinearStage::timed_out(const Requests::Request& r) {
 void GrblLinearStage::poll() {
   if (!link_->is_open()) return;
   link_->write("?");
+  ++polls_sent_;
   poll_timer_.expires_after(rig::seconds(cfg_.poll_period_s));
   poll_timer_.async_wait([this, alive = alive_](boost::system::error_code ec) {
     if (!ec && *alive) poll();
@@ -202,6 +219,7 @@ void GrblLinearStage::poll() {
 }
 
 void GrblLinearStage::home(Done done) {
+  if (auto no = motion_refused(); !no) return done(no);
   command(
       "$H",
       [this, done = std::move(done)](Status s) {
@@ -215,6 +233,7 @@ void GrblLinearStage::home(Done done) {
 }
 
 void GrblLinearStage::unlock(Done done) {
+  if (auto no = motion_refused(); !no) return done(no);
   command("$X", [this, done = std::move(done)](Status s) {
     if (s) {
       lifecycle_ = Lifecycle::kActive;
@@ -226,6 +245,7 @@ void GrblLinearStage::unlock(Done done) {
 
 void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Done done) {
   const auto& L = cfg_.limits;
+  if (auto no = motion_refused(); !no) return done(no);
   if (lifecycle_ != Lifecycle::kActive) {
     return done(Error{Errc::kInvalidArgument, health_.reason.empty() ? "stand: not active (home or unlock first)"
                                                                      : "stand: not active: " + health_.reason});
@@ -242,8 +262,7 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
     return done(Error{Errc::kInvalidArgument,
                       "stand: feed " + num(feed) + " mm/min is outside (0, " + num(L.max_feed_mm_min) + "]"});
   }
-  const double dist = std::hypot(x - state_.x_mm, z ? *z - state_.z_mm : 0.0);
-  const double motion_timeout = dist / feed * 60 * 1.5 + 5.0;
+  const double motion_timeout = motion_timeout_s(x, z, feed);
   std::string line = "G90 G1 X" + num(x) + (z ? " Z" + num(*z) : "") + " F" + g::format_number(feed, 0);
   auto shared = std::make_shared<Done>(std::move(done));
   command(line, [this, shared, motion_timeout](Status s) {
@@ -253,14 +272,11 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
   });
 }
 
-void GrblLinearStage::feed_hold() {
-  link_->write(std::string(1, static_cast<char>(g::rt::kFeedHold)));
-  requests_.fail_all(Error{Errc::kCancelled, "stand: feed hold"});
-}
-
 void GrblLinearStage::reset(Done done) {
   if (!link_->is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
   requests_.fail_all(Error{Errc::kCancelled, "stand: soft reset"});
+  settling_ = false;  // this reset settles it
+  settle_timer_.cancel();
   soft_reset(
       [this, done = std::move(done)](Status s) {
         lifecycle_ = Lifecycle::kInactive;
@@ -272,6 +288,8 @@ void GrblLinearStage::reset(Done done) {
 void GrblLinearStage::close() {
   poll_timer_.cancel();
   sync_timer_.cancel();
+  settle_timer_.cancel();
+  settling_ = false;
   if (on_banner_) banner_done(Error{Errc::kCancelled, "stand: closed"});
   requests_.fail_all(Error{Errc::kCancelled, "stand: closed"});
   link_->close();

@@ -1,11 +1,22 @@
 #include "rig/sweep/bench.hpp"
 
+#include "protocols/grbl_json.hpp"
 #include "protocols/json_fields.hpp"
 
 namespace rig::sweep {
 using protocols::JsonReader;
 
 namespace {
+
+// The limits rigd enforces must lie inside the controller's own.
+void check_against_controller(const StandBench& st, const protocols::JsonReader& s) {
+  namespace gs = protocols::grbl::setting;
+  const auto& g = st.grbl_settings;
+  if (auto it = g.find(gs::kMaxRate); it != g.end() && st.max_speed_mps * 60000 > it->second + 1e-6)
+    s.fail("max_speed_mps", "exceeds the controller's $110 (" + std::to_string(it->second) + " mm/min)");
+  if (auto it = g.find(gs::kTravel); it != g.end() && st.x_min_mm < -it->second - 1e-6)
+    s.fail("x_min_mm", "lies beyond the controller's travel $130 (" + std::to_string(it->second) + " mm)");
+}
 
 transport::PortSpec port_spec(const JsonReader& dev, const std::string& key) {
   if (!dev.has(key))
@@ -58,7 +69,7 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
 
   auto s = r.object("stand");
   s->only({"port", "baud", "x_min_mm", "x_max_mm", "has_z", "z_min_mm", "z_max_mm", "z_mm_per_m", "height_m",
-           "max_speed_mps", "accel_mps2", "rail_centre_mm", "home"});
+           "max_speed_mps", "accel_mps2", "rail_centre_mm", "home", "grbl_settings", "write_settings"});
   b.stand.port = port_spec(*s, "port");
   b.stand.baud = static_cast<unsigned>(s->number("baud", b.stand.baud, 1200, 4e6));
   b.stand.x_min_mm = s->number("x_min_mm", -10000, 0);
@@ -75,6 +86,9 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   b.stand.rail_centre_mm = s->number("rail_centre_mm", (b.stand.x_min_mm + b.stand.x_max_mm) / 2, -10000, 0);
   b.stand.home = s->string("home", b.stand.home);
   if (b.stand.home != "home" && b.stand.home != "unlock") s->fail("home", "must be \"home\" or \"unlock\"");
+  if (auto g = s->object("grbl_settings")) b.stand.grbl_settings = protocols::grbl::settings_from_json(*g);
+  b.stand.write_settings = s->boolean("write_settings", false);
+  check_against_controller(b.stand, *s);
 
   auto k = r.object("evalkit");
   k->only({"port", "baud", "baseline_m", "sensor_model", "sensor_a", "sensor_b", "phase_sign"});

@@ -1,11 +1,13 @@
 #pragma once
 // Simulated Crazyflie 2.1 with a Flow deck v2, answering CRTP as the firmware does
 // (protocols/docs/crtp-notes.md, behaviour summary in protocols/docs/crazyflie-behaviour.md):
-// link source/echo/null, platform version and arming, memory count, the param subsystem (TOC V2,
-// read, write, set-by-name; read-only writes get no reply), the log subsystem (TOC V2,
-// create/append/delete/start/stop/reset with the firmware's errno replies, data packets with the
-// 24-bit ms timestamp), the supervisor port (state bits, arm, e-stop, e-stop watchdog), the
-// localization e-stop packets and the RPYT commander.
+// link source/echo/null, platform version and arming, the memory port (six memories, the deck's
+// one-wire image and the EEPROM config block; crazyflie_memory.cpp), the param subsystem (TOC V2,
+// read, write, set-by-name, default values and extended types; read-only writes get no reply;
+// crazyflie_params.cpp), the log subsystem (TOC V2, create/append/delete/start/stop/reset with
+// the firmware's errno replies, data packets with the 24-bit ms timestamp), the supervisor port
+// (state bits, arm, e-stop, e-stop watchdog), the localization e-stop packets, and the RPYT and
+// generic commanders with the firmware's priorities (crazyflie_commander.cpp).
 //
 // One CRTP state behind two links: UDP (one packet per datagram, replies to the last peer) and
 // CPX over a 576000-baud pseudo-terminal (cflib's serial://).
@@ -15,10 +17,13 @@
 //    while disarmed, locked or e-stopped, and nothing clears them on link loss;
 //  * the e-stop watchdog (first 0x04 arms it) locks the supervisor after 1000 ms without one:
 //    commander thrust stops, motorPowerSet does not;
-//  * commander setpoints older than 500 ms level out, older than 2000 ms lock (when flying);
+//  * setpoints at CRTP priority shut out the high-level commander's 100 Hz null setpoints until
+//    notify-setpoint-stop; older than 500 ms they level out, older than 2000 ms lock (while
+//    flying: a motor above idle within the last 2 s);
+//  * a generic setpoint of the wrong size is the firmware's ASSERT: it reboots;
 //  * with no packet for link_timeout (1000 ms, as the radio link) every log block is deleted.
 // Sensors: PMW3901 flow (accumulating counts, noise and squal from the surface texture), VL53L1
-// range at 10 Hz, gyro and accelerometer from the drone's motion, a complementary filter standing
+// range every 25 ms, gyro and accelerometer from the drone's motion, a complementary filter standing
 // in for the EKF, battery voltage sagging with thrust. Threading: I/O thread.
 
 #include <array>
@@ -45,6 +50,9 @@ struct CrazyflieConfig {
   double link_timeout_s = 1.0;
   uint8_t protocol_version = 12;
   double light = 1.0;  ///< 0 dark .. 1 lit: the flow sensor needs light
+  /// Motor ratio (0..1) the controller settles at for a setpoint that controls height (hover,
+  /// velocity, position) while the stand holds the drone: a modelling choice, not firmware.
+  double hover_thrust = 0.55;
 };
 
 class Crazyflie {
@@ -61,6 +69,8 @@ class Crazyflie {
   double thrust() const { return thrust_; }
   uint16_t supervisor_bits() const;
   std::size_t log_blocks() const { return blocks_.size(); }
+  /// Times the firmware reset itself (an ASSERT on a malformed setpoint).
+  uint64_t reboots() const { return reboots_; }
   /// How late log blocks left against their grid.
   const LagMeter& lag() const { return lag_; }
 
@@ -69,6 +79,7 @@ class Crazyflie {
     std::string group, name;
     uint8_t type;
     double value;
+    double default_value;  ///< what "get default value" answers (none for read-only ones)
   };
   struct LogVar {
     std::string group, name;
@@ -84,7 +95,16 @@ class Crazyflie {
 
   void link_port(const Packet& p);
   void platform_port(const Packet& p);
+  static std::vector<Param> param_table();
   void param_port(const Packet& p);
+  void param_misc(const Packet& p);
+  void mem_port(const Packet& p);
+  void rpyt_port(const Packet& p);
+  void generic_port(const Packet& p);
+  void apply_setpoint(const protocols::crtp::Setpoint& sp, int priority);
+  void high_level_feed();
+  double commanded_ratio() const;
+  void reboot();
   void param_write(const Packet& p);
   void param_set_by_name(const Packet& p);
   void log_port(const Packet& p);
@@ -120,8 +140,13 @@ class Crazyflie {
   // Supervisor.
   bool armed_ = true, locked_ = false, flying_ = false, estop_wd_armed_ = false;
   double estop_wd_last_ = 0;
-  double setpoint_thrust_ = 0, setpoint_t_ = -1e9;
-  bool thrust_unlocked_ = false;
+  static constexpr double kBootS = 1.0;  ///< radio silent while the firmware boots
+  int priority_ = protocols::crtp::commander::kPriorityDisable;
+  protocols::crtp::Setpoint setpoint_;
+  double setpoint_t_ = -1e9, last_spin_t_ = -1e9;
+  bool thrust_locked_ = true;
+  bool level_out_ = false;  ///< the supervisor's WarningLevelOut: setpoint older than 500 ms while flying
+  uint64_t reboots_ = 0;
   double thrust_ = 0;  // applied, 0..1
   std::array<double, 4> motor_ratio_{};
   // Sensors.

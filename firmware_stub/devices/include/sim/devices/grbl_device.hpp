@@ -34,7 +34,8 @@
 namespace rig::sim {
 
 struct GrblConfig {
-  std::map<int, double> settings;  ///< overrides of Grbl's defaults ($n → value)
+  std::map<int, double> settings;  ///< the EEPROM's values where they differ from Grbl's defaults ($n → value)
+  bool eeprom_lost = false;        ///< power up with a bad EEPROM: error:7, defaults restored
   double boot_x_mm = -300;         ///< physical carriage position at power-up (switch at 0)
   double boot_z_mm = -100;
   bool has_z = false;
@@ -54,6 +55,9 @@ class GrblDevice {
   void clear_limits() { pin_fault_.clear(); }
   /// Fault: the next homing cycle does not find its switch (ALARM:9).
   void fail_next_homing() { homing_fails_ = true; }
+  /// Fault: the controller power-cycles (brown-out, USB re-enumeration); with `eeprom_lost` its
+  /// EEPROM reads bad, so it reports error:7 and boots on the defaults.
+  void reboot(bool eeprom_lost);
   /// Fault: garbage bytes on the line.
   void inject_garbage(std::size_t n);
   /// Machine position now [mm] (for tests through the control channel).
@@ -79,6 +83,9 @@ class GrblDevice {
   void error(int code) { send("error:" + std::to_string(code) + "\r\n"); }
   void status_report();
   void soft_reset();
+  void soft_reset_state();
+  void power_up(bool eeprom_lost);
+  std::string settings_listing() const;
   void critical_alarm(int code);
   void start_next_block();
   void block_done(uint64_t gen);

@@ -58,8 +58,13 @@ class CrtpDrone {
   void stop_log(uint8_t id, Done done);
   /// Spin the motors at `thrust` (0..1) with RPYT setpoints and the e-stop watchdog armed.
   void spin(double thrust);
-  /// Thrust to 0 (setpoints continue at zero thrust; the watchdog stays armed).
-  void stop_motors() { spin(0.0); }
+  /// Motors off the way Bitcraze's own scripts end (MotionCommander.land): a stop setpoint on
+  /// the generic port (sent on kStopSetpoints ticks, as UDP has no resend), then
+  /// notify-setpoint-stop, which hands the commander back to the high-level commander's null
+  /// setpoints, so the supervisor's setpoint watchdog never locks a drone that was only stopped.
+  /// The e-stop watchdog ticks go on. No effect before the first spin().
+  void stop_motors();
+  static constexpr int kStopSetpoints = 3;
   /// Emergency stop: latching until the drone reboots.
   void estop();
   /// The supervisor's state bitfield (protocols::crtp::supervisor::kIsArmed, kLocked, …).
@@ -107,6 +112,8 @@ class CrtpDrone {
   uint64_t ts_wraps_ = 0;
   double thrust_ = 0;
   bool spinning_ = false, thrust_unlocked_ = false;
+  int stops_left_ = 0;               ///< stop setpoints still to send before the hand-over
+  bool commander_released_ = false;  ///< notify-setpoint-stop sent: no RPYT until the next spin
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   double last_rx_s_ = 0;
   Health health_;

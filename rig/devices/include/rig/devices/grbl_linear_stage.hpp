@@ -7,7 +7,20 @@
 // Send-and-wait, one line in flight (request_queue.hpp), each with a timeout; real-time bytes
 // (feed hold, reset, the 5 Hz status poll) go out at once. connect() sends a soft reset and
 // synchronises on the banner (never trusts an open-time banner). A move is "G90 G1 …" followed by
-// a "G4 P0.01" barrier whose ok means the motion has ended.
+// a "G4 P0.01" barrier whose ok means the motion has ended; its timeout follows from the
+// distance and the controller's own $110/$120 (motion_timeout_s).
+//
+// Settings: after every banner (connect, reset, settle) the driver reads `$$` before anything
+// else goes out and compares it with cfg.expected (the bench's): a difference faults the stand
+// and refuses homing and motion, the reason naming each setting (and an error:7 at boot, when the
+// controller lost its EEPROM), until a reset finds them right; with cfg.write_settings the
+// driver writes the expected values first and reads them back.
+//
+// Feed hold: Grbl stops but keeps the queued lines (a later '~' would run them). The driver
+// settles it: waits for Hold:0 (at most the deceleration time plus a second), soft-resets (no
+// alarm from Hold:0, machine position kept), reads the settings, and only then sends what was
+// requested meanwhile; health says "settling" until then. A reset while still moving gives
+// ALARM:3 (Inactive: home again).
 //
 // Every operation completes exactly once, on the I/O thread, with a Status: InvalidArgument
 // (refused before anything was sent, e.g. beyond the soft limits, or not homed), Rejected (error:N
@@ -20,6 +33,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -52,6 +66,8 @@ struct GrblConfig {
   unsigned baud = 115200;
   bool has_z = false;
   StageLimits limits;
+  protocols::grbl::Settings expected;  ///< what `$$` must show; empty: read, not checked
+  bool write_settings = false;         ///< write differing expected settings, then check again
   double command_timeout_s = 2.0;
   double homing_timeout_s = 60.0;
   double poll_period_s = 0.2;
@@ -75,7 +91,11 @@ class GrblLinearStage {
   void unlock(Done done);
   /// Moves to (x, z) at `feed`; completes when the motion has ended (not when it was planned).
   void move_to(double x_mm, std::optional<double> z_mm, double feed_mm_min, Done done);
-  /// Feed hold now (real-time byte): motion decelerates and stops; pending moves fail Cancelled.
+  /// How long the motion-done barrier of a move from here to (x, z) at `feed` may take [s]: the
+  /// trapezoid at min(feed, $11x) and $12x from the last `$$`, ×1.25 + 2 s.
+  double motion_timeout_s(double x_mm, std::optional<double> z_mm, double feed_mm_min) const;
+  /// Feed hold now (real-time byte): motion decelerates and stops; pending moves fail Cancelled;
+  /// then the controller is settled (above) before anything else is sent.
   void feed_hold();
   /// Soft reset: stops at once (the controller may report ALARM:3); pending operations fail.
   void reset(Done done);
@@ -91,7 +111,10 @@ class GrblLinearStage {
   uint64_t garbled_lines() const { return garbled_; }
   /// A command timed out, an alarm or a reset happened: replies may be lost or misread, so
   /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
-  bool needs_resync() const { return health_.level != HealthLevel::kOk; }
+  /// Not while settling after a feed hold: that is a resynchronisation already.
+  bool needs_resync() const { return health_.level != HealthLevel::kOk && !settling_; }
+  /// The settings of the last `$$` (empty before the first).
+  const protocols::grbl::Settings& settings() const { return settings_; }
   const StageLimits& limits() const { return cfg_.limits; }
   bool supports_z() const { return cfg_.has_z; }
 
@@ -103,9 +126,17 @@ class GrblLinearStage {
   /// Sends a soft reset; `on_banner` gets Grbl's banner, or a Timeout after 3 s. After a critical
   /// alarm the reset waits for "[MSG:Reset to continue]" (at most kCriticalMessageWaitS): Grbl
   /// discards a reset that arrives before it enters its critical-event loop.
-  void soft_reset(Done on_banner, std::string timeout_reason);
+  void soft_reset(Done on_ready, std::string timeout_reason);
   void send_reset(std::string timeout_reason);
   void banner_done(Status s);
+  // grbl_stage_resync.cpp: the settings check and the settle after a feed hold.
+  void read_settings(Done done, bool may_write);
+  void settings_read(Done done, bool may_write);
+  void write_settings(std::vector<protocols::grbl::SettingMismatch> todo, Done done);
+  Status settings_verdict();
+  void on_status_for_settle(const protocols::grbl::Status& s);
+  void settle();
+  Status motion_refused() const;
   void poll();
   void fault(std::string reason);
 
@@ -120,6 +151,13 @@ class GrblLinearStage {
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
   uint64_t garbled_ = 0;
+  protocols::grbl::Settings settings_, reading_;  ///< the last `$$`; one being read
+  bool reading_settings_ = false;
+  std::string settings_fault_;  ///< the settings differ: motion refused, this is why
+  bool eeprom_lost_ = false;    ///< error:7 outside any request: the controller restored its defaults
+  bool settling_ = false;       ///< after a feed hold: waiting for Hold:0, then a reset
+  uint64_t polls_sent_ = 0, reports_seen_ = 0, reports_before_hold_ = 0;
+  boost::asio::steady_timer settle_timer_;
   bool synced_ = false;         ///< a banner was seen since the port was opened
   bool critical_ = false;       ///< ALARM:1/2 seen, "[MSG:Reset to continue]" not yet
   std::string deferred_reset_;  ///< a reset waiting for that message: its timeout reason

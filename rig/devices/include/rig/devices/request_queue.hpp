@@ -11,6 +11,7 @@
 
 #include <deque>
 #include <functional>
+#include <iterator>
 #include <memory>
 #include <string>
 #include <utility>
@@ -48,6 +49,13 @@ class RequestQueue {
 
   void push(Request r) {
     queue_.push_back(std::move(r));
+    send_next();
+  }
+
+  /// Queues `r` ahead of everything waiting (not of the request in flight): a driver's own
+  /// resynchronisation after a reset goes out before the callers' requests.
+  void push_front(Request r) {
+    queue_.insert(in_flight() ? std::next(queue_.begin()) : queue_.begin(), std::move(r));
     send_next();
   }
 

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "protocols/grbl.hpp"
 #include "rig/core/scheduling.hpp"
 #include "rig/transport/port_discovery.hpp"
 
@@ -25,8 +26,10 @@ struct StandBench {
   double z_mm_per_m = 1000;         ///< Z axis: machine mm per metre of height
   double height_at_z_min_m = 0.56;  ///< sensor height at z_min (with Z), or the fixed height
   double max_speed_mps = 1.5, accel_mps2 = 2.0;
-  double rail_centre_mm = -400;  ///< machine X of the rail centre (world x = 0)
-  std::string home = "home";     ///< home | unlock (stands without switches)
+  double rail_centre_mm = -400;             ///< machine X of the rail centre (world x = 0)
+  std::string home = "home";                ///< home | unlock (stands without switches)
+  protocols::grbl::Settings grbl_settings;  ///< what the controller's `$$` must show; empty: not checked
+  bool write_settings = false;              ///< write them when they differ (else refuse to move)
 };
 
 struct KitBench {
