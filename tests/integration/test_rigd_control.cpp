@@ -232,3 +232,28 @@ TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resu
                    [&](const auto& r) { paused = std::stoi(*r[0]); });
   CHECK(paused == 1);
 }
+
+TEST_CASE("a stand that reboots on a lost EEPROM mid-run: later points are refused, naming the settings") {
+  const std::string db = temp_db();
+  auto d = run_demo(db);
+  inject_mid_point2(d, {{"device", "stand"}, {"kind", "reboot"}, {"eeprom_lost", true}});
+  const int code = d.wait();
+  INFO(d.text());
+  CHECK(code == 1);
+  auto conn = rig::storage::Db::open(db, true);
+  REQUIRE(conn);
+  std::map<int, std::pair<std::string, std::string>> points;
+  rig::test::query(**conn, "SELECT idx, status, COALESCE(reason, '') FROM points", [&](const auto& r) {
+    points[std::stoi(*r[0])] = {*r[1], *r[2]};
+  });
+  REQUIRE(points.size() == 4);  // nothing lost: every point committed
+  CHECK(points[0].first == "done");
+  CHECK(points[1].first == "failed");  // the reboot's error:7 or its banner ended it
+  // Nothing moves until a technician sets them (or the bench writes them). The last point (#2,
+  // run after #3) comes after a reset and the settings check.
+  CHECK(points[3].first == "failed");
+  CHECK(points[2].first == "failed");
+  CHECK_THAT(points[2].second, Catch::Contains("settings differ from the bench") &&
+                                   Catch::Contains("$110=500.000 (X max rate (mm/min); wanted 90000.000)") &&
+                                   Catch::Contains("error:7 (EEPROM read failed"));
+}

@@ -123,7 +123,9 @@ void GrblLinearStage::on_line(std::string_view line) {
     return;
   }
   if (auto* e = std::get_if<g::Error>(&r)) {
-    if (!requests_.in_flight() && e->code == g::err::kEepromReadFail) eeprom_lost_ = true;  // at power-up
+    // At power-up (a reboot under us) or from a line that read the EEPROM: either way its data
+    // was restored to the defaults, which the next settings check names.
+    if (e->code == g::err::kEepromReadFail) eeprom_lost_ = true;
     if (const auto* head = requests_.in_flight()) {
       requests_.complete(Error{Errc::kRejected, "stand: '" + head->label + "': error:" + std::to_string(e->code) +
                                                     " (" + g::error_text(e->code) + ")"});
@@ -168,9 +170,13 @@ void GrblLinearStage::on_line(std::string_view line) {
       return banner_done(ok_status());
     }
     // Nobody asked for a reset: the controller rebooted (power, USB re-enumeration, watchdog).
+    // That also ends a settle: nothing of the held lines survived.
     lifecycle_ = Lifecycle::kInactive;
+    settling_ = false;
+    settle_timer_.cancel();
     fault("controller reset unexpectedly (banner received)");
-    return requests_.fail_all(Error{Errc::kDisconnected, health_.reason});
+    requests_.fail_all(Error{Errc::kDisconnected, health_.reason});
+    return requests_.release();
   }
   if (auto* u = std::get_if<g::Unknown>(&r)) {
     if (!synced_) return;  // the tail of a line sent before we opened the port
