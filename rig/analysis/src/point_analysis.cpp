@@ -166,6 +166,14 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
                   name, f->residual_rms_s * 1e3, f->used, f->n, f->drift * 1e6);
     a.invalid.emplace_back(why);
   }
+  // The simulator's own lateness (docs/architecture.md §3.1): its samples no longer describe the
+  // instants they are stamped with.
+  if (r.host.sim_behind > 0) {
+    a.invalid.push_back("simulator fell behind: " + std::to_string(r.host.sim_behind) + " samples sent more than " +
+                        std::to_string(std::lround(r.host.sim_behind_limit_ms)) + " ms late during the point");
+  }
+  if (r.host.sim_status_unknown)
+    a.invalid.emplace_back("simulator status unavailable: rig-sim did not report whether it kept real time");
   const Series truth = truth_from_mocap(r, a.mocap, a);
   ultrasonic(r, sw, bench, a);
   score_ultrasonic(truth, sw, a);

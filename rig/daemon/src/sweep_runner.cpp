@@ -292,13 +292,7 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
   }
   const auto a = *analysed;
   // Data that cannot be graded (misaligned, or a simulator that fell behind) is kept, not graded.
-  std::vector<std::string> invalid = a->invalid;
-  if (rec.host.sim_behind > 0) {
-    invalid.push_back("simulator fell behind: " + std::to_string(rec.host.sim_behind) + " samples sent more than " +
-                      std::to_string(std::lround(rec.host.sim_behind_limit_ms)) + " ms late during the point");
-  }
-  if (rec.host.sim_status_unknown)
-    invalid.emplace_back("simulator status unavailable: rig-sim did not report whether it kept real time");
+  const std::vector<std::string>& invalid = a->invalid;
   std::string reason;
   for (const auto& w : invalid) reason += (reason.empty() ? "" : "; ") + w;
   const std::string status = invalid.empty() ? "done" : "invalid";
@@ -307,8 +301,9 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
   if (invalid.empty()) {
     ++r.points_done;
     ++counters_.points_done;
-  } else {
-    point_invalid(r);
+  } else {  // neither done nor failed: left out of the run's table, and the exit code says so
+    ++r.points_invalid;
+    ++counters_.points_invalid;
   }
   const double overhead_ms = (steady_now_s() - t_point - waited_s_) * 1e3;
   counters_.last_pair_rate = pair_rate(rec);
@@ -333,13 +328,6 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
              {"host", rec.host.to_json()}},
             "rigd", false);
   co_return true;
-}
-
-// An invalid point counts as neither done nor failed: the run's table leaves it out, and the
-// run's exit code says not every point passed.
-void SweepRunner::point_invalid(Run& r) {
-  ++r.points_invalid;
-  ++counters_.points_invalid;
 }
 
 void SweepRunner::finish(Run& r, const std::string& status) {

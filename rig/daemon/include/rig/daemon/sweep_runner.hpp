@@ -90,7 +90,6 @@ class SweepRunner {
   boost::asio::awaitable<Status> commit(Run& r, const sweep::PointSpec& p, const std::string& status,
                                         const std::string& reason, std::shared_ptr<const analysis::PointAnalysis> a);
   boost::asio::awaitable<bool> point_failed(Run& r, const sweep::PointSpec& p, const Status& s);
-  void point_invalid(Run& r);
   boost::asio::awaitable<bool> point_done(Run& r, const sweep::PointSpec& p, analysis::PointRecording& rec,
                                           double t_point);
   void finish(Run& r, const std::string& status);
