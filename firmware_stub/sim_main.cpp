@@ -9,6 +9,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -121,17 +122,31 @@ int main(int argc, char** argv) {
     }
     NatNetConfig nc;
     if (auto n = top.object("natnet")) {
-      n->only({"command_port", "data_port", "rate_hz", "rigid_body_id", "rigid_body_name", "position_noise_m",
-               "latency_ms", "untracked_probability", "client_timeout_s"});
+      n->only({"command_port", "data_port", "rate_hz", "rigid_body_id", "rigid_body_name", "markers_m",
+               "marker_diameter_m", "position_noise_m", "latency_ms", "untracked_probability", "client_timeout_s",
+               "also_to_data_port"});
       nc.command_port = static_cast<uint16_t>(n->number("command_port", nc.command_port, 0, 65535));
       nc.data_port = static_cast<uint16_t>(n->number("data_port", nc.data_port, 0, 65535));
       nc.rate_hz = n->number("rate_hz", nc.rate_hz, 1, 360);
       nc.rigid_body_id = static_cast<int32_t>(n->number("rigid_body_id", nc.rigid_body_id, 0, 1e6));
       nc.rigid_body_name = n->string("rigid_body_name", nc.rigid_body_name);
+      if (n->has("markers_m")) {
+        const auto& ms = n->raw().at("markers_m");
+        if (!ms.is_array() || ms.empty() || ms.size() > 100) n->fail("markers_m", "must be 1 to 100 [x, y, z] arrays");
+        nc.markers_m.clear();
+        for (const auto& m : ms) {
+          if (!m.is_array() || m.size() != 3 || !m[0].is_number() || !m[1].is_number() || !m[2].is_number() ||
+              std::abs(m[0].get<double>()) > 1 || std::abs(m[1].get<double>()) > 1 || std::abs(m[2].get<double>()) > 1)
+            n->fail("markers_m", "must hold [x, y, z] arrays of numbers within 1 m of the pivot");
+          nc.markers_m.push_back({m[0].get<double>(), m[1].get<double>(), m[2].get<double>()});
+        }
+      }
+      nc.marker_diameter_m = n->number("marker_diameter_m", nc.marker_diameter_m, 0.001, 0.1);
       nc.position_noise_m = n->number("position_noise_m", nc.position_noise_m, 0, 0.1);
       nc.latency_s = n->number("latency_ms", nc.latency_s * 1e3, 0, 500) * 1e-3;
       nc.untracked_probability = n->number("untracked_probability", nc.untracked_probability, 0, 1);
       nc.client_timeout_s = n->number("client_timeout_s", nc.client_timeout_s, 0.1, 3600);
+      nc.also_to_data_port = n->boolean("also_to_data_port", nc.also_to_data_port);
     }
     CrazyflieConfig cc;
     if (auto c = top.object("crazyflie")) {

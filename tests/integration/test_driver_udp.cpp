@@ -34,7 +34,7 @@ TEST_CASE("mocap driver: server info, the rigid body, frames in the rig frame") 
   mocap.set_sink([&](const devices::MocapSample& s) { got.push_back(s); });
   REQUIRE(h.wait([&](auto d) { mocap.connect(d); }));
   CHECK(mocap.body_name() == "batdeck");
-  CHECK(mocap.server().natnet_version[0] == 3);
+  CHECK(mocap.server().natnet_version == protocols::natnet::Version{4, 1, 0, 0});  // Motive 3.1's stream
   h.until([&] { return got.size() >= 30; });
   CHECK(got.back().pos[2] == Approx(0.56 + 0.015 + 0.03).margin(0.003));  // z up
   CHECK(got.back().pos[0] == Approx(truth(sim, "x_m")).margin(0.003));

@@ -74,14 +74,15 @@ void NatNetMocapSource::on_datagram(std::string_view d) {
     return;
   }
   if (h.id == nn::kModelDef) {
-    const auto defs = nn::decode_model_def(payload);
+    const auto defs = nn::decode_model_def(payload, info_.natnet_version);
     if (!defs || !pending_) return;
     timer_.cancel();
-    for (const auto& b : *defs)
+    for (const auto& b : defs->rigid_bodies)
       if (b.id == body_id_) body_name_ = b.name;
     if (body_name_.empty()) {
       std::string ids;
-      for (const auto& b : *defs) ids += (ids.empty() ? "" : ", ") + std::to_string(b.id) + " '" + b.name + "'";
+      for (const auto& b : defs->rigid_bodies)
+        ids += (ids.empty() ? "" : ", ") + std::to_string(b.id) + " '" + b.name + "'";
       return std::exchange(pending_,
                            nullptr)(Error{Errc::kPermanent, "mocap: no rigid body with id " + std::to_string(body_id_) +
                                                                 " (server has " + (ids.empty() ? "none" : ids) + ")"});
@@ -92,7 +93,7 @@ void NatNetMocapSource::on_datagram(std::string_view d) {
     return std::exchange(pending_, nullptr)(ok_status());
   }
   if (h.id == nn::kFrameOfData && have_info_) {
-    const auto f = nn::decode_frame(payload, info_.natnet_version[0], info_.natnet_version[1]);
+    const auto f = nn::decode_frame(payload, info_.natnet_version);
     if (!f) {
       ++stats_.malformed;
       return;
