@@ -26,6 +26,7 @@ rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocol
 rig_add_test(test_evalkit_codec SOURCES unit/test_evalkit_codec.cpp LIBS rig::protocols)
 rig_add_test(test_grbl_codec SOURCES unit/test_grbl_codec.cpp LIBS rig::protocols)
 rig_add_test(test_crtp_codec SOURCES unit/test_crtp_codec.cpp LIBS rig::protocols)
+rig_add_test(test_natnet_codec SOURCES unit/test_natnet_codec.cpp LIBS rig::protocols)
 rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_scoring SOURCES unit/test_scoring.cpp LIBS rig::analysis)
