@@ -66,7 +66,7 @@ rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control
 add_dependencies(test_rigd_control rigd rigctl)
 rig_add_integration_test(test_rigd_busy_host SOURCES integration/test_rigd_busy_host.cpp LIBS rig::storage)
 add_dependencies(test_rigd_busy_host rigd rig-sim)
-rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::storage rig::http)
+rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::storage rig::http rig::version)
 add_dependencies(test_api rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 

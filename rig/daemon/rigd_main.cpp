@@ -192,6 +192,7 @@ int main(int argc, char** argv) {
     hc.port = static_cast<uint16_t>(std::stoi(listen.substr(colon + 1)));
     hc.token = token;
     hc.protect_reads = bench.api.protect_reads;
+    hc.protect_monitoring = bench.api.protect_monitoring;
     hc.cors_origin = bench.api.cors_origin;
     const fs::path web = opt.count("--web") ? fs::path(opt["--web"]) : fs::path(RIG_SOURCE_DIR) / "web";
     hc.static_roots = {{"/", web / "public"}, {"/vendor/uplot/", web / "node_modules" / "uplot" / "dist"}};

@@ -11,10 +11,12 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -22,6 +24,7 @@
 #include "rig/http/client.hpp"
 #include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
+#include "rig/version.hpp"
 #include "rigd_process.hpp"
 
 namespace {
@@ -54,6 +57,89 @@ int raw_status(int port, const std::string& bytes) {
 }
 
 }  // namespace
+
+namespace {
+// Checks /metrics against the Prometheus text format 0.0.4: HELP and TYPE before a family's
+// samples, every sample "name{labels} value" with a number for the value, and counters exact
+// integers (process_cpu_seconds_total, a float counter, aside). Returns sample name → value text.
+std::map<std::string, std::string> parse_prometheus(const std::string& text) {
+  std::map<std::string, std::string> samples, types;
+  std::istringstream in(text);
+  std::string line;
+  auto metric_name = [](const std::string& s) {
+    std::size_t i = 0;
+    while (i < s.size() && (std::isalnum(static_cast<unsigned char>(s[i])) || s[i] == '_' || s[i] == ':')) ++i;
+    return s.substr(0, i);
+  };
+  while (std::getline(in, line)) {
+    INFO(line);
+    REQUIRE_FALSE(line.empty());
+    if (line.rfind("# HELP ", 0) == 0) continue;
+    if (line.rfind("# TYPE ", 0) == 0) {
+      std::istringstream t(line.substr(7));
+      std::string name, type;
+      t >> name >> type;
+      CHECK((type == "counter" || type == "gauge" || type == "histogram"));
+      CHECK(types.emplace(name, type).second);  // one TYPE per family
+      continue;
+    }
+    const std::string name = metric_name(line);
+    REQUIRE_FALSE(name.empty());
+    std::size_t i = name.size();
+    if (i < line.size() && line[i] == '{') i = line.find('}', i) + 1;
+    REQUIRE(i < line.size());
+    REQUIRE(line[i] == ' ');
+    const std::string value = line.substr(i + 1);
+    std::string family = name;
+    for (const char* suffix : {"_bucket", "_sum", "_count"})
+      if (!types.count(family) && family.size() > std::strlen(suffix) &&
+          family.compare(family.size() - std::strlen(suffix), std::string::npos, suffix) == 0)
+        family = family.substr(0, family.size() - std::strlen(suffix));
+    REQUIRE(types.count(family));  // declared before its samples
+    char* end = nullptr;
+    std::strtod(value.c_str(), &end);
+    CHECK((*end == '\0' || value == "+Inf"));
+    if (types[family] == "counter" && family != "process_cpu_seconds_total")
+      CHECK(value.find_first_not_of("0123456789") == std::string::npos);
+    samples[line.substr(0, i)] = value;
+  }
+  return samples;
+}
+}  // namespace
+
+TEST_CASE("API: /metrics is valid Prometheus text with integer counters, process series and build info") {
+  Rigd d({"--serve", "--db", temp_db()});
+  auto m = d.api("GET", "/metrics", nullptr, false);
+  REQUIRE(m.status == 200);
+  const auto s = parse_prometheus(m.raw);
+  CHECK(s.at("rigd_pulses_total") == "0");
+  CHECK(std::stod(s.at("process_resident_memory_bytes")) > 1e6);
+  CHECK(std::stod(s.at("process_open_fds")) >= 3);
+  CHECK(std::stod(s.at("process_start_time_seconds")) > 1.6e9);  // a Unix time, not ticks since boot
+  CHECK(s.at("rig_build_info{version=\"" + std::string(rig::kVersion) + "\"}") == "1");
+}
+
+TEST_CASE("API: with reads protected, /healthz and /metrics stay open to scrapers unless protect_monitoring") {
+  auto bench = json::parse(std::ifstream(kSrc + "/fixtures/bench-sim.json"));
+  bench["sim_config"] = kSrc + "/fixtures/sim.json";
+  bench["api"]["protect_reads"] = true;
+  char dir[] = "/tmp/rig-api-access-XXXXXX";
+  REQUIRE(::mkdtemp(dir));
+  const std::string path = std::string(dir) + "/bench.json";
+  std::ofstream(path) << bench.dump();
+  {
+    Rigd d({"--bench", path, "--serve", "--db", temp_db()});
+    CHECK(d.api("GET", "/api/v1/status", nullptr, false).status == 401);
+    CHECK(d.api("GET", "/healthz", nullptr, false).status != 401);
+    CHECK(d.api("GET", "/metrics", nullptr, false).status == 200);
+  }
+  bench["api"]["protect_monitoring"] = true;
+  std::ofstream(path) << bench.dump();
+  Rigd d({"--bench", path, "--serve", "--db", temp_db()});
+  CHECK(d.api("GET", "/metrics", nullptr, false).status == 401);
+  CHECK(d.api("GET", "/healthz", nullptr, false).status == 401);
+  CHECK(d.api("GET", "/metrics").status == 200);
+}
 
 TEST_CASE("API: bad input, auth failures, traversal and oversize requests get clear errors") {
   Rigd d({"--serve", "--db", temp_db()});

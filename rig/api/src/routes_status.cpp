@@ -10,12 +10,12 @@ namespace rig::api {
 
 void add_status_routes(http::Router& r, ApiContext& ctx) {
   Daemon& d = ctx.daemon;
-  r.add("GET", "/healthz", Access::kRead, [&d](Request&, std::shared_ptr<Exchange> ex) {
+  r.add("GET", "/healthz", Access::kMonitor, [&d](Request&, std::shared_ptr<Exchange> ex) {
     const auto st = d.status();
     const bool ok = st.value("bring_up_error", "").empty();
     ex->reply(Response::json(ok ? 200 : 503, {{"ok", ok}, {"state", st["state"]}, {"devices_up", st["devices_up"]}}));
   });
-  r.add("GET", "/metrics", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
+  r.add("GET", "/metrics", Access::kMonitor, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
     Response res;
     res.content_type = "text/plain; version=0.0.4";
     res.body = metrics_text(ctx);

@@ -295,7 +295,9 @@ void Session::handle(bh::request<bh::string_body> raw, double t0) {
     return reply(Response::error(404, "no such resource: " + rq.path), "unmatched", t0, keep, head);
   }
   const std::string route = m.route->method + " " + m.route->pattern;
-  if (m.route->access == Access::kWrite || cfg.protect_reads) {
+  const bool protect = m.route->access == Access::kWrite || (m.route->access == Access::kRead && cfg.protect_reads) ||
+                       (m.route->access == Access::kMonitor && cfg.protect_monitoring);
+  if (protect) {
     const std::string auth = rq.header("authorization");
     const std::string prefix = "Bearer ";
     if (auth.rfind(prefix, 0) != 0) {

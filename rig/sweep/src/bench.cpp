@@ -121,7 +121,7 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
 
   if (r.has("api")) {
     auto a = r.object("api");
-    a->only({"listen", "token", "token_file", "protect_reads", "cors_origin"});
+    a->only({"listen", "token", "token_file", "protect_reads", "protect_monitoring", "cors_origin"});
     b.api.listen = a->string("listen", b.api.listen);
     if (b.api.listen.rfind(':') == std::string::npos) a->fail("listen", "must be address:port, e.g. 127.0.0.1:8080");
     b.api.token = a->string("token", "");
@@ -129,6 +129,7 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
     if (!b.api.token.empty() && !b.api.token_file.empty()) a->fail("token", "give token or token_file, not both");
     if (!b.api.token.empty() && b.api.token.size() < 16) a->fail("token", "must be at least 16 characters");
     b.api.protect_reads = a->boolean("protect_reads", false);
+    b.api.protect_monitoring = a->boolean("protect_monitoring", false);
     b.api.cors_origin = a->string("cors_origin", "");
   }
   return b;

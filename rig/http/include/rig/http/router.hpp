@@ -57,7 +57,9 @@ class Exchange {
 
 /// Who may call a route: kRead is open unless the config protects reads; kWrite (moves hardware
 /// or changes data) always needs the bearer token.
-enum class Access { kRead, kWrite };
+/// kRead: open unless reads are protected; kWrite: always needs the token; kMonitor (health,
+/// metrics): open unless monitoring is protected, so a scraper needs no API token.
+enum class Access { kRead, kWrite, kMonitor };
 
 using Handler = std::function<void(Request&, std::shared_ptr<Exchange>)>;
 

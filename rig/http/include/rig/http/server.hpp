@@ -30,7 +30,8 @@ struct ServerConfig {
   uint16_t port = 8080;  ///< 0: any free port (tests); port() tells which
   std::string token;     ///< empty: writes are refused (403) rather than open
   bool protect_reads = false;
-  std::string cors_origin;  ///< empty: no CORS headers
+  bool protect_monitoring = false;  ///< /healthz and /metrics (Access::kMonitor) need the token too
+  std::string cors_origin;          ///< empty: no CORS headers
   std::size_t body_limit = 1 << 20, header_limit = 16 << 10;
   double request_timeout_s = 10;
   /// URL prefix → directory, longest prefix first wins ("/" → web/).

@@ -57,7 +57,8 @@ struct ApiBench {
   std::string token;       ///< inline (development benches); prefer token_file
   std::string token_file;  ///< relative to the bench file; its first line is the token
   bool protect_reads = false;
-  std::string cors_origin;  ///< empty: no CORS
+  bool protect_monitoring = false;  ///< /healthz and /metrics need the token (default: open to scrapers)
+  std::string cors_origin;          ///< empty: no CORS
 };
 
 struct Bench {
