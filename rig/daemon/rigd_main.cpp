@@ -15,11 +15,13 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <boost/asio/io_context.hpp>
@@ -41,6 +43,23 @@ namespace fs = std::filesystem;
 int fail(const std::string& m) {
   std::cerr << "rigd: " << m << "\n";
   return 2;
+}
+
+/// A whole number in [0, max], the whole text; nullopt otherwise.
+std::optional<uint64_t> whole_number(const std::string& s, uint64_t max) {
+  uint64_t v = 0;
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (r.ec != std::errc() || r.ptr != s.data() + s.size() || v > max) return std::nullopt;
+  return v;
+}
+
+/// "ADDR:PORT" (the port 0..65535; 0 picks a free one), or nullopt.
+std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string& s) {
+  const auto colon = s.rfind(':');
+  if (colon == std::string::npos) return std::nullopt;
+  const auto port = whole_number(s.substr(colon + 1), 65535);
+  if (!port) return std::nullopt;
+  return std::pair{s.substr(0, colon), static_cast<uint16_t>(*port)};
 }
 
 const char* kUsage =
@@ -88,6 +107,10 @@ int main(int argc, char** argv) {
     opt[a] = argv[++i];
   }
   if (!opt.count("--bench")) return fail("--bench FILE is required");
+  if (opt.count("--seed") && !whole_number(opt["--seed"], UINT64_MAX))
+    return fail("--seed must be a whole number >= 0, not '" + opt["--seed"] + "'");
+  if (opt.count("--http") && !listen_address(opt["--http"]))
+    return fail("--http must be ADDR:PORT with a port in 0..65535, not '" + opt["--http"] + "'");
   const int modes = static_cast<int>(opt.count("--run") + opt.count("--resume") + opt.count("--dry-run"));
   if (modes > 1) return fail("give at most one of --run, --resume, --dry-run");
   const bool serve = opt.count("--serve") || modes == 0;
@@ -152,8 +175,8 @@ int main(int argc, char** argv) {
     const std::string sim_cfg = (bench_dir / bench.sim_config).string();
     if (opt.count("--attach")) {
       if (auto s = sim->attach(opt["--attach"]); !s) return fail(s.error().message);
-    } else if (auto s = sim->start(sim_bin, sim_cfg, opt.count("--seed") ? std::stoull(opt["--seed"]) : 1, run_dir,
-                                   bench.scheduling);
+    } else if (auto s = sim->start(sim_bin, sim_cfg, opt.count("--seed") ? *whole_number(opt["--seed"], UINT64_MAX) : 1,
+                                   run_dir, bench.scheduling);
                !s) {
       return fail(s.error().message);
     }
@@ -181,15 +204,15 @@ int main(int argc, char** argv) {
   api.debug_hooks = opt.count("--debug-hooks") > 0;
   api.openapi = fs::path(RIG_SOURCE_DIR) / "protocols" / "openapi.json";
   std::unique_ptr<http::Server> server;
-  std::string listen_address;
+  std::string bound_address;
   if (!opt.count("--no-http")) {
     http::ServerConfig hc;
     const std::string listen = opt.count("--http") ? opt["--http"] : bench.api.listen;
-    const auto colon = listen.rfind(':');
-    if (colon == std::string::npos) return fail("--http must be ADDR:PORT");
-    hc.address = listen.substr(0, colon);
-    listen_address = hc.address;
-    hc.port = static_cast<uint16_t>(std::stoi(listen.substr(colon + 1)));
+    const auto addr = listen_address(listen);
+    if (!addr) return fail("api.listen must be ADDR:PORT with a port in 0..65535, not '" + listen + "'");
+    hc.address = addr->first;
+    bound_address = hc.address;
+    hc.port = addr->second;
     hc.token = token;
     hc.protect_reads = bench.api.protect_reads;
     hc.protect_monitoring = bench.api.protect_monitoring;
@@ -230,7 +253,7 @@ int main(int argc, char** argv) {
     if (e.kind == "state" && (e.data.value("event", "") == "finished" || e.data.value("event", "") == "aborted")) {
       if (serve && server) {
         std::printf("still serving http://%s:%u/ : plots of this run, new sweeps from the page (Ctrl-C stops)\n",
-                    listen_address.c_str(), server->port());
+                    bound_address.c_str(), server->port());
       }
       std::fflush(stdout);
     }
