@@ -350,6 +350,7 @@ TEST_CASE("API: a sweep submitted over HTTP prompts the operator, streams events
   CHECK(csv.status == 200);
   CHECK(csv.raw.rfind("run,point,surface", 0) == 0);
   CHECK(std::count(csv.raw.begin(), csv.raw.end(), '\n') > 100);
+  CHECK(std::count(csv.raw.begin(), csv.raw.end(), '\n') == std::count(csv.raw.begin(), csv.raw.end(), '\r'));  // CRLF
   auto js = d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/export?format=json");
   CHECK(js.body["points"][0]["estimates"].size() > 10);
   CHECK(d.api("GET", "/api/v1/runs/" + std::to_string(run) + "/export?format=xls").status == 400);

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rig/api/api.hpp"
+#include "rig/api/csv.hpp"
 #include "rig/http/router.hpp"
 
 using rig::http::Access;
@@ -109,4 +110,14 @@ TEST_CASE("the OpenAPI document lists exactly the routes rigd serves, with their
     }
   };
   refs(doc);
+}
+
+TEST_CASE("CSV fields as RFC 4180 writes them") {
+  using rig::api::csv_field;
+  CHECK(csv_field("table") == "table");
+  CHECK(csv_field("") == "");
+  CHECK(csv_field("carpet, wool") == "\"carpet, wool\"");
+  CHECK(csv_field("the \"good\" table") == "\"the \"\"good\"\" table\"");
+  CHECK(csv_field("two\nlines") == "\"two\nlines\"");
+  CHECK(rig::api::kCsvRecordEnd == "\r\n");
 }

@@ -6,6 +6,7 @@
 
 #include "protocols/redswallow.hpp"
 #include "query_params.hpp"
+#include "rig/api/csv.hpp"
 #include "rig/storage/run_writer.hpp"
 
 namespace rig::api {
@@ -28,7 +29,8 @@ std::string export_csv(storage::Db& db, int64_t run) {
   run_row(db, run);
   std::string o =
       "run,point,surface,height_m,speed_mps,thrust,repeat,t_host_s,v_truth,v_paper,v_raw,v,coherence,snr_db,"
-      "height_est_m,reject,paper_reject,point_status\n";
+      "height_est_m,reject,paper_reject,point_status";
+  o += kCsvRecordEnd;
   storage::Statement e(
       db,
       "SELECT p.idx, json_extract(p.params_json,'$.surface'), json_extract(p.params_json,'$.height_m'), "
@@ -39,7 +41,7 @@ std::string export_csv(storage::Db& db, int64_t run) {
   e.bind(1, run);
   char b[64];
   while (e.step()) {
-    o += std::to_string(run) + "," + std::to_string(e.integer(0)) + "," + e.text(1);
+    o += std::to_string(run) + "," + std::to_string(e.integer(0)) + "," + csv_field(e.text(1));
     for (int i = 2; i <= 13; ++i) {
       const double v = e.num(i);
       if (std::isfinite(v)) {
@@ -49,7 +51,9 @@ std::string export_csv(storage::Db& db, int64_t run) {
         o += ",";
       }
     }
-    o += "," + e.text(14) + "," + e.text(15) + "," + e.text(16) + "\n";  // invalid: recorded, not graded
+    o +=
+        "," + csv_field(e.text(14)) + "," + csv_field(e.text(15)) + "," + csv_field(e.text(16));  // invalid: not graded
+    o += kCsvRecordEnd;
   }
   return o;
 }
