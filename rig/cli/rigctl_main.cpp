@@ -1,23 +1,8 @@
 // rigctl: the command line for rigd's REST API (the same routes the web page uses).
 //
-//   rigctl [--url URL] [--token TOKEN] [--json] COMMAND …
-//     status                          rig state, devices and health, the running sweep
-//     ports                           USB serial ports on this machine (no rigd needed)
-//     sweeps                          sweep files rigd can run by name
-//     validate FILE | dry-run FILE    plan a sweep file: problems, duration, changeovers
-//     submit FILE|NAME [--operator sim|prompt] [--resume] [--watch]
-//     watch                           progress bar and ETA until the running sweep ends
-//     pause | resume | abort | estop
-//     confirm NAME                    answer the operator prompt (a changeover is done)
-//     runs [--sweep S] [--surface S] [--status S] [--outcome O] [--bench B] [--from D] [--to D]
-//          [--q TEXT] [--limit N]
-//     run ID                          points and the paper's MSE table
-//     export ID [--format csv|json|rslog] [-o FILE]
-//
-// URL: --url, else $RIGD_URL, else http://127.0.0.1:8080. Token (commands that move hardware or
-// change data): --token, else $RIGD_TOKEN. Exit status: 0 ok (a watched sweep passed), 1 the
-// watched sweep finished with marginal or failed points, 2 error (unreachable, refused, bad usage,
-// sweep aborted).
+// Commands and options: kHelp below (rigctl --help). Exit status: 0 ok (a watched sweep passed),
+// 1 a watched sweep finished with marginal, failed or invalid points, 2 bad usage, 3 rigd
+// unreachable, 4 refused by rigd (an HTTP error), 5 a watched sweep aborted or ended in error.
 
 #include <unistd.h>
 
@@ -28,33 +13,77 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <variant>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "rig/http/client.hpp"
 #include "rig/transport/port_discovery.hpp"
+#include "rig/version.hpp"
 
 namespace {
 
 using nlohmann::json;
 namespace http = rig::http;
 
+enum Exit { kOk = 0, kMissedLimits = 1, kUsage = 2, kUnreachable = 3, kRefused = 4, kAborted = 5 };
+
 struct Ctx {
   http::Url url;
   std::vector<std::string> auth;
   bool as_json = false;
+  mutable int failure = kRefused;  ///< why the last call() failed: kUnreachable or kRefused
 };
 
-int usage() {
-  std::cerr << "usage: rigctl [--url URL] [--token TOKEN] [--json] status|ports|sweeps|validate FILE|dry-run FILE|\n"
-               "       submit FILE [--operator sim|prompt] [--resume] [--watch]|watch|pause|resume|abort|estop|\n"
-               "       confirm NAME|runs [filters]|run ID|export ID [--format csv|json|rslog] [-o FILE]\n";
-  return 2;
+// One line per command: its usage, then what it does.
+const std::vector<std::pair<std::string, std::string>> kCommands = {
+    {"status", "rig state, devices and health, the running sweep"},
+    {"ports", "USB serial ports on this machine (no rigd needed)"},
+    {"sweeps", "sweep files rigd can run by name"},
+    {"validate FILE", "plan a sweep file: problems, duration, changeovers"},
+    {"dry-run FILE", "the whole plan as JSON"},
+    {"submit FILE|NAME [--operator sim|prompt] [--resume] [--watch]", "start a sweep (and follow it)"},
+    {"watch", "progress and ETA until the running sweep ends (--json: one event per line)"},
+    {"pause | resume | abort | estop", "steer the running sweep; estop stops everything"},
+    {"confirm NAME", "answer the operator prompt (a changeover is done)"},
+    {"runs [--sweep S] [--surface S] [--status S] [--outcome O] [--bench B] [--from D] [--to D] [--q TEXT] "
+     "[--height H] [--limit N] [--cursor C | --all]",
+     "stored runs, newest first, a page at a time"},
+    {"run ID", "points and the paper's MSE table"},
+    {"export ID [--format csv|json|rslog] [-o FILE]", "a run's data"},
+};
+
+const char* kOptions =
+    "options:\n"
+    "  --url URL         rigd's address (default $RIGD_URL, else http://127.0.0.1:8080)\n"
+    "  --token-file FILE the API token, first line (default $RIGD_TOKEN_FILE; keeps it out of ps)\n"
+    "  --token TOKEN     the API token (default $RIGD_TOKEN)\n"
+    "  --json            machine-readable output\n"
+    "  -h, --help        this help (COMMAND --help: that command's)\n"
+    "  --version         rigctl's version\n"
+    "exit status: 0 ok, 1 a watched sweep missed its limits, 2 bad usage, 3 rigd unreachable,\n"
+    "             4 refused by rigd, 5 a watched sweep aborted\n";
+
+void help(std::ostream& o, const std::string& command = "") {
+  for (const auto& [use, what] : kCommands) {
+    if (!command.empty() && use.rfind(command, 0) != 0) continue;
+    if (!command.empty()) return void(o << "usage: rigctl [options] " << use << "\n  " << what << "\n" << kOptions);
+  }
+  o << "usage: rigctl [options] COMMAND [ARGS]\ncommands:\n";
+  for (const auto& [use, what] : kCommands) o << "  " << use << "\n      " << what << "\n";
+  o << kOptions;
 }
 
-int error(const std::string& m) {
+int usage() {
+  help(std::cerr);
+  return kUsage;
+}
+
+int error(const std::string& m, int code = kUsage) {
   std::cerr << "rigctl: " << m << "\n";
-  return 2;
+  return code;
 }
 
 // One API call; prints the error body's message on failure. nullopt: failed (already reported).
@@ -63,8 +92,10 @@ std::optional<json> call(const Ctx& c, const std::string& method, const std::str
   auto r = http::request(c.url, method, target, body.is_null() ? "" : body.dump(), c.auth);
   if (!r) {
     std::cerr << "rigctl: " << r.error().message << "\n";
+    c.failure = kUnreachable;
     return std::nullopt;
   }
+  c.failure = kRefused;
   if (status) *status = r->status;
   auto j = json::parse(r->body, nullptr, false);
   if (r->status >= 400) {
@@ -125,18 +156,18 @@ void print_status(const json& st) {
 
 // Follows the event stream until the run ends; returns its exit code (2 if aborted/lost).
 int watch(const Ctx& c, int64_t run) {
-  int code = 2;
+  int code = kAborted;
   int64_t total = 0, pos = 0;
   double eta = NAN;
   const bool tty = ::isatty(1);
   auto st = call(c, "GET", "/api/v1/status");
-  if (!st) return 2;
+  if (!st) return c.failure;
   if (st->contains("run") && (*st)["run"].is_object()) {
     if (run == 0) run = (*st)["run"].value("id", 0LL);
     total = (*st)["run"].value("points", 0LL);
     if (!(*st)["run"].value("running", false) && (*st)["run"].value("id", 0LL) == run) {
       std::cerr << "rigctl: run " << run << " is not running\n";
-      return 2;
+      return kRefused;
     }
   }
   auto res = http::stream_events(
@@ -146,6 +177,13 @@ int watch(const Ctx& c, int64_t run) {
         if (j.is_discarded() || ev == "status") return true;
         const auto& d = j["data"];
         if (d.value("run", run) != run) return true;
+        const bool ended = ev == "state" && (d.value("event", "") == "finished" || d.value("event", "") == "aborted");
+        if (ended)
+          code = d.value("event", "") == "aborted" || d.value("exit_code", 2) >= 2 ? kAborted : d.value("exit_code", 2);
+        if (c.as_json) {  // NDJSON: one event per line
+          std::cout << json{{"event", ev}, {"data", d}}.dump() << "\n" << std::flush;
+          return !ended;
+        }
         if (ev == "progress") {
           total = d.value("points", total);
           pos = d.value("position", pos);
@@ -164,9 +202,9 @@ int watch(const Ctx& c, int64_t run) {
           for (const auto& a : d["actions"]) std::printf("  - %s\n", a.get<std::string>().c_str());
         } else if (ev == "fault") {
           std::printf("%sfault: %s\n", tty ? "\n" : "", d.dump().c_str());
-        } else if (ev == "state" && (d.value("event", "") == "finished" || d.value("event", "") == "aborted")) {
-          code = d.value("exit_code", 2);
-          std::printf("run %lld %s, exit code %d\n", static_cast<long long>(run), d.value("event", "").c_str(), code);
+        } else if (ended) {
+          std::printf("run %lld %s, exit code %d\n", static_cast<long long>(run), d.value("event", "").c_str(),
+                      d.value("exit_code", 2));
           if (d.contains("table")) {
             for (const auto& [m, by] : d["table"].items()) {
               std::printf("  %-10s", m.c_str());
@@ -182,7 +220,7 @@ int watch(const Ctx& c, int64_t run) {
         return true;
       },
       3600);
-  if (!res) return error(res.error().message);
+  if (!res) return error(res.error().message, kUnreachable);
   return code;
 }
 
@@ -196,169 +234,255 @@ json read_sweep_file(const std::string& path) {
   return j;
 }
 
+// The token's file: its first line, without the line end.
+std::string read_token_file(const std::string& path) {
+  std::ifstream in(path);
+  std::string t;
+  if (!in || !std::getline(in, t)) throw std::runtime_error("cannot read the token file " + path);
+  while (!t.empty() && (t.back() == '\r' || t.back() == ' ')) t.pop_back();
+  return t;
+}
+
+struct Args {
+  std::vector<std::string> words;            ///< the command and its arguments
+  std::map<std::string, std::string> flags;  ///< valued options
+  std::set<std::string> bools;
+};
+
+const std::set<std::string> kValued = {"--url",    "--token", "--token-file", "-o",       "--format",  "--operator",
+                                       "--cursor", "--sweep", "--surface",    "--status", "--outcome", "--bench",
+                                       "--from",   "--to",    "--q",          "--limit",  "--height"};
+const std::set<std::string> kBools = {"--json", "--watch", "--resume", "--all", "--help", "-h", "--version"};
+
+// Every option is known: an unknown one is an error naming it (never silently ignored).
+std::variant<Args, std::string> parse(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string w = argv[i];
+    if (kBools.count(w)) {
+      a.bools.insert(w == "-h" ? "--help" : w);
+    } else if (kValued.count(w)) {
+      if (i + 1 >= argc) return "option " + w + " needs a value";
+      a.flags[w] = argv[++i];
+    } else if (w.size() > 1 && w[0] == '-') {
+      return "unknown option '" + w + "' (see rigctl --help)";
+    } else {
+      a.words.push_back(w);
+    }
+  }
+  return a;
+}
+
+int print(const json& j) {
+  std::cout << j.dump(2) << "\n";
+  return kOk;
+}
+
+int ports(const Ctx& c) {
+  json all = json::array();
+  for (const auto& p : rig::transport::list_ports()) {
+    if (c.as_json) {
+      all.push_back({{"path", p.path},
+                     {"transport", p.transport},
+                     {"vid", p.vid},
+                     {"pid", p.pid},
+                     {"serial", p.serial},
+                     {"description", p.description}});
+      continue;
+    }
+    std::printf("%-20s %04x:%04x %-22s %s\n", p.path.c_str(), p.vid < 0 ? 0 : p.vid, p.pid < 0 ? 0 : p.pid,
+                p.serial.c_str(), p.description.c_str());
+  }
+  return c.as_json ? print(all) : kOk;
+}
+
+void print_runs(const json& runs) {
+  for (const auto& x : runs) {
+    std::printf("%6lld  %-20s  %-16s %-8s %-9s %-8s %lld/%lld/%lld\n", x.value("id", 0LL),
+                x.value("created_at", "").c_str(), x.value("sweep_name", "").c_str(), x.value("bench_id", "").c_str(),
+                x.value("status", "").c_str(), x["outcome"].is_string() ? x["outcome"].get<std::string>().c_str() : "-",
+                x.value("points_done", 0LL), x.value("points_failed", 0LL), x.value("points_invalid", 0LL));
+  }
+}
+
+// A page of runs (from --cursor), or with --all every page in turn.
+int runs(const Ctx& c, const Args& a) {
+  std::string q;
+  for (const char* k : {"sweep", "surface", "status", "outcome", "bench", "from", "to", "q", "limit", "height"}) {
+    if (a.flags.count(std::string("--") + k))
+      q += std::string(q.empty() ? "?" : "&") + k + "=" + esc(a.flags.at("--" + std::string(k)));
+  }
+  const bool all = a.bools.count("--all") > 0;
+  std::string cursor = a.flags.count("--cursor") ? a.flags.at("--cursor") : "";
+  json collected = json::array();
+  if (!c.as_json)
+    std::printf("%6s  %-20s  %-16s %-8s %-9s %-8s %s\n", "run", "created", "sweep", "bench", "status", "outcome",
+                "points done/failed/invalid");
+  for (;;) {
+    const std::string page = cursor.empty() ? q : q + (q.empty() ? "?" : "&") + "cursor=" + esc(cursor);
+    auto r = call(c, "GET", "/api/v1/runs" + page);
+    if (!r) return c.failure;
+    for (const auto& x : (*r)["runs"]) collected.push_back(x);
+    if (!c.as_json) print_runs((*r)["runs"]);
+    const json next = (*r)["next_cursor"];
+    if (!all || next.is_null()) {
+      if (c.as_json) return print({{"runs", collected}, {"next_cursor", all ? json(nullptr) : next}});
+      if (!next.is_null()) std::printf("(more: --cursor %s, or --all)\n", next.get<std::string>().c_str());
+      return kOk;
+    }
+    cursor = next.get<std::string>();
+  }
+}
+
+int show_run(const Ctx& c, const std::string& id) {
+  auto r = call(c, "GET", "/api/v1/runs/" + esc(id));
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("run %lld: %s on %s, %s, outcome %s\n", (*r).value("id", 0LL), (*r).value("sweep_name", "").c_str(),
+              (*r).value("bench_id", "").c_str(), (*r).value("status", "").c_str(),
+              (*r)["outcome"].is_string() ? (*r)["outcome"].get<std::string>().c_str() : "-");
+  for (const auto& p : (*r)["points"]) {
+    const auto& pa = p["params"];
+    std::printf("  #%-3lld %-7s %.2f m %.2f m/s thrust %.2f  %-7s", p.value("idx", 0LL),
+                pa.value("surface", "").c_str(), pa.value("height_m", 0.0), pa.value("speed_mps", 0.0),
+                pa.value("thrust", 0.0), p.value("status", "").c_str());
+    for (const char* m : {"paper", "batrig", "flow", "onboard"}) {
+      if (p["metrics"].contains(m) && p["metrics"][m]["mse"].is_number())
+        std::printf("  %s %.4f", m, p["metrics"][m]["mse"].get<double>());
+    }
+    std::printf("\n");
+  }
+  std::printf("MSE (m/s)^2 per method and surface\n");
+  for (const auto& [m, by] : (*r)["summary"].items()) {
+    std::printf("  %-10s", m.c_str());
+    for (const auto& [sf, v] : by.items()) std::printf("  %s %.4f", sf.c_str(), v.value("mse", NAN));
+    std::printf("\n");
+  }
+  return kOk;
+}
+
+int export_run(const Ctx& c, const Args& a) {
+  const std::string fmt = a.flags.count("--format") ? a.flags.at("--format") : "csv";
+  auto r =
+      http::request(c.url, "GET", "/api/v1/runs/" + esc(a.words[1]) + "/export?format=" + esc(fmt), "", c.auth, 300);
+  if (!r) return error(r.error().message, kUnreachable);
+  if (r->status != 200) return error("export: HTTP " + std::to_string(r->status) + ": " + r->body, kRefused);
+  if (!a.flags.count("-o")) {
+    std::cout << r->body;
+    return kOk;
+  }
+  const std::string& path = a.flags.at("-o");
+  std::ofstream f(path, std::ios::binary);
+  f << r->body;
+  if (!f) return error("cannot write " + path, kUsage);
+  std::fprintf(stderr, "wrote %zu bytes to %s\n", r->body.size(), path.c_str());
+  return kOk;
+}
+
+int validate(const Ctx& c, const std::string& cmd, const std::string& file) {
+  auto r = call(c, "POST", "/api/v1/sweeps/validate", {{"sweep", read_sweep_file(file)}});
+  if (!r) return c.failure;
+  const int code = (*r).value("ok", false) ? kOk : kRefused;
+  if (c.as_json || cmd == "dry-run") return print(*r), code;
+  std::printf("%s: %s, %zu points, %zu changeovers, about %s\n", file.c_str(),
+              (*r).value("ok", false) ? "ok" : "cannot run", (*r)["order"].size(), (*r)["changeovers"].size(),
+              fmt_s((*r).value("duration_s", 0.0)).c_str());
+  for (const auto& p : (*r)["problems"]) std::printf("  problem: %s\n", p.get<std::string>().c_str());
+  return code;
+}
+
+int submit(const Ctx& c, const Args& a) {
+  json body = {{"operator", a.flags.count("--operator") ? a.flags.at("--operator") : "prompt"},
+               {"resume", a.bools.count("--resume") > 0}};
+  const std::string& what = a.words[1];
+  if (what.find('/') == std::string::npos && !std::ifstream(what))
+    body["file"] = what;
+  else
+    body["sweep"] = read_sweep_file(what);
+  auto r = call(c, "POST", "/api/v1/runs", body);
+  if (!r) return c.failure;
+  if (a.bools.count("--watch")) return watch(c, (*r).value("run", 0LL));
+  if (c.as_json) return print(*r);
+  std::printf("run %lld started (%lld points)\n", (*r).value("run", 0LL), (*r).value("points", 0LL));
+  return kOk;
+}
+
+int sweeps(const Ctx& c) {
+  auto r = call(c, "GET", "/api/v1/sweeps");
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  for (const auto& sw : (*r)["sweeps"])
+    std::printf("%-16s %-20s %3lld points  ~%s\n", sw.value("file", "").c_str(), sw.value("name", "").c_str(),
+                sw.value("points", 0LL), fmt_s(sw.value("duration_s", 0.0)).c_str());
+  return kOk;
+}
+
+// A POST whose only answer is its status: 0, or why not.
+int post(const Ctx& c, const std::string& target, const json& body) {
+  auto r = call(c, "POST", target, body);
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  return kOk;
+}
+
+int dispatch(const Ctx& c, const Args& a) {
+  const std::string& cmd = a.words[0];
+  auto need = [&](const char* what) {
+    if (a.words.size() < 2) throw std::invalid_argument(cmd + " needs " + what);
+  };
+  if (cmd == "ports") return ports(c);
+  if (cmd == "status") {
+    auto st = call(c, "GET", "/api/v1/status");
+    if (!st) return c.failure;
+    if (c.as_json) return print(*st);
+    print_status(*st);
+    return kOk;
+  }
+  if (cmd == "sweeps") return sweeps(c);
+  if (cmd == "validate" || cmd == "dry-run") return need("a sweep file"), validate(c, cmd, a.words[1]);
+  if (cmd == "submit") return need("a sweep file (or the name of one in rigd's sweeps directory)"), submit(c, a);
+  if (cmd == "watch") return watch(c, 0);
+  if (cmd == "pause" || cmd == "resume" || cmd == "abort") return post(c, "/api/v1/sweep/" + cmd, json::object());
+  if (cmd == "estop") return post(c, "/api/v1/estop", json::object());
+  if (cmd == "confirm") return need("the operator's name"), post(c, "/api/v1/prompt/confirm", {{"who", a.words[1]}});
+  if (cmd == "runs") return runs(c, a);
+  if (cmd == "run") return need("a run id"), show_run(c, a.words[1]);
+  if (cmd == "export") return need("a run id"), export_run(c, a);
+  return error("unknown command '" + cmd + "' (see rigctl --help)");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  Ctx c;
-  std::string url = std::getenv("RIGD_URL") ? std::getenv("RIGD_URL") : "http://127.0.0.1:8080";
-  std::string token = std::getenv("RIGD_TOKEN") ? std::getenv("RIGD_TOKEN") : "";
-  std::vector<std::string> args;
-  std::map<std::string, std::string> flags;
-  std::set<std::string> bools;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--json" || a == "--watch" || a == "--resume") {
-      bools.insert(a);
-    } else if (a == "--url" || a == "--token" || a == "-o" || (a.rfind("--", 0) == 0 && a.size() > 2)) {
-      if (i + 1 >= argc) return error("option " + a + " needs a value");
-      flags[a] = argv[++i];
-    } else {
-      args.push_back(a);
-    }
+  const auto parsed = parse(argc, argv);
+  if (const auto* why = std::get_if<std::string>(&parsed)) return error(*why);
+  const Args& a = std::get<Args>(parsed);
+  if (a.bools.count("--version")) {
+    std::cout << "rigctl " << rig::kVersion << "\n";
+    return kOk;
   }
-  if (flags.count("--url")) url = flags["--url"];
-  if (flags.count("--token")) token = flags["--token"];
+  if (a.bools.count("--help")) {
+    help(std::cout, a.words.empty() ? "" : a.words[0]);
+    return kOk;
+  }
+  if (a.words.empty()) return usage();
+  Ctx c;
+  const auto env = [](const char* k) { return std::string(std::getenv(k) ? std::getenv(k) : ""); };
+  std::string url = a.flags.count("--url") ? a.flags.at("--url") : env("RIGD_URL");
+  if (url.empty()) url = "http://127.0.0.1:8080";
   auto u = http::parse_url(url);
   if (!u) return error("bad --url '" + url + "' (expected http://host:port)");
   c.url = *u;
-  c.as_json = bools.count("--json") > 0;
-  if (!token.empty()) c.auth.push_back("Authorization: Bearer " + token);
-  if (const char* user = std::getenv("USER")) c.auth.push_back(std::string("X-Operator: ") + user);
-  if (args.empty()) return usage();
-  const std::string cmd = args[0];
-  auto out = [&](const json& j) {
-    std::cout << j.dump(2) << "\n";
-    return 0;
-  };
+  c.as_json = a.bools.count("--json") > 0;
   try {
-    if (cmd == "ports") {
-      for (const auto& p : rig::transport::list_ports()) {
-        std::printf("%-20s %04x:%04x %-22s %s\n", p.path.c_str(), p.vid < 0 ? 0 : p.vid, p.pid < 0 ? 0 : p.pid,
-                    p.serial.c_str(), p.description.c_str());
-      }
-      return 0;
-    }
-    if (cmd == "status") {
-      auto st = call(c, "GET", "/api/v1/status");
-      if (!st) return 2;
-      if (c.as_json) return out(*st);
-      print_status(*st);
-      return 0;
-    }
-    if (cmd == "sweeps") {
-      auto r = call(c, "GET", "/api/v1/sweeps");
-      if (!r) return 2;
-      if (c.as_json) return out(*r);
-      for (const auto& s : (*r)["sweeps"])
-        std::printf("%-16s %-20s %3lld points  ~%s\n", s.value("file", "").c_str(), s.value("name", "").c_str(),
-                    s.value("points", 0LL), fmt_s(s.value("duration_s", 0.0)).c_str());
-      return 0;
-    }
-    if (cmd == "validate" || cmd == "dry-run") {
-      if (args.size() < 2) return error(cmd + " needs a sweep file");
-      auto r = call(c, "POST", "/api/v1/sweeps/validate", {{"sweep", read_sweep_file(args[1])}});
-      if (!r) return 2;
-      if (c.as_json || cmd == "dry-run") return out(*r), (*r).value("ok", false) ? 0 : 2;
-      std::printf("%s: %s, %zu points, %zu changeovers, about %s\n", args[1].c_str(),
-                  (*r).value("ok", false) ? "ok" : "cannot run", (*r)["order"].size(), (*r)["changeovers"].size(),
-                  fmt_s((*r).value("duration_s", 0.0)).c_str());
-      for (const auto& p : (*r)["problems"]) std::printf("  problem: %s\n", p.get<std::string>().c_str());
-      return (*r).value("ok", false) ? 0 : 2;
-    }
-    if (cmd == "submit") {
-      if (args.size() < 2) return error("submit needs a sweep file (or the name of one in rigd's sweeps directory)");
-      json body = {{"operator", flags.count("--operator") ? flags["--operator"] : "prompt"},
-                   {"resume", bools.count("--resume") > 0}};
-      if (args[1].find('/') == std::string::npos && !std::ifstream(args[1]))
-        body["file"] = args[1];
-      else
-        body["sweep"] = read_sweep_file(args[1]);
-      auto r = call(c, "POST", "/api/v1/runs", body);
-      if (!r) return 2;
-      if (!bools.count("--watch"))
-        return c.as_json ? out(*r)
-                         : (std::printf("run %lld started (%lld points)\n", (*r).value("run", 0LL),
-                                        (*r).value("points", 0LL)),
-                            0);
-      return watch(c, (*r).value("run", 0LL));
-    }
-    if (cmd == "watch") return watch(c, 0);
-    if (cmd == "pause" || cmd == "resume" || cmd == "abort") {
-      return call(c, "POST", "/api/v1/sweep/" + cmd, json::object()) ? 0 : 2;
-    }
-    if (cmd == "estop") return call(c, "POST", "/api/v1/estop", json::object()) ? 0 : 2;
-    if (cmd == "confirm") {
-      if (args.size() < 2) return error("confirm needs the operator's name");
-      return call(c, "POST", "/api/v1/prompt/confirm", {{"who", args[1]}}) ? 0 : 2;
-    }
-    if (cmd == "runs") {
-      std::string q;
-      for (const char* k : {"sweep", "surface", "status", "outcome", "bench", "from", "to", "q", "limit", "height"}) {
-        if (flags.count(std::string("--") + k))
-          q += std::string(q.empty() ? "?" : "&") + k + "=" + esc(flags["--" + std::string(k)]);
-      }
-      auto r = call(c, "GET", "/api/v1/runs" + q);
-      if (!r) return 2;
-      if (c.as_json) return out(*r);
-      std::printf("%6s  %-20s  %-16s %-8s %-9s %-8s %s\n", "run", "created", "sweep", "bench", "status", "outcome",
-                  "points done/failed/invalid");
-      for (const auto& x : (*r)["runs"]) {
-        std::printf("%6lld  %-20s  %-16s %-8s %-9s %-8s %lld/%lld/%lld\n", x.value("id", 0LL),
-                    x.value("created_at", "").c_str(), x.value("sweep_name", "").c_str(),
-                    x.value("bench_id", "").c_str(), x.value("status", "").c_str(),
-                    x["outcome"].is_string() ? x["outcome"].get<std::string>().c_str() : "-",
-                    x.value("points_done", 0LL), x.value("points_failed", 0LL), x.value("points_invalid", 0LL));
-      }
-      if (!(*r)["next_cursor"].is_null())
-        std::printf("(more: --cursor %s)\n", (*r)["next_cursor"].get<std::string>().c_str());
-      return 0;
-    }
-    if (cmd == "run") {
-      if (args.size() < 2) return error("run needs a run id");
-      auto r = call(c, "GET", "/api/v1/runs/" + esc(args[1]));
-      if (!r) return 2;
-      if (c.as_json) return out(*r);
-      std::printf("run %lld: %s on %s, %s, outcome %s\n", (*r).value("id", 0LL), (*r).value("sweep_name", "").c_str(),
-                  (*r).value("bench_id", "").c_str(), (*r).value("status", "").c_str(),
-                  (*r)["outcome"].is_string() ? (*r)["outcome"].get<std::string>().c_str() : "-");
-      for (const auto& p : (*r)["points"]) {
-        const auto& pa = p["params"];
-        std::printf("  #%-3lld %-7s %.2f m %.2f m/s thrust %.2f  %-7s", p.value("idx", 0LL),
-                    pa.value("surface", "").c_str(), pa.value("height_m", 0.0), pa.value("speed_mps", 0.0),
-                    pa.value("thrust", 0.0), p.value("status", "").c_str());
-        for (const char* m : {"paper", "batrig", "flow", "onboard"}) {
-          if (p["metrics"].contains(m) && p["metrics"][m]["mse"].is_number())
-            std::printf("  %s %.4f", m, p["metrics"][m]["mse"].get<double>());
-        }
-        std::printf("\n");
-      }
-      std::printf("MSE (m/s)^2 per method and surface\n");
-      for (const auto& [m, by] : (*r)["summary"].items()) {
-        std::printf("  %-10s", m.c_str());
-        for (const auto& [s, v] : by.items()) std::printf("  %s %.4f", s.c_str(), v.value("mse", NAN));
-        std::printf("\n");
-      }
-      return 0;
-    }
-    if (cmd == "export") {
-      if (args.size() < 2) return error("export needs a run id");
-      const std::string fmt = flags.count("--format") ? flags["--format"] : "csv";
-      auto r =
-          http::request(c.url, "GET", "/api/v1/runs/" + esc(args[1]) + "/export?format=" + esc(fmt), "", c.auth, 300);
-      if (!r) return error(r.error().message);
-      if (r->status != 200) return error("export: HTTP " + std::to_string(r->status) + ": " + r->body);
-      if (flags.count("-o")) {
-        std::ofstream f(flags["-o"], std::ios::binary);
-        f << r->body;
-        if (!f) return error("cannot write " + flags["-o"]);
-        std::fprintf(stderr, "wrote %zu bytes to %s\n", r->body.size(), flags["-o"].c_str());
-      } else {
-        std::cout << r->body;
-      }
-      return 0;
-    }
+    std::string token = a.flags.count("--token") ? a.flags.at("--token") : "";
+    const std::string token_file = a.flags.count("--token-file") ? a.flags.at("--token-file") : env("RIGD_TOKEN_FILE");
+    if (token.empty() && !token_file.empty()) token = read_token_file(token_file);
+    if (token.empty()) token = env("RIGD_TOKEN");
+    if (!token.empty()) c.auth.push_back("Authorization: Bearer " + token);
+    if (const char* user = std::getenv("USER")) c.auth.push_back(std::string("X-Operator: ") + user);
+    return dispatch(c, a);
   } catch (const std::exception& e) {
     return error(e.what());
   }
-  return usage();
 }

@@ -76,7 +76,7 @@ echo '{"name": "x", "axes": {"surface": ["table"]}}' >"$tmp/sweep_bad.json"
 expect 2 "field 'axes.height_m'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --dry-run "$tmp/sweep_bad.json"
 expect 0 '"changeovers"' -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --dry-run "$src/fixtures/sweeps/paper.json"
 expect 2 "no unfinished run of sweep 'demo'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --resume "$src/fixtures/sweeps/demo.json" --db "$tmp/empty.sqlite"
-expect 2 "cannot reach rigd at http://127.0.0.1:1" -- "$bin/rigctl" --url http://127.0.0.1:1 status
+expect 3 "cannot reach rigd at http://127.0.0.1:1" -- "$bin/rigctl" --url http://127.0.0.1:1 status
 expect 2 "bad --url 'ftp://x'" -- "$bin/rigctl" --url ftp://x status
 expect 2 "usage: rigctl" -- "$bin/rigctl"
 

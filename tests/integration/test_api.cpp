@@ -414,6 +414,96 @@ TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses
   CHECK_THAT(valid_out, Catch::Contains("ok, 1 points"));
 }
 
+namespace {
+// A shell command's exit status and merged output.
+std::pair<int, std::string> sh(const std::string& cmd) {
+  std::string out;
+  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) out += buf;
+  const int st = ::pclose(f);
+  return {WEXITSTATUS(st), out};
+}
+}  // namespace
+
+TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging, token file, exit codes 0 to 5") {
+  const std::string bin = RIG_BIN_DIR "/rigctl";
+  auto [help, help_out] = sh(bin + " --help");
+  CHECK(help == 0);
+  CHECK_THAT(help_out, Catch::Contains("exit status: 0 ok") && Catch::Contains("--token-file"));
+  auto [rhelp, rhelp_out] = sh(bin + " runs --help");
+  CHECK(rhelp == 0);
+  CHECK_THAT(rhelp_out, Catch::StartsWith("usage: rigctl [options] runs") && Catch::Contains("--cursor C | --all"));
+  auto [ver, ver_out] = sh(bin + " --version");
+  CHECK(ver == 0);
+  CHECK(ver_out == "rigctl " + std::string(rig::kVersion) + "\n");
+  auto [unknown, unknown_out] = sh(bin + " status --frobnicate");
+  CHECK(unknown == 2);
+  CHECK_THAT(unknown_out, Catch::Contains("unknown option '--frobnicate'"));
+  CHECK(sh(bin + " --url http://127.0.0.1:1 status").first == 3);  // unreachable
+
+  Rigd d({"--serve", "--db", temp_db()});
+  json sw;
+  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+  sw["name"] = "tool";
+  sw["axes"]["surface"] = {"table"};
+  sw["axes"]["height_m"] = {0.56};
+  const std::string dir = std::filesystem::path(temp_db()).parent_path();
+  const std::string file = dir + "/tool.json";
+  std::ofstream(file) << sw.dump();
+  CHECK(d.rigctl("submit " + file + " --operator sim --watch").first == 0);  // run 1
+  CHECK(d.rigctl("submit " + file + " --operator sim").first == 0);          // run 2
+  auto [busy, busy_out] = d.rigctl("submit " + file + " --operator sim");    // while run 2 runs
+  CHECK(busy == 4);
+  CHECK_THAT(busy_out, Catch::Contains("HTTP 409"));
+  auto [w, w_out] = d.rigctl("watch --json");  // NDJSON until run 2 ends
+  CHECK(w == 0);
+  std::istringstream lines(w_out);
+  std::string line, last;
+  int events = 0;
+  while (std::getline(lines, line)) {
+    const auto j = json::parse(line, nullptr, false);
+    REQUIRE_FALSE(j.is_discarded());
+    ++events;
+    last = j["event"];
+  }
+  CHECK(events >= 2);
+  CHECK(last == "state");
+  // Run 3, aborted while a watcher follows it: the watcher exits 5.
+  std::pair<int, std::string> aborted;
+  std::thread watcher([&] { aborted = d.rigctl("submit " + file + " --operator sim --watch"); });
+  REQUIRE(d.wait_event("progress", [](const json& e) { return e.value("run", 0) == 3; }));
+  CHECK(d.api("POST", "/api/v1/sweep/abort", json::object()).status == 200);
+  watcher.join();
+  CHECK(aborted.first == 5);
+  // Paging: one run a page, newest first, through all three.
+  std::vector<int64_t> ids;
+  std::string cursor;
+  for (int page = 0; page < 3; ++page) {
+    auto [rc, out] = d.rigctl("runs --limit 1 --json" + (cursor.empty() ? "" : " --cursor " + cursor));
+    REQUIRE(rc == 0);
+    const auto j = json::parse(out);
+    REQUIRE(j["runs"].size() == 1);
+    ids.push_back(j["runs"][0]["id"].get<int64_t>());
+    cursor = j["next_cursor"].is_null() ? "" : j["next_cursor"].get<std::string>();
+  }
+  CHECK(ids == std::vector<int64_t>{3, 2, 1});
+  CHECK(cursor.empty());
+  auto [all, all_out] = d.rigctl("runs --limit 1 --all --json");
+  CHECK(all == 0);
+  CHECK(json::parse(all_out)["runs"].size() == 3);
+  // The token from a file (not on the command line, where ps shows it).
+  std::ofstream(dir + "/good-token") << "sim-bench-token-not-secret\n";
+  std::ofstream(dir + "/bad-token") << "not-the-token\n";
+  const std::string url = " --url " + d.url();
+  auto [bad, bad_out] = sh(bin + url + " --token-file " + dir + "/bad-token pause");
+  CHECK(bad == 4);
+  CHECK_THAT(bad_out, Catch::Contains("HTTP 403"));
+  auto [good, good_out] = sh("RIGD_TOKEN_FILE=" + dir + "/good-token " + bin + url + " pause");
+  CHECK_THAT(good_out, !Catch::Contains("HTTP 403") && !Catch::Contains("HTTP 401"));
+  CHECK(sh(bin + url + " --token-file " + dir + "/missing pause").first == 2);
+}
+
 // One scoring rule, one table: the MSE a point event reports is the stored metrics row, the
 // table rigd prints and announces at the end is the API's run summary, and both are the mean
 // of the stored rows per method and surface.

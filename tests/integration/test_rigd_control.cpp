@@ -55,7 +55,7 @@ TEST_CASE("rigctl status, pause between points, resume, bad commands refused") {
   CHECK(d.rigctl("resume").first == 0);
   CHECK(d.api("POST", "/api/v1/fly", nlohmann::json::object()).status == 404);
   const auto [ccode, cout] = d.rigctl("confirm bob");  // nothing is waiting for a confirmation
-  CHECK(ccode == 2);
+  CHECK(ccode == 4);                                   // refused by rigd (409)
   CHECK_THAT(cout, Catch::Contains("no changeover is waiting"));
   CHECK(d.wait() == 0);
   CHECK_THAT(d.text(), Catch::Contains("point 4/4"));
