@@ -6,4 +6,5 @@ rig_add_library(daemon
   DEPS rig::devices rig::analysis rig::sweep rig::storage rig::timesync rig::version)
 
 rig_add_executable(rigd SOURCES rigd_main.cpp DEPS rig::daemon rig::api)
-target_compile_definitions(rigd PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The build tree's rigd serves the page from the source tree; an installed one never does.
+target_compile_definitions(rigd PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RIG_BUILD_BIN_DIR="${PROJECT_BINARY_DIR}/bin")

@@ -53,6 +53,27 @@ std::optional<uint64_t> whole_number(const std::string& s, uint64_t max) {
   return v;
 }
 
+// Where the page, uPlot and the OpenAPI document are: --data-dir or $RIGD_DATA_DIR (an installed
+// layout), else share/batrig beside this executable's prefix (installed), else the source tree
+// when this is the build tree's rigd. Never the source tree for an installed rigd.
+struct DataPaths {
+  fs::path web, uplot, openapi;
+};
+std::optional<DataPaths> data_paths(const std::map<std::string, std::string>& opt) {
+  const fs::path exe_dir = fs::canonical("/proc/self/exe").parent_path();
+  fs::path dir = opt.count("--data-dir")        ? fs::path(opt.at("--data-dir"))
+                 : std::getenv("RIGD_DATA_DIR") ? fs::path(std::getenv("RIGD_DATA_DIR"))
+                                                : exe_dir.parent_path() / "share" / "batrig";
+  if (fs::exists(dir / "openapi.json"))
+    return DataPaths{dir / "web", dir / "web" / "vendor" / "uplot", dir / "openapi.json"};
+  if (!opt.count("--data-dir") && !std::getenv("RIGD_DATA_DIR") && exe_dir == fs::path(RIG_BUILD_BIN_DIR)) {
+    const fs::path src = RIG_SOURCE_DIR;
+    return DataPaths{src / "web" / "public", src / "web" / "node_modules" / "uplot" / "dist",
+                     src / "protocols" / "openapi.json"};
+  }
+  return std::nullopt;
+}
+
 /// "ADDR:PORT" (the port 0..65535; 0 picks a free one), or nullopt.
 std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string& s) {
   const auto colon = s.rfind(':');
@@ -65,12 +86,14 @@ std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string
 const char* kUsage =
     "usage: rigd --bench FILE [--run SWEEP | --resume SWEEP | --dry-run SWEEP] [--serve]\n"
     "            [--db FILE] [--seed N] [--http ADDR:PORT | --no-http] [--token-file FILE]\n"
-    "            [--operator sim|prompt] [--web DIR] [--attach READY_JSON]\n"
+    "            [--operator sim|prompt] [--web DIR] [--data-dir DIR] [--attach READY_JSON]\n"
     "       rigd --list-ports          USB serial ports with VID:PID and serial numbers\n"
     "  --serve      keep serving after --run/--resume ends (the default without them)\n"
     "  --http       listen address (default: the bench's api.listen); port 0 picks a free one\n"
     "  --operator   simulated bench: who does changeovers for --run (default sim; prompt asks)\n"
     "  --attach     simulated bench: use a running rig-sim instead of starting one\n"
+    "  --data-dir   the page and openapi.json (default: $RIGD_DATA_DIR, else ../share/batrig\n"
+    "               beside this executable)\n"
     "  --debug-hooks  tests only: POST /api/v1/debug/stall blocks the I/O thread\n"
     "  --sched      elevated scheduling for the I/O thread and a launched rig-sim (default:\n"
     "               $RIG_SCHED, else the bench's scheduling, else fifo:10; falls back to nice -10\n"
@@ -83,8 +106,9 @@ int main(int argc, char** argv) {
   // signal that kills the daemon with the motors on.
   ::signal(SIGPIPE, SIG_IGN);
   std::map<std::string, std::string> opt;
-  const std::set<std::string> valued = {"--bench", "--run", "--resume", "--dry-run",    "--db",       "--seed",
-                                        "--http",  "--web", "--attach", "--token-file", "--operator", "--sched"};
+  const std::set<std::string> valued = {"--bench",    "--run",   "--resume",  "--dry-run", "--db",
+                                        "--seed",     "--http",  "--web",     "--attach",  "--token-file",
+                                        "--operator", "--sched", "--data-dir"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "-h" || a == "--help") {
@@ -145,6 +169,15 @@ int main(int argc, char** argv) {
     }
   }
 
+  std::optional<DataPaths> data;
+  if (!opt.count("--no-http")) {
+    data = data_paths(opt);
+    if (!data)
+      return fail("cannot find batrig's data (the web page, openapi.json) in " +
+                  (fs::canonical("/proc/self/exe").parent_path().parent_path() / "share" / "batrig").string() +
+                  ": give --data-dir DIR");
+  }
+
   // API token: --token-file, the bench's token_file (relative to the bench file) or inline token.
   std::string token = bench.api.token;
   const std::string token_file = opt.count("--token-file")      ? opt["--token-file"]
@@ -202,7 +235,7 @@ int main(int argc, char** argv) {
   api::ApiContext api{io, rigd, *readers};
   api.sweeps_dir = bench_dir / "sweeps";
   api.debug_hooks = opt.count("--debug-hooks") > 0;
-  api.openapi = fs::path(RIG_SOURCE_DIR) / "protocols" / "openapi.json";
+  api.openapi = data ? data->openapi : fs::path();
   std::unique_ptr<http::Server> server;
   std::string bound_address;
   if (!opt.count("--no-http")) {
@@ -217,8 +250,11 @@ int main(int argc, char** argv) {
     hc.protect_reads = bench.api.protect_reads;
     hc.protect_monitoring = bench.api.protect_monitoring;
     hc.cors_origin = bench.api.cors_origin;
-    const fs::path web = opt.count("--web") ? fs::path(opt["--web"]) : fs::path(RIG_SOURCE_DIR) / "web";
-    hc.static_roots = {{"/", web / "public"}, {"/vendor/uplot/", web / "node_modules" / "uplot" / "dist"}};
+    // --web: a source-tree web/ (development of the page).
+    const fs::path page = opt.count("--web") ? fs::path(opt["--web"]) / "public" : data->web;
+    const fs::path uplot =
+        opt.count("--web") ? fs::path(opt["--web"]) / "node_modules" / "uplot" / "dist" : data->uplot;
+    hc.static_roots = {{"/", page}, {"/vendor/uplot/", uplot}};
     api::add_api_routes(router, api);
     server = std::make_unique<http::Server>(io, hc, router);
     api.server = server.get();

@@ -469,12 +469,14 @@ TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging
   }
   CHECK(events >= 2);
   CHECK(last == "state");
-  // Run 3, aborted while a watcher follows it: the watcher exits 5.
+  // Run 3 (the 4-point demo, so the abort lands mid-run), aborted while a watcher follows it:
+  // the watcher exits 5.
   std::pair<int, std::string> aborted;
-  std::thread watcher([&] { aborted = d.rigctl("submit " + file + " --operator sim --watch"); });
+  std::thread watcher([&] { aborted = d.rigctl("submit demo.json --operator sim --watch"); });
   REQUIRE(d.wait_event("progress", [](const json& e) { return e.value("run", 0) == 3; }));
   CHECK(d.api("POST", "/api/v1/sweep/abort", json::object()).status == 200);
   watcher.join();
+  INFO(aborted.second);
   CHECK(aborted.first == 5);
   // Paging: one run a page, newest first, through all three.
   std::vector<int64_t> ids;

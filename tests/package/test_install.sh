@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The .deb, unpacked into a temporary root (dpkg-deb -x), runs from there on its own: the
+# installed rigd serves the page, uPlot and openapi.json from the installed data dir (never
+# the source tree: a marker written into the installed page comes back) and runs the demo
+# sweep on the simulated bench from the installed examples with the installed rig-sim.
+# Usage: test_install.sh BUILD_DIR
+set -euo pipefail
+build=$1
+tmp=$(mktemp -d /tmp/batrig-install.XXXXXX)
+pid=
+cleanup() { [ -n "$pid" ] && kill "$pid" 2>/dev/null; rm -rf "$tmp"; }
+trap cleanup EXIT
+fail() { echo "FAIL: $*"; [ -f "$tmp/rigd.log" ] && tail -20 "$tmp/rigd.log"; exit 1; }
+
+(cd "$build" && cpack -G DEB -B "$tmp/pkg" >"$tmp/cpack.log" 2>&1) || { cat "$tmp/cpack.log"; fail "cpack"; }
+deb=$(ls "$tmp"/pkg/batrig_*.deb)
+dpkg-deb -I "$deb" >"$tmp/info"
+grep -q "Depends: .*libserialport0" "$tmp/info" || fail "the package does not declare libserialport0"
+dpkg-deb -e "$deb" "$tmp/control"
+[ -x "$tmp/control/postinst" ] || fail "no postinst"
+dpkg-deb -x "$deb" "$tmp/root"
+usr=$tmp/root/usr
+for f in bin/rigd bin/rigctl bin/rig-sim share/batrig/openapi.json share/batrig/web/index.html \
+         share/batrig/web/vendor/uplot/uPlot.iife.min.js share/doc/batrig/examples/bench-sim.json; do
+  [ -e "$usr/$f" ] || fail "missing $f"
+done
+if find "$tmp/root" -path '*node_modules*' | grep -q .; then fail "node_modules in the package"; fi
+marker="installed-page-$$"
+echo "<!-- $marker -->" >>"$usr/share/batrig/web/index.html"
+
+ex=$usr/share/doc/batrig/examples
+"$usr/bin/rigd" --bench "$ex/bench-sim.json" --run "$ex/sweeps/demo.json" --db "$tmp/demo.sqlite" \
+  --http 127.0.0.1:0 >"$tmp/rigd.log" 2>&1 &
+pid=$!
+# Blocks until rigd says where it listens (tail follows the log; grep stops at the line).
+line=$(timeout 60 tail -n +1 -f "$tmp/rigd.log" | grep -m1 -o 'listening on http://127.0.0.1:[0-9]*' || true)
+port=${line##*:}
+[ -n "$port" ] || fail "rigd never listened"
+get() {  # GET $1: the status line and body
+  exec 3<>"/dev/tcp/127.0.0.1/$port"
+  printf 'GET %s HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n' "$1" >&3
+  cat <&3
+  exec 3<&-
+}
+page=$(get /)
+uplot=$(get /vendor/uplot/uPlot.iife.min.js)
+openapi=$(get /api/v1/openapi.json)
+grep -qF "$marker" <<<"$page" || fail "the page did not come from the installed data dir"
+[[ $uplot == "HTTP/1.1 200"* ]] || fail "uPlot not served from the install"
+grep -qF '"openapi"' <<<"$openapi" || fail "openapi.json not served from the install"
+wait "$pid" || fail "the demo sweep exited $?"
+pid=
+grep -q "point 4/4" "$tmp/rigd.log" || fail "the demo did not run its 4 points"
+echo "ok: $(basename "$deb") installs into a bare root, serves its page and runs the demo"
