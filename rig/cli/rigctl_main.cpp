@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -68,7 +69,8 @@ const char* kOptions =
 
 void help(std::ostream& o, const std::string& command = "") {
   for (const auto& [use, what] : kCommands) {
-    if (!command.empty() && use.rfind(command, 0) != 0) continue;
+    const std::string first = use.substr(0, use.find(' '));
+    if (!command.empty() && first != command && use.find("| " + command) == std::string::npos) continue;
     if (!command.empty()) return void(o << "usage: rigctl [options] " << use << "\n  " << what << "\n" << kOptions);
   }
   o << "usage: rigctl [options] COMMAND [ARGS]\ncommands:\n";
@@ -154,7 +156,23 @@ void print_status(const json& st) {
   }
 }
 
-// Follows the event stream until the run ends; returns its exit code (2 if aborted/lost).
+// A run that ended before we could follow it (it was quick, or the host slow): its stored
+// status and outcome give the exit code a watcher would have had.
+// nullopt: the stored run is not final yet (its end is being committed; the stream will say).
+std::optional<int> ended(const Ctx& c, int64_t run) {
+  auto r = call(c, "GET", "/api/v1/runs/" + std::to_string(run));
+  if (!r) return c.failure;
+  const std::string status = (*r).value("status", "");
+  if (status == "running") return std::nullopt;
+  const std::string outcome = (*r)["outcome"].is_string() ? (*r)["outcome"].get<std::string>() : "";
+  std::printf("run %lld %s (outcome %s)\n", static_cast<long long>(run), status.c_str(),
+              outcome.empty() ? "-" : outcome.c_str());
+  if (status != "finished") return kAborted;
+  return outcome == "pass" ? kOk : kMissedLimits;
+}
+
+// Follows the event stream until the run ends; returns its exit code (kAborted if it was
+// aborted or ended in error).
 int watch(const Ctx& c, int64_t run) {
   int code = kAborted;
   int64_t total = 0, pos = 0;
@@ -165,10 +183,8 @@ int watch(const Ctx& c, int64_t run) {
   if (st->contains("run") && (*st)["run"].is_object()) {
     if (run == 0) run = (*st)["run"].value("id", 0LL);
     total = (*st)["run"].value("points", 0LL);
-    if (!(*st)["run"].value("running", false) && (*st)["run"].value("id", 0LL) == run) {
-      std::cerr << "rigctl: run " << run << " is not running\n";
-      return kRefused;
-    }
+    if (!(*st)["run"].value("running", false) && (*st)["run"].value("id", 0LL) == run)
+      if (const auto final_code = ended(c, run)) return *final_code;
   }
   auto res = http::stream_events(
       c.url, "/api/v1/events", c.auth,

@@ -2,7 +2,9 @@
 #   bin/                         rigd, rigctl, rig-sim, rig-estimate
 #   share/batrig/web/            the page, with uPlot vendored under vendor/uplot/ (not node_modules)
 #   share/batrig/openapi.json
-#   share/doc/batrig/            README, docs/, examples/ (bench, simulator, sweep and scenario files)
+#   share/batrig/examples/       bench, simulator, sweep, scenario and surface files (the simulated
+#                                rig runs from here; not under doc/, which systems may omit)
+#   share/doc/batrig/            README, docs/
 # rigd finds share/batrig relative to its own executable (rigd --data-dir overrides).
 include(GNUInstallDirs)
 
@@ -21,10 +23,10 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ ${PROJECT_SOURCE_DIR}/protocols/do
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs)
 install(FILES ${PROJECT_SOURCE_DIR}/fixtures/bench-example.json ${PROJECT_SOURCE_DIR}/fixtures/bench-sim.json
               ${PROJECT_SOURCE_DIR}/fixtures/sim.json
-        DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+        DESTINATION ${RIG_DATA}/examples)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/fixtures/sweeps ${PROJECT_SOURCE_DIR}/fixtures/scenarios
                   ${PROJECT_SOURCE_DIR}/fixtures/surfaces
-        DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+        DESTINATION ${RIG_DATA}/examples)
 
 # The .deb: runtime libraries from Debian 12's packages; a batrig system user in dialout, and
 # /etc/batrig and /var/lib/batrig, made by postinst.

@@ -21,14 +21,14 @@ dpkg-deb -e "$deb" "$tmp/control"
 dpkg-deb -x "$deb" "$tmp/root"
 usr=$tmp/root/usr
 for f in bin/rigd bin/rigctl bin/rig-sim share/batrig/openapi.json share/batrig/web/index.html \
-         share/batrig/web/vendor/uplot/uPlot.iife.min.js share/doc/batrig/examples/bench-sim.json; do
+         share/batrig/web/vendor/uplot/uPlot.iife.min.js share/batrig/examples/bench-sim.json; do
   [ -e "$usr/$f" ] || fail "missing $f"
 done
 if find "$tmp/root" -path '*node_modules*' | grep -q .; then fail "node_modules in the package"; fi
 marker="installed-page-$$"
 echo "<!-- $marker -->" >>"$usr/share/batrig/web/index.html"
 
-ex=$usr/share/doc/batrig/examples
+ex=$usr/share/batrig/examples
 "$usr/bin/rigd" --bench "$ex/bench-sim.json" --run "$ex/sweeps/demo.json" --db "$tmp/demo.sqlite" \
   --http 127.0.0.1:0 >"$tmp/rigd.log" 2>&1 &
 pid=$!

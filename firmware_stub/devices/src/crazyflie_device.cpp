@@ -379,7 +379,7 @@ void Crazyflie::sensor_step(double now, double dt) {
   // VL53L1 ToF: a new range every 25 ms (zranger2.c: vTaskDelayUntil(M2T(25))).
   if (now >= next_zrange_ - 1e-9) {
     zrange_mm_ = std::clamp(std::round(h * 1000 + 1.5 * rng_.normal()), 0.0, 65535.0);
-    next_zrange_ = now + kZRangePeriodS;
+    next_zrange_ = std::max(next_zrange_ + kZRangePeriodS, now - kZRangePeriodS);  // its own 25 ms grid
   }
   // Stand-in for the EKF: integrate the accelerometer, pull toward flow with a quality gain.
   const double v_flow = (flow_delta_[0] / (kCountsPerPx * dt * px_per_rad) + b.pitch_rate) * zrange_mm_ / 1000;

@@ -28,11 +28,14 @@ void Daemon::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(Resul
   runner_.submit(std::move(sw), std::move(opt), std::move(done));
 }
 
-// Motion stops first; the listeners (SSE streams, the console) hear of it after.
+// The runner learns it is stopping before motion stops: stopping the stand fails its pending
+// move, and the point waiting on it resumes right there, inside stop_motion(), so it must already
+// see the abort (else a Cancelled move would end the run as "finished", exit 0). Nothing runs in
+// between: motion stops in the same call. The listeners (SSE streams, the console) hear of it after.
 void Daemon::stop_now(const char* why) {
-  devices_.stop_motion();
   runner_.stop();
   manual_.stop();
+  devices_.stop_motion();
   bus_.emit("state", {{"event", "stopping"}, {"why", why}}, "rigd", false);
 }
 

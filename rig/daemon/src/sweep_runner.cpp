@@ -253,8 +253,9 @@ asio::awaitable<Status> SweepRunner::commit(Run& r, const sweep::PointSpec& p, c
 
 // A failed point is committed with its reason; returns true when the sweep stops here.
 asio::awaitable<bool> SweepRunner::point_failed(Run& r, const sweep::PointSpec& p, const Status& s) {
-  if (s.error().code == Errc::kCancelled) {
+  if (s.error().code == Errc::kCancelled) {  // stopped (abort, e-stop, shutdown): the run ends aborted
     store_.abort_point();
+    abort_ = true;
     co_return true;
   }
   const std::string reason = s.error().what();  // named: GCC 12 and temporaries in co_await

@@ -288,11 +288,11 @@ void CrtpDrone::setpoint_tick() {
   link_->send(
       pk(port::kSupervisor, crtp::supervisor::kCommandChannel, bytes(crtp::supervisor::kEmergencyStopWatchdog)));
   if (stops_left_ > 0) {
+    // Each tick a stop then the hand-over: any one pair that arrives leaves the drone stopped
+    // and released (UDP has no resend).
     link_->send(pk(port::kGenericSetpoint, crtp::generic::kSetpointChannel, crtp::encode_stop_setpoint()));
-    if (--stops_left_ == 0) {
-      link_->send(pk(port::kGenericSetpoint, crtp::generic::kMetaChannel, crtp::encode_notify_setpoint_stop()));
-      commander_released_ = true;
-    }
+    link_->send(pk(port::kGenericSetpoint, crtp::generic::kMetaChannel, crtp::encode_notify_setpoint_stop()));
+    if (--stops_left_ == 0) commander_released_ = true;
   } else if (!commander_released_) {
     std::string sp(crtp::commander::kRpytSize - 2, '\0');  // roll, pitch, yaw 0: level
     // Motor ratio = thrust / 65535 for a level setpoint; the firmware clamps thrust and needs one

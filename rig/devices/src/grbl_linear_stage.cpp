@@ -40,6 +40,7 @@ void GrblLinearStage::fault(std::string reason) {
 
 void GrblLinearStage::connect(Done done) {
   synced_ = false;
+  settings_fault_.clear();
   settling_ = false;
   settle_timer_.cancel();  // until Grbl's banner, the stream may start in the middle of a line
   if (auto s = link_->open(cfg_.path, cfg_.baud); !s) {
@@ -58,7 +59,7 @@ void GrblLinearStage::connect(Done done) {
   // Synchronise on the banner that answers our own soft reset.
   soft_reset(
       [this, done = std::move(done)](Status s) {
-        if (!s && settings_fault_.empty()) return done(s);
+        if (!s && (settings_fault_.empty() || !link_->is_open())) return done(s);
         lifecycle_ = Lifecycle::kInactive;  // connected; with wrong settings it refuses to move
         if (s) health_ = {};
         poll();
@@ -68,10 +69,20 @@ void GrblLinearStage::connect(Done done) {
 }
 
 void GrblLinearStage::soft_reset(Done on_ready, std::string timeout_reason) {
-  // After the banner, `$$` goes out first; `on_ready` hears the settings check's verdict.
-  on_banner_ = [this, on_ready = std::move(on_ready)](Status s) mutable {
-    if (!s) return on_ready(std::move(s));
-    read_settings(std::move(on_ready), cfg_.write_settings);
+  if (on_banner_) {  // a reset is already on its way: this one completes with it
+    joined_.push_back(std::move(on_ready));
+    return;
+  }
+  // After the banner, `$$` goes out first; `on_ready` (and any reset that joined) hears the
+  // settings check's verdict.
+  auto all = [this, on_ready = std::move(on_ready)](Status s) mutable {
+    auto joined = std::exchange(joined_, {});
+    on_ready(s);
+    for (auto& j : joined) j(s);
+  };
+  on_banner_ = [this, all = std::move(all)](Status s) mutable {
+    if (!s) return all(std::move(s));
+    read_settings(std::move(all), cfg_.write_settings);
   };
   requests_.hold();  // nothing goes out until the banner
   if (!critical_) return send_reset(std::move(timeout_reason));
@@ -164,9 +175,10 @@ void GrblLinearStage::on_line(std::string_view line) {
     synced_ = true;
     critical_ = false;
     if (on_banner_) {
-      // Whatever was sent before the reset failed when it went out; what was asked for since
-      // waited (held) and goes out after the settings check.
+      // Grbl dropped whatever it had; a line still awaiting its reply never gets one. What was
+      // asked for since waited (held) and goes out after the settings check.
       sync_timer_.cancel();
+      if (requests_.in_flight()) requests_.complete(Error{Errc::kCancelled, "stand: soft reset"});
       return banner_done(ok_status());
     }
     // Nobody asked for a reset: the controller rebooted (power, USB re-enumeration, watchdog).
@@ -280,6 +292,7 @@ void GrblLinearStage::move_to(double x, std::optional<double> z, double feed, Do
 
 void GrblLinearStage::reset(Done done) {
   if (!link_->is_open()) return done(Error{Errc::kDisconnected, "stand: not connected"});
+  requests_.hold();  // before the failures: a caller that retries from its callback must wait
   requests_.fail_all(Error{Errc::kCancelled, "stand: soft reset"});
   settling_ = false;  // this reset settles it
   settle_timer_.cancel();

@@ -107,12 +107,16 @@ double GrblLinearStage::motion_timeout_s(double x, std::optional<double> z, doub
 
 void GrblLinearStage::feed_hold() {
   link_->write(std::string(1, static_cast<char>(g::rt::kFeedHold)));
+  const bool settle_now = !settling_ && !on_banner_ && link_->is_open();  // else a reset is on its way
+  if (settle_now) {
+    // Held before the failures below: a caller that asks again from its callback waits.
+    settling_ = true;
+    reports_before_hold_ = reports_seen_ + (polls_sent_ > reports_seen_ ? 1 : 0);
+    health_ = {HealthLevel::kDegraded, "stand: settling after a feed hold (queued lines are dropped by a soft reset)"};
+    requests_.hold();
+  }
   requests_.fail_all(Error{Errc::kCancelled, "stand: feed hold"});
-  if (settling_ || on_banner_ || !link_->is_open()) return;  // a reset is on its way anyway
-  settling_ = true;
-  reports_before_hold_ = polls_sent_;  // reports to polls sent before the hold show the old state
-  health_ = {HealthLevel::kDegraded, "stand: settling after a feed hold (queued lines are dropped by a soft reset)"};
-  requests_.hold();
+  if (!settle_now) return;
   // Hold:0 comes once the carriage has decelerated at $120 from its current rate.
   const auto a = settings_.find(g::setting::kAccel);
   const double decel_s = a != settings_.end() && a->second > 0 ? state_.feed_mm_min / 60.0 / a->second : 2.0;
@@ -130,9 +134,11 @@ void GrblLinearStage::on_status_for_settle(const g::Status& s) {
 
 void GrblLinearStage::settle() {
   settling_ = false;
+  settle_resetting_ = true;  // until the verdict: still no resync needed from outside
   settle_timer_.cancel();
   soft_reset(
       [this](Status s) {
+        settle_resetting_ = false;
         // A reset from Hold:0 keeps the machine position and raises no alarm, and the banner and
         // `$$` resynchronised the line: the stand is fine. ALARM:3 (still moving) left it
         // Inactive and faulted: home again.

@@ -59,8 +59,8 @@ class CrtpDrone {
   /// Spin the motors at `thrust` (0..1) with RPYT setpoints and the e-stop watchdog armed.
   void spin(double thrust);
   /// Motors off the way Bitcraze's own scripts end (MotionCommander.land): a stop setpoint on
-  /// the generic port (sent on kStopSetpoints ticks, as UDP has no resend), then
-  /// notify-setpoint-stop, which hands the commander back to the high-level commander's null
+  /// the generic port, then notify-setpoint-stop (the pair on kStopSetpoints ticks, as UDP has
+  /// no resend), which hands the commander back to the high-level commander's null
   /// setpoints, so the supervisor's setpoint watchdog never locks a drone that was only stopped.
   /// The e-stop watchdog ticks go on. No effect before the first spin().
   void stop_motors();

@@ -112,7 +112,7 @@ class GrblLinearStage {
   /// A command timed out, an alarm or a reset happened: replies may be lost or misread, so
   /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
   /// Not while settling after a feed hold: that is a resynchronisation already.
-  bool needs_resync() const { return health_.level != HealthLevel::kOk && !settling_; }
+  bool needs_resync() const { return health_.level != HealthLevel::kOk && !settling_ && !settle_resetting_; }
   /// The settings of the last `$$` (empty before the first).
   const protocols::grbl::Settings& settings() const { return settings_; }
   const StageLimits& limits() const { return cfg_.limits; }
@@ -153,9 +153,11 @@ class GrblLinearStage {
   uint64_t garbled_ = 0;
   protocols::grbl::Settings settings_, reading_;  ///< the last `$$`; one being read
   bool reading_settings_ = false;
-  std::string settings_fault_;  ///< the settings differ: motion refused, this is why
-  bool eeprom_lost_ = false;    ///< error:7 outside any request: the controller restored its defaults
-  bool settling_ = false;       ///< after a feed hold: waiting for Hold:0, then a reset
+  std::string settings_fault_;     ///< the settings differ: motion refused, this is why
+  bool eeprom_lost_ = false;       ///< error:7 outside any request: the controller restored its defaults
+  bool settling_ = false;          ///< after a feed hold: waiting for Hold:0, then a reset
+  bool settle_resetting_ = false;  ///< the settle's reset and `$$` are under way
+  std::vector<Done> joined_;       ///< resets asked for while one was under way
   uint64_t polls_sent_ = 0, reports_seen_ = 0, reports_before_hold_ = 0;
   boost::asio::steady_timer settle_timer_;
   bool synced_ = false;         ///< a banner was seen since the port was opened
