@@ -442,8 +442,7 @@ TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging
   CHECK_THAT(unknown_out, Catch::Contains("unknown option '--frobnicate'"));
   CHECK(sh(bin + " --url http://127.0.0.1:1 status").first == 3);  // unreachable
 
-  const std::string tool_db = temp_db();
-  Rigd d({"--serve", "--db", tool_db});
+  Rigd d({"--serve", "--db", temp_db()});
   json sw;
   std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
   sw["name"] = "tool";
@@ -478,9 +477,6 @@ TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging
   CHECK(d.api("POST", "/api/v1/sweep/abort", json::object()).status == 200);
   watcher.join();
   INFO(aborted.second);
-  const std::string event_log =
-      sh("sqlite3 " + tool_db + " 'select id, run_id, kind, who, substr(detail_json, 1, 160) from events'").second;
-  INFO(event_log);
   CHECK(aborted.first == 5);
   // Paging: one run a page, newest first, through all three.
   std::vector<int64_t> ids;
