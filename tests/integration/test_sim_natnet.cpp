@@ -19,6 +19,7 @@
 #include <optional>
 #include <set>
 
+#include "le_bytes.hpp"
 #include "sim_process.hpp"
 
 namespace {
@@ -99,13 +100,7 @@ class Udp {
   sockaddr_in to_{};
 };
 
-template <class T>
-T at(const std::string& d, std::size_t off) {
-  T v{};
-  REQUIRE(off + sizeof(T) <= d.size());
-  std::memcpy(&v, d.data() + off, sizeof(T));
-  return v;
-}
+using rig::test::le_at;
 std::string cstr(const std::string& d, std::size_t& o) {
   const auto e = d.find('\0', o);
   REQUIRE(e != std::string::npos);
@@ -114,7 +109,7 @@ std::string cstr(const std::string& d, std::size_t& o) {
   return s;
 }
 std::array<float, 3> xyz(const std::string& d, std::size_t o) {
-  return {at<float>(d, o), at<float>(d, o + 4), at<float>(d, o + 8)};
+  return {le_at<float>(d, o), le_at<float>(d, o + 4), le_at<float>(d, o + 8)};
 }
 
 // Independent 4.1 frame decoder for what the sim streams: marker sets, no other markers, one
@@ -138,23 +133,23 @@ struct Decoded {
 };
 Decoded decode(const std::string& d) {
   REQUIRE(d.size() >= 4);
-  REQUIRE(at<uint16_t>(d, 0) == 7);
-  REQUIRE(at<uint16_t>(d, 2) == d.size() - 4);  // exact payload size
+  REQUIRE(le_at<uint16_t>(d, 0) == 7);
+  REQUIRE(le_at<uint16_t>(d, 2) == d.size() - 4);  // exact payload size
   std::size_t o = 4;
   Decoded r{};
-  r.frame = at<int32_t>(d, o);
+  r.frame = le_at<int32_t>(d, o);
   o += 4;
   std::size_t end = 0;
   auto section = [&](int32_t& count) {
-    count = at<int32_t>(d, o);
-    end = o + 8 + static_cast<std::size_t>(at<int32_t>(d, o + 4));
+    count = le_at<int32_t>(d, o);
+    end = o + 8 + static_cast<std::size_t>(le_at<int32_t>(d, o + 4));
     o += 8;
   };
   int32_t n = 0;
   section(n);  // marker sets
   for (int32_t i = 0; i < n; ++i) {
     std::string name = cstr(d, o);
-    const int32_t k = at<int32_t>(d, o);
+    const int32_t k = le_at<int32_t>(d, o);
     o += 4;
     std::vector<std::array<float, 3>> ms;
     for (int32_t j = 0; j < k; ++j, o += 12) ms.push_back(xyz(d, o));
@@ -166,11 +161,11 @@ Decoded decode(const std::string& d) {
   REQUIRE(o == end);
   section(n);  // rigid bodies
   REQUIRE(n == 1);
-  r.id = at<int32_t>(d, o);
-  r.x = at<float>(d, o + 4);
-  r.y = at<float>(d, o + 8);
-  r.z = at<float>(d, o + 12);
-  r.tracked = (at<int16_t>(d, o + 36) & 1) != 0;
+  r.id = le_at<int32_t>(d, o);
+  r.x = le_at<float>(d, o + 4);
+  r.y = le_at<float>(d, o + 8);
+  r.z = le_at<float>(d, o + 12);
+  r.tracked = (le_at<int16_t>(d, o + 36) & 1) != 0;
   o += 38;
   REQUIRE(o == end);
   for (const char* empty : {"skeletons", "assets"}) {
@@ -181,8 +176,8 @@ Decoded decode(const std::string& d) {
   }
   section(n);  // labelled markers, 26 bytes each
   for (int32_t i = 0; i < n; ++i, o += 26)
-    r.labelled.push_back(
-        {at<int32_t>(d, o), xyz(d, o + 4), at<float>(d, o + 16), at<int16_t>(d, o + 20), at<float>(d, o + 22)});
+    r.labelled.push_back({le_at<int32_t>(d, o), xyz(d, o + 4), le_at<float>(d, o + 16), le_at<int16_t>(d, o + 20),
+                          le_at<float>(d, o + 22)});
   REQUIRE(o == end);
   for (const char* empty : {"force plates", "devices"}) {
     INFO(empty);
@@ -191,10 +186,10 @@ Decoded decode(const std::string& d) {
     REQUIRE(o == end);
   }
   o += 8;  // timecode, timecode sub
-  r.timestamp = at<double>(d, o);
-  r.mid_exposure = at<uint64_t>(d, o + 8);
-  o += 8 + 24 + 8 + 2;              // timestamp, three tick stamps, precision timestamp, params
-  REQUIRE(at<int32_t>(d, o) == 0);  // end-of-data tag
+  r.timestamp = le_at<double>(d, o);
+  r.mid_exposure = le_at<uint64_t>(d, o + 8);
+  o += 8 + 24 + 8 + 2;                 // timestamp, three tick stamps, precision timestamp, params
+  REQUIRE(le_at<int32_t>(d, o) == 0);  // end-of-data tag
   REQUIRE(o + 4 == d.size());
   return r;
 }
@@ -239,41 +234,41 @@ TEST_CASE("Motive simulator answers connect with a Motive 3.1 / NatNet 4.1 serve
   const std::string& s = si->bytes;
   CHECK(std::string(s.data() + 4) == "Motive");
   CHECK(std::vector<int>(s.begin() + 4 + 256, s.begin() + 4 + 264) == std::vector<int>{3, 1, 0, 0, 4, 1, 0, 0});
-  CHECK(at<uint64_t>(s, 4 + 264) == 1000000000u);
-  CHECK(at<uint16_t>(s, 4 + 272) == sim.ready()["natnet_data_port"].get<uint16_t>());
+  CHECK(le_at<uint64_t>(s, 4 + 264) == 1000000000u);
+  CHECK(le_at<uint16_t>(s, 4 + 272) == sim.ready()["natnet_data_port"].get<uint16_t>());
   CHECK(s[4 + 274] == 0);  // unicast
 
   c.send(4, std::string(1, '\0'));
   const std::string md = c.recv(5);
   REQUIRE(md.size() > 12);
-  REQUIRE(at<uint16_t>(md, 2) == md.size() - 4);
+  REQUIRE(le_at<uint16_t>(md, 2) == md.size() - 4);
   std::size_t o = 4;
-  CHECK(at<int32_t>(md, o) == 3);  // the rigid body, its marker set, "all"
+  CHECK(le_at<int32_t>(md, o) == 3);  // the rigid body, its marker set, "all"
   o += 4;
   // Rigid body (4.1): type, size, name, id, parent, offset, markers, labels, marker names.
-  CHECK(at<int32_t>(md, o) == 1);
-  std::size_t end = o + 8 + static_cast<std::size_t>(at<int32_t>(md, o + 4));
+  CHECK(le_at<int32_t>(md, o) == 1);
+  std::size_t end = o + 8 + static_cast<std::size_t>(le_at<int32_t>(md, o + 4));
   o += 8;
   CHECK(cstr(md, o) == "batdeck");
-  CHECK(at<int32_t>(md, o) == 1);
-  CHECK(at<int32_t>(md, o + 4) == -1);
+  CHECK(le_at<int32_t>(md, o) == 1);
+  CHECK(le_at<int32_t>(md, o + 4) == -1);
   CHECK(xyz(md, o + 8) == std::array<float, 3>{0, 0, 0});  // libmotioncapture adds it to positions
-  REQUIRE(at<int32_t>(md, o + 20) == 4);
+  REQUIRE(le_at<int32_t>(md, o + 20) == 4);
   o += 24;
   // fixtures/sim.json markers_m, body frame (x fwd, y left, z up) → Motive (X, Y = z, Z = −y).
   CHECK(xyz(md, o) == std::array<float, 3>{0.045f, 0, 0});
   CHECK(xyz(md, o + 12) == std::array<float, 3>{-0.035f, 0, -0.035f});
   CHECK(xyz(md, o + 36) == std::array<float, 3>{0, 0.015f, -0.025f});
   o += 48;
-  for (int i = 0; i < 4; ++i, o += 4) CHECK(at<int32_t>(md, o) == 0);  // passive markers
+  for (int i = 0; i < 4; ++i, o += 4) CHECK(le_at<int32_t>(md, o) == 0);  // passive markers
   for (int i = 1; i <= 4; ++i) CHECK(cstr(md, o) == "Marker" + std::to_string(i));
   CHECK(o == end);
   for (const std::string set : {"batdeck", "all"}) {
-    CHECK(at<int32_t>(md, o) == 0);  // marker set
-    end = o + 8 + static_cast<std::size_t>(at<int32_t>(md, o + 4));
+    CHECK(le_at<int32_t>(md, o) == 0);  // marker set
+    end = o + 8 + static_cast<std::size_t>(le_at<int32_t>(md, o + 4));
     o += 8;
     CHECK(cstr(md, o) == set);
-    REQUIRE(at<int32_t>(md, o) == 4);
+    REQUIRE(le_at<int32_t>(md, o) == 4);
     o += 4;
     for (int i = 1; i <= 4; ++i) CHECK(cstr(md, o) == (set == "all" ? "batdeck_" : "Marker") + std::to_string(i));
     CHECK(o == end);
@@ -283,7 +278,7 @@ TEST_CASE("Motive simulator answers connect with a Motive 3.1 / NatNet 4.1 serve
   c.send(2, std::string("FrameRate\0", 10));
   const std::string fr = c.recv(3);
   REQUIRE(fr.size() == 8);
-  CHECK(at<float>(fr, 4) == 120.0f);
+  CHECK(le_at<float>(fr, 4) == 120.0f);
   c.send(2, std::string("Bogus\0", 6));
   CHECK_FALSE(c.recv(100).empty());  // NAT_UNRECOGNIZED_REQUEST
 
@@ -410,7 +405,7 @@ TEST_CASE(
     const auto si = cmd.next();
     REQUIRE(si);
     REQUIRE(si->id() == 1);
-    data_port = at<uint16_t>(si->bytes, 4 + 272);
+    data_port = le_at<uint16_t>(si->bytes, 4 + 272);
     CHECK(data_port == sim.ready()["natnet_data_port"].get<uint16_t>());
     cmd.send(4);
     const auto md = cmd.next();

@@ -6,6 +6,7 @@
 
 #include <cstring>
 
+#include "le_bytes.hpp"
 #include "protocols/natnet.hpp"
 
 namespace nn = rig::protocols::natnet;
@@ -18,13 +19,7 @@ std::string unhex(std::string_view h) {
     o += static_cast<char>(std::stoi(std::string(h.substr(i, 2)), nullptr, 16));
   return o;
 }
-template <class T>
-T at(const std::string& d, std::size_t off) {
-  T v{};
-  REQUIRE(off + sizeof(T) <= d.size());
-  std::memcpy(&v, d.data() + off, sizeof(T));
-  return v;
-}
+using rig::test::le_at;
 std::string_view payload(const std::string& d) {
   return std::string_view(d).substr(4);
 }
@@ -156,12 +151,12 @@ TEST_CASE("natnet: the 4.1 frame carries a byte count per section and an asset s
   // 3.0's 332 bytes + a marker set ("RaceQuad\0" + count + 5 × 12) + 7 section byte counts + the
   // asset section (count, byte count) + the precision timestamp (2 × u32).
   const std::size_t set = 9 + 4 + 60;
-  REQUIRE(at<uint16_t>(d, 2) == 332 + set + 7 * 4 + 8 + 8);
-  REQUIRE(d.size() == 4u + at<uint16_t>(d, 2));
+  REQUIRE(le_at<uint16_t>(d, 2) == 332 + set + 7 * 4 + 8 + 8);
+  REQUIRE(d.size() == 4u + le_at<uint16_t>(d, 2));
   std::size_t o = 4 + 4;  // header, frame number
   auto section = [&](int32_t count, int32_t bytes) {
-    CHECK(at<int32_t>(d, o) == count);
-    CHECK(at<int32_t>(d, o + 4) == bytes);
+    CHECK(le_at<int32_t>(d, o) == count);
+    CHECK(le_at<int32_t>(d, o + 4) == bytes);
     o += 8 + static_cast<std::size_t>(bytes);
   };
   section(1, static_cast<int32_t>(set));  // marker sets
@@ -173,10 +168,10 @@ TEST_CASE("natnet: the 4.1 frame carries a byte count per section and an asset s
   section(0, 0);                          // force plates
   section(0, 0);                          // devices
   o += 8 + 8 + 24;                        // timecode, sub, timestamp, three tick stamps
-  CHECK(at<uint32_t>(d, o) == 7);
-  CHECK(at<uint32_t>(d, o + 4) == 9);
-  CHECK(at<int16_t>(d, o + 8) == 0);
-  CHECK(at<int32_t>(d, o + 10) == 0);  // end of data
+  CHECK(le_at<uint32_t>(d, o) == 7);
+  CHECK(le_at<uint32_t>(d, o + 4) == 9);
+  CHECK(le_at<int16_t>(d, o + 8) == 0);
+  CHECK(le_at<int32_t>(d, o + 10) == 0);  // end of data
   CHECK(o + 14 == d.size());
 
   const auto back = nn::decode_frame(payload(d), k41);
@@ -198,17 +193,17 @@ TEST_CASE("natnet: 4.1 model definitions carry a size per dataset and the rigid 
   rb1.name = "rb1";
   const std::string small = nn::encode_model_def({{rb1}, {}}, k41);
   CHECK(small.size() == 4 + 40);  // natnet-notes.md §3
-  CHECK(at<int32_t>(small, 4 + 8) == 28);
+  CHECK(le_at<int32_t>(small, 4 + 8) == 28);
 
   auto md = *nn::decode_model_def(payload(kModelDef), k30);
   md.rigid_bodies[0].marker_names = {"Marker1", "Marker2", "Marker3", "Marker4", "Marker5"};
   const std::string d = nn::encode_model_def(md, k41);
   std::size_t o = 4;
-  CHECK(at<int32_t>(d, o) == 3);
+  CHECK(le_at<int32_t>(d, o) == 3);
   o += 4;
   for (const auto& [type, bytes] : {std::pair{1, 9 + 24 + 16 * 5 + 8 * 5}, {0, 9 + 4 + 8 * 5}, {0, 4 + 4 + 11 * 5}}) {
-    CHECK(at<int32_t>(d, o) == type);
-    CHECK(at<int32_t>(d, o + 4) == bytes);
+    CHECK(le_at<int32_t>(d, o) == type);
+    CHECK(le_at<int32_t>(d, o + 4) == bytes);
     o += 8 + static_cast<std::size_t>(bytes);
   }
   CHECK(o == d.size());
@@ -248,7 +243,7 @@ TEST_CASE("natnet: decoders reject every truncation and a section longer than it
   std::string p(payload(f41));
   const int32_t short_count = 37;  // the rigid-body section says 37 bytes, its body needs 38
   const std::size_t rb_size = 4 + 8 + 8 + 60 + 4;
-  REQUIRE(at<int32_t>(p, rb_size) == 38);
+  REQUIRE(le_at<int32_t>(p, rb_size) == 38);
   std::memcpy(p.data() + rb_size, &short_count, 4);
   CHECK_FALSE(nn::decode_frame(p, k41));
 }
