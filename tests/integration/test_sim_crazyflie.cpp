@@ -217,12 +217,22 @@ uint16_t supervisor(Link& l) {
 std::string setpoint(const std::string& payload) {
   return std::string(1, '\x7C') + payload;
 }
-/// Polls the supervisor every 50 ms until `done(bits)`; the bits then (0 after `max_polls`).
-uint16_t poll_supervisor(Link& l, const std::function<bool(uint16_t)>& done, int max_polls = 200) {
-  for (int i = 0; i < max_polls; ++i) {
-    const uint16_t b = supervisor(l);
-    if (done(b)) return b;
-    l.recv({0x00}, 50);  // nothing comes on port 0: a 50 ms wait on the socket
+/// Follows supervisor.info in a 100 Hz log block (id 7) until `done(bits)`, for at most
+/// `max_samples` samples (0 then): the drone's own stream is the event. A link echo every 10th
+/// sample keeps the link alive, as cflib's 10 Hz pings do; echoes are not setpoints.
+uint16_t follow_supervisor(Link& l, Toc& log, const std::function<bool(uint16_t)>& done, int max_samples = 1000) {
+  const auto info = log.items["supervisor.info"].id;
+  REQUIRE(hex(l.request(bytes({0x5D, 0x06, 0x07, 0x22, info & 0xff, info >> 8}), 0x51)) == "5d 06 07 00");
+  REQUIRE(hex(l.request(bytes({0x5D, 0x03, 0x07, 1}), 0x51)) == "5d 03 07 00");
+  for (int n = 0; n < max_samples; ++n) {
+    const std::string d = l.recv({0x52});
+    REQUIRE(!d.empty());
+    const auto ld = crtp::decode_log_data(std::string_view(d).substr(1));
+    REQUIRE(ld);
+    if (n % 10 == 0) l.send(bytes({0xF0, 0x01}));
+    if (ld->block != 7) continue;
+    const auto bits = static_cast<uint16_t>(*crtp::unpack_log_value(ld->values, crtp::ltype::kUint16));
+    if (done(bits)) return bits;
   }
   return 0;
 }
@@ -256,14 +266,14 @@ TEST_CASE("notify-setpoint-stop hands back to the high-level commander (no lock)
   const auto run = [](bool notify) {
     rig::test::SimProcess sim(kConfig);
     Link l(sim.path("crtp_udp"));
-    connect(l);
+    auto [log, param] = connect(l);
     l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}));
     l.send(bytes({0x3C, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x30, 0x75}));
     l.send(setpoint(crtp::encode_stop_setpoint()));
     if (notify) l.send(std::string(1, '\x7D') + crtp::encode_notify_setpoint_stop(0));  // 7D 00 00 00 00 00
     // Until the drone has landed (isFlying clears 2 s after the motors) or locked.
-    return poll_supervisor(
-        l, [](uint16_t b) { return !(b & crtp::supervisor::kIsFlying) || (b & crtp::supervisor::kLocked); });
+    return follow_supervisor(
+        l, log, [](uint16_t b) { return !(b & crtp::supervisor::kIsFlying) || (b & crtp::supervisor::kLocked); });
   };
   const uint16_t relaxed = run(true);
   CHECK(relaxed == 0x20E);
@@ -414,7 +424,7 @@ TEST_CASE("link loss deletes log blocks, the e-stop watchdog locks but motorPowe
   l.send(bytes({0x9D, 0x04}));
   // (The high-level commander's null setpoints keep the setpoint watchdog fed: only the e-stop
   // watchdog's 1000 ms can lock it here.)
-  const uint16_t bits = poll_supervisor(l, [](uint16_t b) { return (b & crtp::supervisor::kLocked) != 0; });
+  const uint16_t bits = follow_supervisor(l, log, [](uint16_t b) { return (b & crtp::supervisor::kLocked) != 0; });
   CHECK((bits & 64) != 0);                                               // locked
   CHECK((bits & 8) == 0);                                                // cannot fly
   CHECK(truth(sim, "thrust") == Approx(10000.0 / 65535).epsilon(1e-6));  // motorPowerSet still applies
