@@ -20,6 +20,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rig/core/token_file.hpp"
 #include "rig/http/client.hpp"
 #include "rig/transport/port_discovery.hpp"
 #include "rig/version.hpp"
@@ -248,15 +249,6 @@ json read_sweep_file(const std::string& path) {
   auto j = json::parse(ss.str(), nullptr, false);
   if (j.is_discarded()) throw std::runtime_error(path + " is not valid JSON");
   return j;
-}
-
-// The token's file: its first line, without the line end.
-std::string read_token_file(const std::string& path) {
-  std::ifstream in(path);
-  std::string t;
-  if (!in || !std::getline(in, t)) throw std::runtime_error("cannot read the token file " + path);
-  while (!t.empty() && (t.back() == '\r' || t.back() == ' ')) t.pop_back();
-  return t;
 }
 
 struct Args {
@@ -493,7 +485,11 @@ int main(int argc, char** argv) {
   try {
     std::string token = a.flags.count("--token") ? a.flags.at("--token") : "";
     const std::string token_file = a.flags.count("--token-file") ? a.flags.at("--token-file") : env("RIGD_TOKEN_FILE");
-    if (token.empty() && !token_file.empty()) token = read_token_file(token_file);
+    if (token.empty() && !token_file.empty()) {
+      auto t = rig::read_token_file(token_file);
+      if (!t) return error(t.error().message);
+      token = t.value();
+    }
     if (token.empty()) token = env("RIGD_TOKEN");
     if (!token.empty()) c.auth.push_back("Authorization: Bearer " + token);
     if (const char* user = std::getenv("USER")) c.auth.push_back(std::string("X-Operator: ") + user);

@@ -28,6 +28,7 @@
 #include <boost/asio/signal_set.hpp>
 
 #include "rig/api/api.hpp"
+#include "rig/core/token_file.hpp"
 #include "rig/daemon/console_reporter.hpp"
 #include "rig/daemon/daemon.hpp"
 #include "rig/daemon/sim_launcher.hpp"
@@ -184,9 +185,10 @@ int main(int argc, char** argv) {
                                  : bench.api.token_file.empty() ? ""
                                                                 : (bench_dir / bench.api.token_file).string();
   if (!token_file.empty()) {
-    std::ifstream in(token_file);
-    if (!in || !std::getline(in, token) || token.size() < 16)
+    auto t = read_token_file(token_file);
+    if (!t || t.value().size() < 16)
       return fail("cannot read an API token of at least 16 characters from " + token_file);
+    token = t.value();
   }
 
   const std::string db_path = opt.count("--db") ? opt["--db"] : bench.database;
