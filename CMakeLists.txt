@@ -25,6 +25,10 @@ find_package(Boost 1.81 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SERIALPORT REQUIRED IMPORTED_TARGET libserialport)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)  # sd_notify, the journal sink
+find_package(OpenSSL 3 REQUIRED)                                 # HTTPS in rigd (Beast's ssl_stream)
+find_package(CURL REQUIRED)                                      # rigctl's and the tests' HTTP client
+find_package(CLI11 2.1 REQUIRED)                                 # rigd's and rigctl's options
 
 # Warning set shared by every target.
 add_library(rig_warnings INTERFACE)

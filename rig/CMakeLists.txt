@@ -1,4 +1,5 @@
 add_subdirectory(core)
+add_subdirectory(log)
 add_subdirectory(transport)
 add_subdirectory(devices)
 add_subdirectory(timesync)

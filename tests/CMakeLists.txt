@@ -37,6 +37,7 @@ rig_add_test(test_timesync SOURCES unit/test_timesync.cpp LIBS rig::timesync)
 rig_add_test(test_scheduling SOURCES unit/test_scheduling.cpp LIBS rig::core)
 rig_add_test(test_sweep SOURCES unit/test_sweep.cpp LIBS rig::sweep)
 rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::api)
+rig_add_test(test_log SOURCES unit/test_log.cpp LIBS rig::log)
 # The stand and kit drivers against scripted transcripts: no rig-sim.
 rig_add_test(test_driver_transcripts SOURCES unit/test_driver_transcripts.cpp support/scripted_stream.cpp
              LIBS rig::devices)
@@ -68,6 +69,11 @@ rig_add_integration_test(test_rigd_busy_host SOURCES integration/test_rigd_busy_
 add_dependencies(test_rigd_busy_host rigd rig-sim)
 rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::storage rig::http rig::version)
 add_dependencies(test_api rigd rigctl)
+rig_add_integration_test(test_rigd_service SOURCES integration/test_rigd_service.cpp LIBS rig::http rig::protocols)
+add_dependencies(test_rigd_service rigd rigctl)
+rig_add_integration_test(test_export_stream SOURCES integration/test_export_stream.cpp
+                         LIBS rig::api rig::http rig::storage)
+add_dependencies(test_export_stream rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.
@@ -93,3 +99,8 @@ add_subdirectory(bench)
 # The .deb unpacked into a temporary root runs the demo and serves the page on its own.
 add_test(NAME package.install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/test_install.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(package.install PROPERTIES TIMEOUT 300 LABELS "package")
+# The systemd unit, udev rules, man pages and bash completion, checked in the source tree
+# (systemd-analyze verify, groff, bash); skipped without systemd-analyze.
+add_test(NAME package.service_files COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/test_service_files.sh
+         ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(package.service_files PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60 LABELS "package")

@@ -59,7 +59,9 @@ const std::vector<std::pair<std::string, std::string>> kCommands = {
 
 const char* kOptions =
     "options:\n"
-    "  --url URL         rigd's address (default $RIGD_URL, else http://127.0.0.1:8080)\n"
+    "  --url URL         rigd's address (default $RIGD_URL, else http://127.0.0.1:8080); https://,\n"
+    "                    IPv6 as http://[::1]:8080; proxies from http_proxy/https_proxy/no_proxy\n"
+    "  --cacert FILE     https: the CA certificate(s) to trust (default $RIGD_CACERT, else the system's)\n"
     "  --token-file FILE the API token, first line (default $RIGD_TOKEN_FILE; keeps it out of ps)\n"
     "  --token TOKEN     the API token (default $RIGD_TOKEN)\n"
     "  --json            machine-readable output\n"
@@ -257,9 +259,9 @@ struct Args {
   std::set<std::string> bools;
 };
 
-const std::set<std::string> kValued = {"--url",    "--token", "--token-file", "-o",       "--format",  "--operator",
-                                       "--cursor", "--sweep", "--surface",    "--status", "--outcome", "--bench",
-                                       "--from",   "--to",    "--q",          "--limit",  "--height"};
+const std::set<std::string> kValued = {"--url",      "--token",  "--token-file", "--cacert",  "-o",       "--format",
+                                       "--operator", "--cursor", "--sweep",      "--surface", "--status", "--outcome",
+                                       "--bench",    "--from",   "--to",         "--q",       "--limit",  "--height"};
 const std::set<std::string> kBools = {"--json", "--watch", "--resume", "--all", "--help", "-h", "--version"};
 
 // Every option is known: an unknown one is an error naming it (never silently ignored).
@@ -369,21 +371,41 @@ int show_run(const Ctx& c, const std::string& id) {
   return kOk;
 }
 
+// Streams the export to stdout or to FILE (through FILE.part, renamed once complete, so a file
+// of that name is always a whole export).
 int export_run(const Ctx& c, const Args& a) {
   const std::string fmt = a.flags.count("--format") ? a.flags.at("--format") : "csv";
-  auto r =
-      http::request(c.url, "GET", "/api/v1/runs/" + esc(a.words[1]) + "/export?format=" + esc(fmt), "", c.auth, 300);
-  if (!r) return error(r.error().message, kUnreachable);
-  if (r->status != 200) return error("export: HTTP " + std::to_string(r->status) + ": " + r->body, kRefused);
-  if (!a.flags.count("-o")) {
-    std::cout << r->body;
-    return kOk;
+  const bool to_file = a.flags.count("-o") > 0;
+  const std::string path = to_file ? a.flags.at("-o") : "", part = path + ".part";
+  std::ofstream f;
+  if (to_file) {
+    f.open(part, std::ios::binary | std::ios::trunc);
+    if (!f) return error("cannot write " + part, kUsage);
   }
-  const std::string& path = a.flags.at("-o");
-  std::ofstream f(path, std::ios::binary);
-  f << r->body;
-  if (!f) return error("cannot write " + path, kUsage);
-  std::fprintf(stderr, "wrote %zu bytes to %s\n", r->body.size(), path.c_str());
+  std::ostream& out = to_file ? static_cast<std::ostream&>(f) : std::cout;
+  std::size_t bytes = 0;
+  auto r = http::download(c.url, "/api/v1/runs/" + esc(a.words[1]) + "/export?format=" + esc(fmt), c.auth,
+                          [&](std::string_view b) {
+                            out.write(b.data(), static_cast<std::streamsize>(b.size()));
+                            bytes += b.size();
+                            return static_cast<bool>(out);
+                          });
+  const bool written = static_cast<bool>(out);
+  if (to_file) f.close();
+  auto give_up = [&](const std::string& why, int code) {
+    if (to_file) std::remove(part.c_str());
+    return error(why, code);
+  };
+  if (!r) return give_up(r.error().message + (to_file ? " (no file written)" : ""), kUnreachable);
+  if (r->status != 200) {
+    auto j = json::parse(r->body, nullptr, false);
+    const std::string msg = j.is_object() && j.contains("error") ? j["error"].value("message", r->body) : r->body;
+    return give_up("export: HTTP " + std::to_string(r->status) + ": " + msg, kRefused);
+  }
+  if (!written) return give_up("cannot write " + (to_file ? part : std::string("stdout")), kUsage);
+  if (!to_file) return kOk;
+  if (std::rename(part.c_str(), path.c_str()) != 0) return give_up("cannot rename " + part + " to " + path, kUsage);
+  std::fprintf(stderr, "wrote %zu bytes to %s\n", bytes, path.c_str());
   return kOk;
 }
 
@@ -479,8 +501,9 @@ int main(int argc, char** argv) {
   std::string url = a.flags.count("--url") ? a.flags.at("--url") : env("RIGD_URL");
   if (url.empty()) url = "http://127.0.0.1:8080";
   auto u = http::parse_url(url);
-  if (!u) return error("bad --url '" + url + "' (expected http://host:port)");
+  if (!u) return error("bad --url '" + url + "' (expected http[s]://host:port, IPv6 as http://[::1]:port)");
   c.url = *u;
+  c.url.ca_file = a.flags.count("--cacert") ? a.flags.at("--cacert") : env("RIGD_CACERT");
   c.as_json = a.bools.count("--json") > 0;
   try {
     std::string token = a.flags.count("--token") ? a.flags.at("--token") : "";

@@ -9,8 +9,10 @@
 // One io_context runs every driver, the sweep coroutine and the HTTP server; SQLite is written
 // by the storage writer thread and read by the reader threads. A simulated bench starts rig-sim
 // itself. SIGINT/SIGTERM: feed hold, motors off, kit stopped, the open point rolled back, the run
-// left resumable. Exit status (--run without --serve): 0 all points pass, 1 some point marginal
-// or failed, 2 error or aborted.
+// left resumable. Under systemd (Type=notify) it says READY once the API listens and pings the
+// watchdog from the I/O thread. Exit status: 0 ok (serving: also when stopped by a signal; --run:
+// all points pass), 1 --run: some point marginal or failed, 2 bad usage, an error, or a --run
+// stopped or aborted.
 
 #include <signal.h>
 #include <unistd.h>
@@ -18,12 +20,10 @@
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <map>
 #include <optional>
-#include <set>
 
+#include <CLI/CLI.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/signal_set.hpp>
 
@@ -31,9 +31,13 @@
 #include "rig/core/token_file.hpp"
 #include "rig/daemon/console_reporter.hpp"
 #include "rig/daemon/daemon.hpp"
+#include "rig/daemon/event_log.hpp"
+#include "rig/daemon/service_notify.hpp"
 #include "rig/daemon/sim_launcher.hpp"
 #include "rig/http/server.hpp"
+#include "rig/log/log.hpp"
 #include "rig/storage/reader_pool.hpp"
+#include "rig/version.hpp"
 
 namespace {
 
@@ -54,20 +58,102 @@ std::optional<uint64_t> whole_number(const std::string& s, uint64_t max) {
   return v;
 }
 
+/// "ADDR:PORT" (the port 0..65535; 0 picks a free one; "[::1]:8080" for IPv6), or nullopt.
+std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string& s) {
+  const auto colon = s.rfind(':');
+  if (colon == std::string::npos) return std::nullopt;
+  const auto port = whole_number(s.substr(colon + 1), 65535);
+  if (!port) return std::nullopt;
+  std::string host = s.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  return std::pair{host, static_cast<uint16_t>(*port)};
+}
+
+struct Args {
+  std::string bench, run, resume, dry_run, db, seed, http, web, attach, token_file, op = "sim", sched, data_dir;
+  std::string log_level, log_file;
+  bool serve = false, no_http = false, debug_hooks = false, list_ports = false;
+  int modes() const { return !run.empty() + !resume.empty() + !dry_run.empty(); }
+  const std::string& sweep_file() const { return !run.empty() ? run : !resume.empty() ? resume : dry_run; }
+};
+
+void define_options(CLI::App& app, Args& a) {
+  app.add_option("--bench", a.bench, "the bench file (devices, limits, database, API)")->type_name("FILE");
+  app.add_option("--run", a.run, "run this sweep file, then exit (with --serve: keep serving)")->type_name("SWEEP");
+  app.add_option("--resume", a.resume, "continue the newest unfinished run of this sweep")->type_name("SWEEP");
+  app.add_option("--dry-run", a.dry_run, "print the plan as JSON; nothing moves")->type_name("SWEEP");
+  app.add_flag("--serve", a.serve, "keep serving after --run/--resume ends (the default without them)");
+  app.add_option("--db", a.db, "the SQLite database (default: the bench's database)")->type_name("FILE");
+  app.add_option("--seed", a.seed, "simulated bench: rig-sim's random seed (default 1)")->type_name("N");
+  app.add_option("--http", a.http, "listen address (default: the bench's api.listen); port 0 picks a free one")
+      ->type_name("ADDR:PORT");
+  app.add_flag("--no-http", a.no_http, "no API (with --run only)");
+  app.add_option("--token-file", a.token_file, "the API token's file (default: the bench's api.token_file)")
+      ->type_name("FILE");
+  app.add_option("--operator", a.op, "simulated bench: who does changeovers for --run (sim, or prompt asks)")
+      ->type_name("sim|prompt");
+  app.add_option("--web", a.web, "development: serve the page from this source tree's web/")->type_name("DIR");
+  app.add_option("--data-dir", a.data_dir,
+                 "the page and openapi.json (default: $RIGD_DATA_DIR, else ../share/batrig beside rigd)")
+      ->type_name("DIR");
+  app.add_option("--attach", a.attach, "simulated bench: use a running rig-sim (its READY line's JSON)")
+      ->type_name("READY_JSON");
+  app.add_option("--sched", a.sched,
+                 "I/O thread scheduling fifo|rr|off[:PRIO] (default $RIG_SCHED, else the bench's, else fifo:10; "
+                 "falls back to nice -10)")
+      ->type_name("SPEC");
+  app.add_option("--log-level", a.log_level,
+                 "LEVEL[,LOGGER=LEVEL...] (default $SPDLOG_LEVEL, else info); trace on stand, kit, mocap or "
+                 "crazyflie logs that device's traffic in hex")
+      ->type_name("SPEC");
+  app.add_option("--log-file", a.log_file, "also log to this file (rotated at 10 MiB, 5 kept)")->type_name("FILE");
+  app.add_flag("--list-ports", a.list_ports, "list USB serial ports (VID:PID, serial number) and exit");
+  app.add_flag("--debug-hooks", a.debug_hooks, "tests only: POST /api/v1/debug/stall blocks the I/O thread");
+  app.set_version_flag("--version", std::string("rigd ") + kVersion);
+  for (CLI::Option* o : app.get_options()) o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // later wins
+  app.footer(
+      "Logs go to the journal under systemd, else to stderr. Exit status: 0 ok (serving: also stopped by "
+      "SIGTERM), 1 --run: a point missed its limits, 2 bad usage, an error, or a --run stopped. See rigd(1).");
+}
+
+/// A usage error's text, or empty when the arguments make sense together.
+std::string check_args(const Args& a) {
+  if (a.bench.empty()) return "--bench FILE is required";
+  if (!a.seed.empty() && !whole_number(a.seed, UINT64_MAX))
+    return "--seed must be a whole number >= 0, not '" + a.seed + "'";
+  if (!a.http.empty() && !listen_address(a.http))
+    return "--http must be ADDR:PORT with a port in 0..65535, not '" + a.http + "'";
+  if (a.modes() > 1) return "give at most one of --run, --resume, --dry-run";
+  if ((a.serve || a.modes() == 0) && a.no_http) return "--serve needs the HTTP API (drop --no-http)";
+  if (a.op != "sim" && a.op != "prompt") return "--operator must be sim or prompt";
+  return "";
+}
+
+int list_ports() {
+  for (const auto& p : transport::list_ports()) {
+    std::printf("%-20s %-8s %04x:%04x %-22s %s %s\n", p.path.c_str(), p.transport.c_str(), p.vid < 0 ? 0 : p.vid,
+                p.pid < 0 ? 0 : p.pid, p.serial.c_str(), p.manufacturer.c_str(), p.description.c_str());
+  }
+  return 0;
+}
+
 // Where the page, uPlot and the OpenAPI document are: --data-dir or $RIGD_DATA_DIR (an installed
 // layout), else share/batrig beside this executable's prefix (installed), else the source tree
 // when this is the build tree's rigd. Never the source tree for an installed rigd.
 struct DataPaths {
   fs::path web, uplot, openapi;
 };
-std::optional<DataPaths> data_paths(const std::map<std::string, std::string>& opt) {
-  const fs::path exe_dir = fs::canonical("/proc/self/exe").parent_path();
-  fs::path dir = opt.count("--data-dir")        ? fs::path(opt.at("--data-dir"))
-                 : std::getenv("RIGD_DATA_DIR") ? fs::path(std::getenv("RIGD_DATA_DIR"))
-                                                : exe_dir.parent_path() / "share" / "batrig";
+fs::path exe_dir() {
+  return fs::canonical("/proc/self/exe").parent_path();
+}
+std::optional<DataPaths> data_paths(const Args& a) {
+  const char* env = std::getenv("RIGD_DATA_DIR");
+  const fs::path dir = !a.data_dir.empty() ? fs::path(a.data_dir)
+                       : env               ? fs::path(env)
+                                           : exe_dir().parent_path() / "share" / "batrig";
   if (fs::exists(dir / "openapi.json"))
     return DataPaths{dir / "web", dir / "web" / "vendor" / "uplot", dir / "openapi.json"};
-  if (!opt.count("--data-dir") && !std::getenv("RIGD_DATA_DIR") && exe_dir == fs::path(RIG_BUILD_BIN_DIR)) {
+  if (a.data_dir.empty() && !env && exe_dir() == fs::path(RIG_BUILD_BIN_DIR)) {
     const fs::path src = RIG_SOURCE_DIR;
     return DataPaths{src / "web" / "public", src / "web" / "node_modules" / "uplot" / "dist",
                      src / "protocols" / "openapi.json"};
@@ -75,194 +161,162 @@ std::optional<DataPaths> data_paths(const std::map<std::string, std::string>& op
   return std::nullopt;
 }
 
-/// "ADDR:PORT" (the port 0..65535; 0 picks a free one), or nullopt.
-std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string& s) {
-  const auto colon = s.rfind(':');
-  if (colon == std::string::npos) return std::nullopt;
-  const auto port = whole_number(s.substr(colon + 1), 65535);
-  if (!port) return std::nullopt;
-  return std::pair{s.substr(0, colon), static_cast<uint16_t>(*port)};
-}
-
-const char* kUsage =
-    "usage: rigd --bench FILE [--run SWEEP | --resume SWEEP | --dry-run SWEEP] [--serve]\n"
-    "            [--db FILE] [--seed N] [--http ADDR:PORT | --no-http] [--token-file FILE]\n"
-    "            [--operator sim|prompt] [--web DIR] [--data-dir DIR] [--attach READY_JSON]\n"
-    "       rigd --list-ports          USB serial ports with VID:PID and serial numbers\n"
-    "  --serve      keep serving after --run/--resume ends (the default without them)\n"
-    "  --http       listen address (default: the bench's api.listen); port 0 picks a free one\n"
-    "  --operator   simulated bench: who does changeovers for --run (default sim; prompt asks)\n"
-    "  --attach     simulated bench: use a running rig-sim instead of starting one\n"
-    "  --data-dir   the page and openapi.json (default: $RIGD_DATA_DIR, else ../share/batrig\n"
-    "               beside this executable)\n"
-    "  --debug-hooks  tests only: POST /api/v1/debug/stall blocks the I/O thread\n"
-    "  --sched      elevated scheduling for the I/O thread and a launched rig-sim (default:\n"
-    "               $RIG_SCHED, else the bench's scheduling, else fifo:10; falls back to nice -10\n"
-    "               where not permitted)\n";
-
-}  // namespace
-
-int main(int argc, char** argv) {
-  // A peer that goes away mid-write (an HTTP client, a serial device) is an error value, never a
-  // signal that kills the daemon with the motors on.
-  ::signal(SIGPIPE, SIG_IGN);
-  std::map<std::string, std::string> opt;
-  const std::set<std::string> valued = {"--bench",    "--run",   "--resume",  "--dry-run", "--db",
-                                        "--seed",     "--http",  "--web",     "--attach",  "--token-file",
-                                        "--operator", "--sched", "--data-dir"};
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "-h" || a == "--help") {
-      std::cout << kUsage;
-      return 0;
-    }
-    if (a == "--list-ports") {
-      for (const auto& p : transport::list_ports()) {
-        std::printf("%-20s %-8s %04x:%04x %-22s %s %s\n", p.path.c_str(), p.transport.c_str(), p.vid < 0 ? 0 : p.vid,
-                    p.pid < 0 ? 0 : p.pid, p.serial.c_str(), p.manufacturer.c_str(), p.description.c_str());
-      }
-      return 0;
-    }
-    if (a == "--serve" || a == "--no-http" || a == "--debug-hooks") {
-      opt[a] = "1";
-      continue;
-    }
-    if (!valued.count(a)) return fail("unknown option '" + a + "' (see rigd --help)");
-    if (i + 1 >= argc) return fail("option " + a + " needs a value");
-    opt[a] = argv[++i];
-  }
-  if (!opt.count("--bench")) return fail("--bench FILE is required");
-  if (opt.count("--seed") && !whole_number(opt["--seed"], UINT64_MAX))
-    return fail("--seed must be a whole number >= 0, not '" + opt["--seed"] + "'");
-  if (opt.count("--http") && !listen_address(opt["--http"]))
-    return fail("--http must be ADDR:PORT with a port in 0..65535, not '" + opt["--http"] + "'");
-  const int modes = static_cast<int>(opt.count("--run") + opt.count("--resume") + opt.count("--dry-run"));
-  if (modes > 1) return fail("give at most one of --run, --resume, --dry-run");
-  const bool serve = opt.count("--serve") || modes == 0;
-  if (serve && opt.count("--no-http")) return fail("--serve needs the HTTP API (drop --no-http)");
-  const std::string op = opt.count("--operator") ? opt["--operator"] : "sim";
-  if (op != "sim" && op != "prompt") return fail("--operator must be sim or prompt");
-
+/// Everything rigd holds for its lifetime, in the order it is made (and destroyed in reverse).
+struct Setup {
+  Args args;
   sweep::Bench bench;
-  std::optional<sweep::Sweep> sw;
+  std::optional<sweep::Sweep> sweep;
+  fs::path bench_dir;
+  std::optional<DataPaths> data;
+  std::string token, db_path;
+  std::unique_ptr<storage::Writer> writer;
+  std::unique_ptr<storage::ReaderPool> readers;
+  daemon::Endpoints ep;
+  std::unique_ptr<daemon::SimLauncher> sim;
+};
+
+/// Bench, sweep and plan (printed for --run/--dry-run). Returns an exit code to stop with, or
+/// nullopt to go on.
+std::optional<int> load_config(Setup& s) {
   try {
-    bench = sweep::load_bench(opt["--bench"]);
-    for (const char* m : {"--run", "--resume", "--dry-run"})
-      if (opt.count(m)) sw = sweep::load_sweep(opt[m]);
+    s.bench = sweep::load_bench(s.args.bench);
+    if (s.args.modes()) s.sweep = sweep::load_sweep(s.args.sweep_file());
   } catch (const std::exception& e) {
     return fail(e.what());
   }
-  if (auto s = resolve_sched(opt.count("--sched") ? &opt["--sched"] : nullptr, bench.scheduling); s) {
-    bench.scheduling = s.value();
-  } else {
-    return fail(s.error().message);
+  auto sched = resolve_sched(s.args.sched.empty() ? nullptr : &s.args.sched, s.bench.scheduling);
+  if (!sched) return fail(sched.error().message);
+  s.bench.scheduling = sched.value();
+  s.bench_dir = fs::path(s.args.bench).parent_path();
+  if (!s.sweep) return std::nullopt;
+  const auto plan = sweep::plan(*s.sweep, s.bench, "table", s.bench.stand.height_at_z_min_m);
+  std::printf("sweep '%s' on bench '%s': %zu points, %zu changeovers, about %.0f s\n", s.sweep->name.c_str(),
+              s.bench.id.c_str(), plan.order.size(), plan.changeovers.size(), plan.duration_s);
+  for (const auto& pr : plan.problems) std::fprintf(stderr, "rigd: %s\n", pr.c_str());
+  if (!plan.ok()) return fail("the sweep cannot run on this bench (see above); nothing moved");
+  if (!s.args.dry_run.empty()) {
+    std::cout << plan.to_json().dump(2) << "\n";
+    return 0;
   }
-  const fs::path bench_dir = fs::path(opt["--bench"]).parent_path();
-  if (sw) {
-    const auto plan = sweep::plan(*sw, bench, "table", bench.stand.height_at_z_min_m);
-    std::printf("sweep '%s' on bench '%s': %zu points, %zu changeovers, about %.0f s\n", sw->name.c_str(),
-                bench.id.c_str(), plan.order.size(), plan.changeovers.size(), plan.duration_s);
-    for (const auto& pr : plan.problems) std::fprintf(stderr, "rigd: %s\n", pr.c_str());
-    if (!plan.ok()) return fail("the sweep cannot run on this bench (see above); nothing moved");
-    if (opt.count("--dry-run")) {
-      std::cout << plan.to_json().dump(2) << "\n";
-      return 0;
-    }
-  }
+  return std::nullopt;
+}
 
-  std::optional<DataPaths> data;
-  if (!opt.count("--no-http")) {
-    data = data_paths(opt);
-    if (!data)
-      return fail("cannot find batrig's data (the web page, openapi.json) in " +
-                  (fs::canonical("/proc/self/exe").parent_path().parent_path() / "share" / "batrig").string() +
-                  ": give --data-dir DIR");
+/// The data dir, the API token, the database: an error's text, or empty.
+std::string open_resources(Setup& s) {
+  if (!s.args.no_http) {
+    s.data = data_paths(s.args);
+    if (!s.data)
+      return "cannot find batrig's data (the web page, openapi.json) in " +
+             (exe_dir().parent_path() / "share" / "batrig").string() + ": give --data-dir DIR";
   }
-
   // API token: --token-file, the bench's token_file (relative to the bench file) or inline token.
-  std::string token = bench.api.token;
-  const std::string token_file = opt.count("--token-file")      ? opt["--token-file"]
-                                 : bench.api.token_file.empty() ? ""
-                                                                : (bench_dir / bench.api.token_file).string();
+  s.token = s.bench.api.token;
+  const std::string token_file = !s.args.token_file.empty()       ? s.args.token_file
+                                 : s.bench.api.token_file.empty() ? ""
+                                                                  : (s.bench_dir / s.bench.api.token_file).string();
   if (!token_file.empty()) {
     auto t = read_token_file(token_file);
-    if (!t || t.value().size() < 16)
-      return fail("cannot read an API token of at least 16 characters from " + token_file);
-    token = t.value();
+    if (!t || t.value().size() < 16) return "cannot read an API token of at least 16 characters from " + token_file;
+    s.token = t.value();
   }
+  s.db_path = !s.args.db.empty() ? s.args.db : s.bench.database;
+  if (auto dir = fs::path(s.db_path).parent_path(); !dir.empty()) fs::create_directories(dir);
+  auto w = storage::Writer::open(s.db_path);
+  if (!w) return w.error().message;
+  s.writer = std::move(w.value());
+  auto rp = storage::ReaderPool::open(s.db_path, 2);
+  if (!rp) return rp.error().message;
+  s.readers = std::move(rp.value());
+  return "";
+}
 
-  const std::string db_path = opt.count("--db") ? opt["--db"] : bench.database;
-  if (auto dir = fs::path(db_path).parent_path(); !dir.empty()) fs::create_directories(dir);
-  auto w = storage::Writer::open(db_path);
-  if (!w) return fail(w.error().message);
-  std::unique_ptr<storage::Writer> writer = std::move(w.value());
-  auto rp = storage::ReaderPool::open(db_path, 2);
-  if (!rp) return fail(rp.error().message);
-  std::unique_ptr<storage::ReaderPool> readers = std::move(rp.value());
-
-  daemon::Endpoints ep{bench.stand.port.path, bench.kit.port.path, bench.mocap.address, bench.drone.link};
-  std::unique_ptr<daemon::SimLauncher> sim;
-  if (bench.simulated) {
-    sim = std::make_unique<daemon::SimLauncher>();
-    char tmpl[] = "/tmp/rigd-sim.XXXXXX";
-    const std::string run_dir = ::mkdtemp(tmpl);
-    const std::string sim_bin = (fs::canonical("/proc/self/exe").parent_path() / "rig-sim").string();
-    const std::string sim_cfg = (bench_dir / bench.sim_config).string();
-    if (opt.count("--attach")) {
-      if (auto s = sim->attach(opt["--attach"]); !s) return fail(s.error().message);
-    } else if (auto s = sim->start(sim_bin, sim_cfg, opt.count("--seed") ? *whole_number(opt["--seed"], UINT64_MAX) : 1,
-                                   run_dir, bench.scheduling);
-               !s) {
-      return fail(s.error().message);
-    }
-    std::printf("simulated rig up (rig-sim pid %d, control %s)\n", sim->pid(),
-                sim->ready().value("control", "").c_str());
-    for (std::string* e : {&ep.stand, &ep.kit, &ep.mocap, &ep.drone}) {
-      if (auto v = sim->resolve(*e)) *e = v.value();
-    }
-  } else {
+/// rig-sim for a simulated bench, else the bench's serial ports found by VID/PID/serial.
+std::string open_devices(Setup& s) {
+  const auto& b = s.bench;
+  s.ep = daemon::Endpoints{b.stand.port.path, b.kit.port.path, b.mocap.address, b.drone.link};
+  if (!b.simulated) {
     const auto ports = transport::list_ports();
-    auto sp = transport::resolve_port(bench.stand.port, ports);
-    auto kp = transport::resolve_port(bench.kit.port, ports);
-    if (!sp) return fail("stand: " + sp.error().message);
-    if (!kp) return fail("evalkit: " + kp.error().message);
-    ep.stand = *sp;
-    ep.kit = *kp;
+    auto sp = transport::resolve_port(b.stand.port, ports);
+    auto kp = transport::resolve_port(b.kit.port, ports);
+    if (!sp) return "stand: " + sp.error().message;
+    if (!kp) return "evalkit: " + kp.error().message;
+    s.ep.stand = *sp;
+    s.ep.kit = *kp;
+    return "";
   }
+  s.sim = std::make_unique<daemon::SimLauncher>();
+  char tmpl[] = "/tmp/rigd-sim.XXXXXX";
+  const std::string run_dir = ::mkdtemp(tmpl);
+  const std::string sim_bin = (exe_dir() / "rig-sim").string();
+  const std::string sim_cfg = (s.bench_dir / b.sim_config).string();
+  const uint64_t seed = s.args.seed.empty() ? 1 : *whole_number(s.args.seed, UINT64_MAX);
+  auto st = !s.args.attach.empty() ? s.sim->attach(s.args.attach)
+                                   : s.sim->start(sim_bin, sim_cfg, seed, run_dir, b.scheduling);
+  if (!st) return st.error().message;
+  log::get("rigd")->info("simulated rig up (rig-sim pid {}, control {})", s.sim->pid(),
+                         s.sim->ready().value("control", ""));
+  for (std::string* e : {&s.ep.stand, &s.ep.kit, &s.ep.mocap, &s.ep.drone}) {
+    if (auto v = s.sim->resolve(*e)) *e = v.value();
+  }
+  return "";
+}
 
+Result<http::ServerConfig> server_config(const Setup& s) {
+  const auto& a = s.bench.api;
+  http::ServerConfig hc;
+  const std::string listen = !s.args.http.empty() ? s.args.http : a.listen;
+  const auto addr = listen_address(listen);
+  if (!addr)
+    return Error{Errc::kInvalidArgument, "api.listen must be ADDR:PORT with a port in 0..65535, not '" + listen + "'"};
+  hc.address = addr->first;
+  hc.port = addr->second;
+  hc.token = s.token;
+  hc.protect_reads = a.protect_reads;
+  hc.protect_monitoring = a.protect_monitoring;
+  hc.cors_origin = a.cors_origin;
+  if (!a.tls_cert.empty()) {
+    hc.tls_cert = s.bench_dir / a.tls_cert;
+    hc.tls_key = s.bench_dir / a.tls_key;
+  }
+  // --web: a source-tree web/ (development of the page).
+  const bool dev = !s.args.web.empty();
+  const fs::path page = dev ? fs::path(s.args.web) / "public" : s.data->web;
+  const fs::path uplot = dev ? fs::path(s.args.web) / "node_modules" / "uplot" / "dist" : s.data->uplot;
+  hc.static_roots = {{"/", page}, {"/vendor/uplot/", uplot}};
+  return hc;
+}
+
+std::string url_of(const http::ServerConfig& hc, uint16_t port) {
+  const bool v6 = hc.address.find(':') != std::string::npos;
+  return std::string(hc.tls_cert.empty() ? "http" : "https") + "://" + (v6 ? "[" + hc.address + "]" : hc.address) +
+         ":" + std::to_string(port) + "/";
+}
+
+/// The daemon's life on the io_context: devices up, the API, a sweep for --run, until a signal
+/// or (without --serve) the sweep's end. Returns the exit status.
+int serve(Setup& s) {
+  const auto logger = log::get("rigd");
+  const bool serving = s.args.serve || s.args.modes() == 0;
   asio::io_context io;
-  daemon::Daemon rigd(io, bench, ep, *writer, sim.get());
+  daemon::ServiceNotifier notify(io);
+  daemon::Daemon rigd(io, s.bench, s.ep, *s.writer, s.sim.get());
 
   http::Router router;
-  api::ApiContext api{io, rigd, *readers};
-  api.sweeps_dir = bench_dir / "sweeps";
-  api.debug_hooks = opt.count("--debug-hooks") > 0;
-  api.openapi = data ? data->openapi : fs::path();
+  api::ApiContext api{io, rigd, *s.readers};
+  api.sweeps_dir = s.bench_dir / "sweeps";
+  api.debug_hooks = s.args.debug_hooks;
+  api.openapi = s.data ? s.data->openapi : fs::path();
   std::unique_ptr<http::Server> server;
-  std::string bound_address;
-  if (!opt.count("--no-http")) {
-    http::ServerConfig hc;
-    const std::string listen = opt.count("--http") ? opt["--http"] : bench.api.listen;
-    const auto addr = listen_address(listen);
-    if (!addr) return fail("api.listen must be ADDR:PORT with a port in 0..65535, not '" + listen + "'");
-    hc.address = addr->first;
-    bound_address = hc.address;
-    hc.port = addr->second;
-    hc.token = token;
-    hc.protect_reads = bench.api.protect_reads;
-    hc.protect_monitoring = bench.api.protect_monitoring;
-    hc.cors_origin = bench.api.cors_origin;
-    // --web: a source-tree web/ (development of the page).
-    const fs::path page = opt.count("--web") ? fs::path(opt["--web"]) / "public" : data->web;
-    const fs::path uplot =
-        opt.count("--web") ? fs::path(opt["--web"]) / "node_modules" / "uplot" / "dist" : data->uplot;
-    hc.static_roots = {{"/", page}, {"/vendor/uplot/", uplot}};
+  std::string url;
+  if (!s.args.no_http) {
+    auto hc = server_config(s);
+    if (!hc) return fail(hc.error().message);
     api::add_api_routes(router, api);
-    server = std::make_unique<http::Server>(io, hc, router);
+    server = std::make_unique<http::Server>(io, hc.value(), router);
     api.server = server.get();
-    if (auto s = server->start(); !s) return fail(s.error().message);
-    std::printf("rigd: listening on http://%s:%u/ (web page and /api/v1)\n", hc.address.c_str(), server->port());
-    std::fflush(stdout);
+    if (auto st = server->start(); !st) return fail(st.error().message);
+    url = url_of(hc.value(), server->port());
+    logger->info("listening on {} (web page and /api/v1)", url);
   }
 
   int exit_code = 0;
@@ -271,56 +325,108 @@ int main(int argc, char** argv) {
   auto stop = [&](const char* why) {
     if (stopping) return;
     stopping = true;
-    if (why) std::fprintf(stderr, "rigd: %s: stopping\n", why);
+    if (why) logger->warn("{}: stopping", why);
+    notify.stopping(why ? why : "the sweep ended");
     rigd.shutdown([&]() {
       if (server) server->stop();
       if (api.heartbeat) api.heartbeat->cancel();
+      notify.stop_watchdog();
       signals.cancel();
       io.stop();
     });
   };
-  signals.async_wait([&](boost::system::error_code ec, int) {
+  // Asked to stop, a serving daemon has done its job (0: systemd's "stopped", not "failed"); a
+  // --run whose sweep the signal cut short exits 2.
+  signals.async_wait([&](boost::system::error_code ec, int sig) {
     if (!ec) {
-      exit_code = 2;
-      stop("signal");
+      exit_code = s.args.modes() ? 2 : 0;
+      stop(sig == SIGTERM ? "SIGTERM" : "SIGINT");
     }
   });
-  daemon::ConsoleReporter console(stdout, stderr, db_path);
+  // The console is for a terminal or a job's captured output; under systemd the log is the record.
+  std::optional<daemon::ConsoleReporter> console;
+  if (!log::stderr_is_journal()) console.emplace(stdout, s.db_path);
   rigd.subscribe([&](const daemon::Event& e) {
-    console.on_event(e);
-    if (e.kind == "state" && (e.data.value("event", "") == "finished" || e.data.value("event", "") == "aborted")) {
-      if (serve && server) {
-        std::printf("still serving http://%s:%u/ : plots of this run, new sweeps from the page (Ctrl-C stops)\n",
-                    bound_address.c_str(), server->port());
+    daemon::log_event(e);
+    if (console) console->on_event(e);
+    const std::string ev = e.kind == "state" ? e.data.value("event", "") : "";
+    if (ev == "started" || ev == "resumed")
+      notify.status("running run " + e.data.value("run", nlohmann::json()).dump());
+    if (ev == "finished" || ev == "aborted") {
+      notify.status("idle: run " + e.data.value("run", nlohmann::json()).dump() + " " + ev);
+      if (serving && server && console) {
+        std::printf("still serving %s : plots of this run, new sweeps from the page (Ctrl-C stops)\n", url.c_str());
+        std::fflush(stdout);
       }
-      std::fflush(stdout);
     }
   });
   rigd.on_run_end = [&](int64_t, int code) {
-    exit_code = code;
-    if (!serve) asio::post(io, [&] { stop(nullptr); });
+    if (s.args.modes()) exit_code = code;  // a sweep submitted over the API is not rigd's outcome
+    if (!serving) asio::post(io, [&] { stop(nullptr); });
   };
   rigd.bring_up();
-  if (sw) {
+  if (s.sweep) {
     daemon::SubmitOptions so;
-    so.resume = opt.count("--resume") > 0;
-    so.sim_operator = op == "sim";
+    so.resume = !s.args.resume.empty();
+    so.sim_operator = s.args.op == "sim";
     so.who = "rigd --run";
     so.controllable = server != nullptr;
-    rigd.submit(*sw, so, [&](Result<nlohmann::json> r) {
+    rigd.submit(*s.sweep, so, [&](Result<nlohmann::json> r) {
       if (r) return;
-      std::fprintf(stderr, "rigd: %s\n", r.error().message.c_str());
+      logger->error("{}", r.error().message);
       exit_code = 2;
-      if (!serve) stop(nullptr);
+      if (!serving) stop(nullptr);
     });
   }
   // Only this thread keeps real time: the writer, readers and workers started above stay at
   // normal priority, and threads started later do not inherit it (SCHED_RESET_ON_FORK).
-  const SchedOutcome sched = elevate_this_thread(bench.scheduling);
+  const SchedOutcome sched = elevate_this_thread(s.bench.scheduling);
   rigd.set_scheduling(sched.summary);
-  std::fprintf(stderr, "rigd: I/O thread scheduling: %s\n", sched.summary.c_str());
+  logger->info("I/O thread scheduling: {}", sched.summary);
+  notify.ready(url.empty() ? "running (no API)" : "idle, serving " + url);
   io.run();
-  readers.reset();  // joins the reader threads (their late replies go to the stopped io_context)
-  writer->flush();
   return exit_code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // A peer that goes away mid-write (an HTTP client, a serial device) is an error value, never a
+  // signal that kills the daemon with the motors on.
+  ::signal(SIGPIPE, SIG_IGN);
+  Setup s;
+  CLI::App app{"rigd: the batrig rig daemon (stand, motors, eval kit, mocap; sweeps; REST API and web page)", "rigd"};
+  define_options(app, s.args);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ExtrasError&) {
+    for (const auto& w : app.remaining())
+      if (w.size() > 1 && w[0] == '-') return fail("unknown option '" + w + "' (see rigd --help)");
+    return fail("unexpected argument '" + app.remaining().front() + "' (see rigd --help)");
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    return fail(std::string(e.what()) + " (see rigd --help)");
+  }
+  if (s.args.list_ports) return list_ports();
+  if (const auto why = check_args(s.args); !why.empty()) return fail(why);
+  const char* env_level = std::getenv("SPDLOG_LEVEL");
+  log::Options lo;
+  lo.levels = !s.args.log_level.empty() ? s.args.log_level : env_level ? env_level : "info";
+  lo.file = s.args.log_file;
+  if (auto st = log::setup(lo); !st) return fail(st.error().message);
+  int code = 0;
+  if (auto done = load_config(s)) {
+    code = *done;
+  } else if (auto why = open_resources(s); !why.empty()) {
+    code = fail(why);
+  } else if (auto dwhy = open_devices(s); !dwhy.empty()) {
+    code = fail(dwhy);
+  } else {
+    code = serve(s);
+    s.readers.reset();  // joins the reader threads (their late replies go to the stopped io_context)
+    s.writer->flush();
+  }
+  s = Setup{};  // devices and storage go before the logging thread
+  log::shutdown();
+  return code;
 }

@@ -141,7 +141,7 @@ int main(int argc, char** argv) {
       static const std::regex overhead(R"(daemon overhead ([0-9.-]+) ms)");
       for (std::sregex_iterator it(out.begin(), out.end(), overhead), end; it != end; ++it)
         f.overhead_ms.push_back(std::stod((*it)[1]));
-      static const std::regex got(R"(rigd: I/O thread scheduling: ([^\n]*))");
+      static const std::regex got(R"(I/O thread scheduling: ([^\n]*))");
       std::smatch m;
       if (std::regex_search(out, m, got))
         std::printf("sched %s, %d loops: rigd's I/O thread got %s\n", sched.c_str(), n, m[1].str().c_str());

@@ -1,7 +1,10 @@
 // Browser test of the web page in headless Chromium (Debian's chromium, driven by playwright-core
 // from web/node_modules): open the dashboard, start the demo sweep with operator prompts, answer
 // every prompt in the dialog, wait for the run to finish, open it and check that the paper's plots
-// rendered with data and the MSE table has numbers. Synchronises on page state, never on sleeps.
+// rendered with data and the MSE table has numbers. The bench protects reads (api.protect_reads),
+// so the page's live events work only through a stream ticket (EventSource cannot send the
+// token); the run's "finished" event reaches the page only that way. Synchronises on page state,
+// never on sleeps.
 //
 //   node tests/browser/test_dashboard.js BIN_DIR SOURCE_DIR
 "use strict";
@@ -22,7 +25,13 @@ function fail(msg) {
 
 function startRigd() {
   const dir = fs.mkdtempSync(path.join(os.tmpdir(), "batrig-browser-"));
-  const p = spawn(path.join(binDir, "rigd"), ["--bench", path.join(srcDir, "fixtures", "bench-sim.json"), "--serve",
+  const bench = JSON.parse(fs.readFileSync(path.join(srcDir, "fixtures", "bench-sim.json"), "utf8"));
+  bench.sim_config = path.join(srcDir, "fixtures", "sim.json");
+  bench.api.protect_reads = true;
+  const benchFile = path.join(dir, "bench.json");
+  fs.writeFileSync(benchFile, JSON.stringify(bench));
+  fs.symlinkSync(path.join(srcDir, "fixtures", "sweeps"), path.join(dir, "sweeps"));
+  const p = spawn(path.join(binDir, "rigd"), ["--bench", benchFile, "--serve",
     "--http", "127.0.0.1:0", "--db", path.join(dir, "b.sqlite")], { stdio: ["ignore", "pipe", "pipe"] });
   let out = "";
   const url = new Promise((resolve, reject) => {
@@ -45,6 +54,11 @@ function startRigd() {
     browser = await chromium.launch({ executablePath: process.env.CHROMIUM || "/usr/bin/chromium", headless: true,
                                       args: ["--no-sandbox", "--disable-gpu"] });
     const url = await rigd.url;
+    // Protected reads: neither the status nor the stream answers without the token or a ticket.
+    for (const route of ["/api/v1/status", "/api/v1/events", "/api/v1/events?ticket=1.forged"]) {
+      const r = await fetch(url + route);
+      if (r.status !== 401) fail(`GET ${route} without a token answered ${r.status}, not 401`);
+    }
     const page = await browser.newPage({ viewport: { width: 1280, height: 1000 } });
     const errors = [];
     page.on("pageerror", (e) => errors.push(e.message));
@@ -82,6 +96,10 @@ function startRigd() {
       }
     }
     if (prompts < 1) fail("no operator prompt was shown");
+    // The events came over a ticketed stream (the access log shows it; the ticket is not logged).
+    if (!/POST \/api\/v1\/events\/ticket \[[^\]]*\] 200/.test(rigd.log())) fail("the page never asked for a stream ticket");
+    if (!/GET \/api\/v1\/events \[stream\] 200/.test(rigd.log())) fail("the page's event stream was not admitted");
+    if (/ticket=/.test(rigd.log())) fail("a ticket appears in rigd's log");
     // Open the run and check the plots.
     const runId = await page.evaluate(() => window.batrig.events.find((x) => x.kind === "state" && x.e.data.event === "finished").e.data.run);
     await page.goto(`${url}/#runs/${runId}`);

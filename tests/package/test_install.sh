@@ -2,7 +2,9 @@
 # The .deb, unpacked into a temporary root (dpkg-deb -x), runs from there on its own: the
 # installed rigd serves the page, uPlot and openapi.json from the installed data dir (never
 # the source tree: a marker written into the installed page comes back) and runs the demo
-# sweep on the simulated bench from the installed examples with the installed rig-sim.
+# sweep on the simulated bench from the installed examples with the installed rig-sim. The
+# service files (unit, udev rules, man pages, completion) must be in it; their contents are
+# checked by test_service_files.sh.
 # Usage: test_install.sh BUILD_DIR
 set -euo pipefail
 build=$1
@@ -15,13 +17,18 @@ fail() { echo "FAIL: $*"; [ -f "$tmp/rigd.log" ] && tail -20 "$tmp/rigd.log"; ex
 (cd "$build" && cpack -G DEB -B "$tmp/pkg" >"$tmp/cpack.log" 2>&1) || { cat "$tmp/cpack.log"; fail "cpack"; }
 deb=$(ls "$tmp"/pkg/batrig_*.deb)
 dpkg-deb -I "$deb" >"$tmp/info"
-grep -q "Depends: .*libserialport0" "$tmp/info" || fail "the package does not declare libserialport0"
+for dep in libserialport0 libsystemd0 libssl3 libcurl4; do
+  grep -q "Depends: .*$dep" "$tmp/info" || fail "the package does not declare $dep"
+done
 dpkg-deb -e "$deb" "$tmp/control"
 [ -x "$tmp/control/postinst" ] || fail "no postinst"
+[ -x "$tmp/control/prerm" ] || fail "no prerm"
 dpkg-deb -x "$deb" "$tmp/root"
 usr=$tmp/root/usr
 for f in bin/rigd bin/rigctl bin/rig-sim share/batrig/openapi.json share/batrig/web/index.html \
-         share/batrig/web/vendor/uplot/uPlot.iife.min.js share/batrig/examples/bench-sim.json; do
+         share/batrig/web/vendor/uplot/uPlot.iife.min.js share/batrig/examples/bench-sim.json \
+         lib/systemd/system/rigd.service lib/udev/rules.d/60-batrig.rules share/man/man1/rigd.1 \
+         share/man/man1/rigctl.1 share/bash-completion/completions/rigctl; do
   [ -e "$usr/$f" ] || fail "missing $f"
 done
 if find "$tmp/root" -path '*node_modules*' | grep -q .; then fail "node_modules in the package"; fi

@@ -101,11 +101,23 @@ function logEvent(kind, e) {
   while ($("events").children.length > 60) $("events").lastChild.remove();
 }
 
-function connectEvents() {
-  const es = new EventSource("/api/v1/events");
+// The live stream. With a token the page first asks for a ticket (EventSource cannot send the
+// Authorization header that protected reads need) and asks again for each reconnect, resuming
+// after the last event it saw.
+let eventSource = null, lastEventId = 0, reconnect = null;
+async function connectEvents() {
+  if (eventSource) eventSource.close();
+  clearTimeout(reconnect);
+  let query = `after=${lastEventId}`;
+  if (token()) {
+    try { query += "&ticket=" + encodeURIComponent((await api("POST", "/api/v1/events/ticket", {})).ticket); }
+    catch (e) { $("rig-state").textContent = "events: " + e.message; reconnect = setTimeout(connectEvents, 5000); return; }
+  }
+  const es = (eventSource = new EventSource("/api/v1/events?" + query));
   es.addEventListener("status", (m) => renderStatus(JSON.parse(m.data)));
   for (const kind of ["state", "progress", "point", "prompt", "operator", "fault", "command"]) {
     es.addEventListener(kind, (m) => {
+      if (m.lastEventId) lastEventId = Number(m.lastEventId);
       const e = JSON.parse(m.data);
       logEvent(kind, e);
       if (kind === "prompt") showPrompt(e.data.actions || []);
@@ -113,7 +125,16 @@ function connectEvents() {
       refreshStatus();
     });
   }
-  es.onerror = () => { $("rig-state").textContent = "reconnecting…"; };
+  batrig.eventsOpen = false;
+  es.onopen = () => { batrig.eventsOpen = true; };
+  // EventSource retries on its own with the same URL, whose ticket expires: reconnect here with a
+  // fresh one instead.
+  es.onerror = () => {
+    batrig.eventsOpen = false;
+    $("rig-state").textContent = "reconnecting…";
+    es.close();
+    reconnect = setTimeout(connectEvents, 2000);
+  };
 }
 
 async function loadSweeps() {
@@ -243,7 +264,13 @@ function route() {
 }
 
 $("token").value = token();
-$("token").addEventListener("change", () => localStorage.setItem("batrig.token", $("token").value.trim()));
+$("token").addEventListener("change", () => {
+  localStorage.setItem("batrig.token", $("token").value.trim());
+  // Protected reads: what failed without the token loads now.
+  loadSweeps().catch(() => {});
+  connectEvents();
+  refreshStatus();
+});
 $("estop").addEventListener("click", () => command("/api/v1/estop", { who: localStorage.getItem("batrig.who") || "web" }));
 $("start").addEventListener("click", async () => {
   $("start-msg").textContent = "";

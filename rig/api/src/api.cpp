@@ -1,8 +1,13 @@
 #include "rig/api/api.hpp"
 
+#include "export_stream.hpp"
 #include "request.hpp"
 
 namespace rig::api {
+
+ApiContext::ApiContext(boost::asio::io_context& i, daemon::Daemon& d, storage::ReaderPool& r)
+    : io(i), daemon(d), readers(r) {}
+ApiContext::~ApiContext() = default;
 
 void add_api_routes(http::Router& router, ApiContext& ctx) {
   add_status_routes(router, ctx);

@@ -13,24 +13,55 @@ namespace rig::api {
 
 namespace {
 
-std::string export_json(storage::Db& db, int64_t run) {
-  auto out = get_run(db, run);
-  for (auto& p : out["points"]) {
-    p["estimates"] =
-        storage::query_rows(db,
-                            "SELECT seq, t, v_truth, v_paper, v_raw, v, coherence, snr_db, height_m, reject, "
-                            "paper_reject, phase_a, phase_b FROM estimates WHERE point_id = ? ORDER BY t",
-                            {p["id"].get<int64_t>()});
-  }
-  return out.dump();
+// The run's JSON with each point's "estimates" streamed in place: every object is dumped with a
+// placeholder where its big array goes, and the array is written between the two halves, so the
+// output is byte for byte what dumping the whole document would give.
+constexpr const char* kHole = "\u0001rigd-export-hole\u0001";
+
+std::pair<std::string, std::string> split_at_hole(const nlohmann::json& j) {
+  const std::string d = j.dump();
+  const std::string hole = nlohmann::json(kHole).dump();
+  const auto at = d.find(hole);
+  return {d.substr(0, at), d.substr(at + hole.size())};
 }
 
-std::string export_csv(storage::Db& db, int64_t run) {
+void export_json(storage::Db& db, int64_t run, ExportSink& out) {
+  auto doc = get_run(db, run);
+  nlohmann::json points = std::move(doc["points"]);
+  doc["points"] = kHole;
+  const auto [head, tail] = split_at_hole(doc);
+  out.write(head);
+  out.write("[");
+  storage::Statement e(db,
+                       "SELECT seq, t, v_truth, v_paper, v_raw, v, coherence, snr_db, height_m, reject, "
+                       "paper_reject, phase_a, phase_b FROM estimates WHERE point_id = ? ORDER BY t");
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    auto& p = points[i];
+    p["estimates"] = kHole;
+    const auto [ph, pt] = split_at_hole(p);
+    out.write(i ? "," : "");
+    out.write(ph);
+    out.write("[");
+    e.reset();
+    e.bind(1, p["id"].get<int64_t>());
+    for (bool first = true; e.step(); first = false) {
+      if (!first) out.write(",");
+      out.write(e.row().dump());
+    }
+    out.write("]");
+    out.write(pt);
+  }
+  out.write("]");
+  out.write(tail);
+}
+
+void export_csv(storage::Db& db, int64_t run, ExportSink& out) {
   run_row(db, run);
   std::string o =
       "run,point,surface,height_m,speed_mps,thrust,repeat,t_host_s,v_truth,v_paper,v_raw,v,coherence,snr_db,"
       "height_est_m,reject,paper_reject,point_status";
   o += kCsvRecordEnd;
+  out.write(o);
   storage::Statement e(
       db,
       "SELECT p.idx, json_extract(p.params_json,'$.surface'), json_extract(p.params_json,'$.height_m'), "
@@ -41,7 +72,7 @@ std::string export_csv(storage::Db& db, int64_t run) {
   e.bind(1, run);
   char b[64];
   while (e.step()) {
-    o += std::to_string(run) + "," + std::to_string(e.integer(0)) + "," + csv_field(e.text(1));
+    o = std::to_string(run) + "," + std::to_string(e.integer(0)) + "," + csv_field(e.text(1));
     for (int i = 2; i <= 13; ++i) {
       const double v = e.num(i);
       if (std::isfinite(v)) {
@@ -54,8 +85,8 @@ std::string export_csv(storage::Db& db, int64_t run) {
     o +=
         "," + csv_field(e.text(14)) + "," + csv_field(e.text(15)) + "," + csv_field(e.text(16));  // invalid: not graded
     o += kCsvRecordEnd;
+    out.write(o);
   }
-  return o;
 }
 
 // The kit's measured operating frequencies of the run, per sensor id.
@@ -67,7 +98,7 @@ std::map<int, uint32_t> run_fop(storage::Db& db, int64_t run) {
   return fop;
 }
 
-std::string export_rslog(storage::Db& db, int64_t run) {
+void export_rslog(storage::Db& db, int64_t run, ExportSink& sink) {
   run_row(db, run);
   std::map<int, uint32_t> fop = run_fop(db, run);
   storage::Statement s(
@@ -80,6 +111,7 @@ std::string export_rslog(storage::Db& db, int64_t run) {
   bool header = false;
   uint32_t log_id = 0;
   while (s.step()) {
+    out.clear();
     protocols::RsRecord r;
     r.log_id = log_id++;
     r.tx_id = static_cast<int>(s.integer(0));
@@ -106,26 +138,25 @@ std::string export_rslog(storage::Db& db, int64_t run) {
       header = true;
     }
     rs_write_record(out, r);
+    sink.write(out);
   }
-  return out;
 }
 
 }  // namespace
 
-std::string export_run(storage::Db& db, int64_t run, const std::string& format, std::string& content_type) {
-  if (format == "json") {
-    content_type = "application/json";
-    return export_json(db, run);
-  }
-  if (format == "csv") {
-    content_type = "text/csv; charset=utf-8";
-    return export_csv(db, run);
-  }
-  if (format == "rslog") {
-    content_type = "text/plain; charset=utf-8";
-    return export_rslog(db, run);
-  }
+std::string export_content_type(const std::string& format) {
+  if (format == "json") return "application/json";
+  if (format == "csv") return "text/csv; charset=utf-8";
+  if (format == "rslog") return "text/plain; charset=utf-8";
   throw ApiError(400, "'format' must be csv, json or rslog", "format");
+}
+
+void export_run(storage::Db& db, int64_t run, const std::string& format, ExportSink& out) {
+  export_content_type(format);  // a bad format is a 400 before anything is read
+  if (format == "json") export_json(db, run, out);
+  if (format == "csv") export_csv(db, run, out);
+  if (format == "rslog") export_rslog(db, run, out);
+  out.finish();
 }
 
 }  // namespace rig::api

@@ -3,9 +3,14 @@
 
 #include <boost/asio/steady_timer.hpp>
 
+#include "rig/http/server.hpp"
+
 namespace rig::api {
 
 namespace {
+
+// Long enough to open the stream after asking; the page asks again for each reconnect.
+constexpr double kTicketTtlS = 60;
 
 std::string sse(const Event& e) {
   return "id: " + std::to_string(e.id) + "\nevent: " + e.kind + "\ndata: " + e.to_json().dump() + "\n\n";
@@ -26,9 +31,14 @@ void add_event_routes(http::Router& r, ApiContext& ctx) {
   Daemon& d = ctx.daemon;
   ctx.heartbeat = std::make_unique<asio::steady_timer>(ctx.io);
   send_heartbeats(ctx);
+  // A ticket for the page's EventSource when reads are protected (it cannot send the token).
+  r.add("POST", "/api/v1/events/ticket", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
+    if (!ctx.server) return ex->reply(Response::error(503, "no HTTP server"));
+    ex->reply(Response::json(200, {{"ticket", ctx.server->mint_ticket(kTicketTtlS)}, {"expires_in_s", kTicketTtlS}}));
+  });
   // Live events. A client that reconnects sends Last-Event-ID (EventSource does) and gets what
   // it missed, as far as the last 256 events reach.
-  r.add("GET", "/api/v1/events", Access::kRead, [&ctx, &d](Request& rq, std::shared_ptr<Exchange> ex) {
+  r.add("GET", "/api/v1/events", Access::kStream, [&ctx, &d](Request& rq, std::shared_ptr<Exchange> ex) {
     uint64_t after = 0;
     const std::string last =
         rq.header("last-event-id").empty() ? rq.q("after").value_or("") : rq.header("last-event-id");

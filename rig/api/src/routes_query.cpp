@@ -1,5 +1,7 @@
 // Query routes: runs, a run, its audit log and exports, a point's series and raw records. Each
-// runs on a reader thread (parameters are checked there too, so a bad one is a 400 from there).
+// runs on a reader thread (parameters are checked there too, so a bad one is a 400 from there),
+// except exports, which stream from their own thread (export_stream.hpp).
+#include "export_stream.hpp"
 #include "request.hpp"
 
 namespace rig::api {
@@ -17,16 +19,19 @@ void add_query_routes(http::Router& r, ApiContext& ctx) {
   query("/api/v1/runs/{id}/events", [](storage::Db& db, const Request& rq) {
     return Response::json(200, run_events(db, int_param(rq, "id", 1), rq.query));
   });
-  query("/api/v1/runs/{id}/export", [](storage::Db& db, const Request& rq) {
-    const int64_t id = int_param(rq, "id", 1);
-    for (const auto& [k, v] : rq.query)
-      if (k != "format") throw ApiError(400, "unknown query parameter '" + k + "' (allowed: format)", k);
-    const std::string fmt = rq.q("format").value_or("json");
-    Response res;
-    res.body = export_run(db, id, fmt, res.content_type);
-    res.headers.push_back(
-        {"Content-Disposition", "attachment; filename=\"run-" + std::to_string(id) + "." + fmt + "\""});
-    return res;
+  // Exports stream (chunked) from their own thread: a run of millions of rows in bounded memory.
+  ctx.exports = std::make_unique<ExportStreams>(ctx.io, ctx.readers.path());
+  r.add("GET", "/api/v1/runs/{id}/export", Access::kRead, [&ctx](Request& rq, std::shared_ptr<Exchange> ex) {
+    guarded(ex, [&] {
+      const int64_t id = int_param(rq, "id", 1);
+      for (const auto& [k, v] : rq.query)
+        if (k != "format") throw ApiError(400, "unknown query parameter '" + k + "' (allowed: format)", k);
+      const std::string fmt = rq.q("format").value_or("json");
+      export_content_type(fmt);  // 400 for a bad format, before any work
+      if (!ctx.exports->start(ex, id, fmt))
+        ex->reply(Response::error(
+            503, "exports running already: " + std::to_string(ExportStreams::kMaxRunning) + "; retry when one ends"));
+    });
   });
   query("/api/v1/points/{id}/series", [](storage::Db& db, const Request& rq) {
     return Response::json(200, point_series(db, int_param(rq, "id", 1), rq.query));

@@ -23,7 +23,6 @@ void ConsoleReporter::on_event(const Event& e) {
                  p.value("thrust", 0.0));
   }
   std::fflush(out_);
-  std::fflush(err_);
 }
 
 void ConsoleReporter::on_state(const nlohmann::json& d) {
@@ -34,9 +33,8 @@ void ConsoleReporter::on_state(const nlohmann::json& d) {
       std::fprintf(out_, " resumed: %zu points already committed", d.value("already_done", std::size_t{0}));
     std::fprintf(out_, "\n");
   }
-  if (ev == "stopping") std::fprintf(err_, "rigd: %s: feed hold, motors off\n", d.value("why", "").c_str());
   if (ev == "paused_after_fault") {
-    std::fprintf(err_, d.value("resumable_here", false)
+    std::fprintf(out_, d.value("resumable_here", false)
                            ? "  paused after the fault (on_fault: pause): resume continues, abort ends\n"
                            : "  paused after the fault (on_fault: pause): rigd --resume continues the run\n");
   }
@@ -67,16 +65,14 @@ void ConsoleReporter::on_point(const nlohmann::json& d) {
 }
 
 // A point's failure carries "point" (no "device"); a device's recovery "device"; a run-level
-// error only "error".
+// error only "error" (logged, not printed here).
 void ConsoleReporter::on_fault(const nlohmann::json& d) {
   const std::string err = d.value("error", "");
   if (d.contains("device") && d.contains("retrying_s")) {
-    std::fprintf(err_, "  %s: %s; retrying for %.0f s\n", d["device"].get<std::string>().c_str(), err.c_str(),
+    std::fprintf(out_, "  %s: %s; retrying for %.0f s\n", d["device"].get<std::string>().c_str(), err.c_str(),
                  d["retrying_s"].get<double>());
   } else if (d.contains("point") && !d.contains("device") && !err.empty()) {
-    std::fprintf(err_, "  point failed: %s\n", err.c_str());
-  } else if (!d.contains("device") && !err.empty()) {
-    std::fprintf(err_, "rigd: %s\n", err.c_str());
+    std::fprintf(out_, "  point failed: %s\n", err.c_str());
   }
 }
 

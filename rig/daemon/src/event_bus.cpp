@@ -5,7 +5,7 @@
 namespace rig::daemon {
 
 void EventBus::emit(const std::string& kind, const nlohmann::json& data, const std::string& who, bool store) {
-  Event e{next_event_++, iso_utc_now(), kind, data};
+  Event e{next_event_++, iso_utc_now(), kind, data, who};
   if (store) store_.log_event(run_, kind, who, data);
   recent_.push_back(e);
   if (recent_.size() > kRing) recent_.pop_front();

@@ -17,7 +17,7 @@ std::string num(double v) {
 }  // namespace
 
 GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg)
-    : GrblLinearStage(io, std::move(cfg), std::make_unique<transport::SerialStream>(io)) {}
+    : GrblLinearStage(io, std::move(cfg), std::make_unique<transport::SerialStream>(io, "stand")) {}
 
 GrblLinearStage::GrblLinearStage(boost::asio::io_context& io, GrblConfig cfg,
                                  std::unique_ptr<transport::ByteStream> link)

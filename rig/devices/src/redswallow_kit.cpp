@@ -12,7 +12,7 @@ namespace ek = protocols::evalkit;
 using boost::asio::awaitable;
 
 RedSwallowKit::RedSwallowKit(boost::asio::io_context& io, std::string path, unsigned baud)
-    : RedSwallowKit(io, std::make_unique<transport::SerialStream>(io), std::move(path), baud) {}
+    : RedSwallowKit(io, std::make_unique<transport::SerialStream>(io, "kit"), std::move(path), baud) {}
 
 RedSwallowKit::RedSwallowKit(boost::asio::io_context& io, std::unique_ptr<transport::ByteStream> link, std::string path,
                              unsigned baud, double command_timeout_s)

@@ -1,6 +1,7 @@
 #include <boost/asio/ip/address.hpp>
 
 #include "rig/devices/crtp_link.hpp"
+#include "rig/log/log.hpp"
 
 namespace rig::devices {
 using boost::asio::ip::udp;
@@ -27,9 +28,18 @@ Status UdpCrtpLink::open(OnPacket on_packet, OnProblem on_problem) {
   return ok_status();
 }
 
+namespace {
+// Hex of every datagram at trace level (rigd --log-level crazyflie=trace).
+spdlog::logger& tracer() {
+  static const auto l = log::get("crazyflie");
+  return *l;
+}
+}  // namespace
+
 void UdpCrtpLink::send(const protocols::crtp::Packet& p) {
   if (!sock_.is_open()) return;
   auto b = std::make_shared<std::string>(p.bytes());
+  log::trace_bytes(tracer(), "tx", *b);
   sock_.async_send(boost::asio::buffer(*b), [b](boost::system::error_code, std::size_t) {});
 }
 
@@ -43,6 +53,7 @@ void UdpCrtpLink::receive() {
                           "nothing listens at " + peer_.address().to_string() + ":" + std::to_string(peer_.port())});
       }
     } else if (!ec) {
+      log::trace_bytes(tracer(), "rx", std::string_view(buf_.data(), n));
       if (auto p = protocols::crtp::parse(std::string_view(buf_.data(), n)); p && on_packet_) on_packet_(*p);
     }
     receive();

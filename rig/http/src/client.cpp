@@ -1,69 +1,20 @@
 #include "rig/http/client.hpp"
 
-#include <netdb.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
+#include <curl/curl.h>
 
-#include <chrono>
-#include <cstring>
+#include <cctype>
+#include <cstdlib>
+#include <memory>
+#include <mutex>
+
+#include "rig/version.hpp"
 
 namespace rig::http {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-struct Conn {
-  int fd = -1;
-  ~Conn() {
-    if (fd >= 0) ::close(fd);
-  }
-  std::string buf;
-  // Reads more bytes; false at EOF. Throws nothing: errors come back as Error.
-  Result<bool> fill(Clock::time_point deadline) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
-    if (left <= 0) return Error{Errc::kTimeout, "no response from rigd in time"};
-    pollfd p{fd, POLLIN, 0};
-    const int r = ::poll(&p, 1, static_cast<int>(left));
-    if (r == 0) return Error{Errc::kTimeout, "no response from rigd in time"};
-    char b[16384];
-    const ssize_t n = ::read(fd, b, sizeof b);
-    if (n < 0) return Error{Errc::kDisconnected, std::string("read: ") + std::strerror(errno)};
-    buf.append(b, static_cast<std::size_t>(n));
-    return n > 0;
-  }
-};
-
-Result<int> connect_to(const Url& u) {
-  addrinfo hints{}, *res = nullptr;
-  hints.ai_socktype = SOCK_STREAM;
-  const std::string port = std::to_string(u.port);
-  if (::getaddrinfo(u.host.c_str(), port.c_str(), &hints, &res) != 0 || !res)
-    return Error{Errc::kDisconnected, "cannot resolve " + u.host};
-  int fd = -1;
-  std::string why = "no address";
-  for (addrinfo* a = res; a; a = a->ai_next) {
-    fd = ::socket(a->ai_family, a->ai_socktype | SOCK_CLOEXEC, a->ai_protocol);
-    if (fd < 0) continue;
-    if (::connect(fd, a->ai_addr, a->ai_addrlen) == 0) break;
-    why = std::strerror(errno);
-    ::close(fd);
-    fd = -1;
-  }
-  ::freeaddrinfo(res);
-  if (fd < 0)
-    return Error{Errc::kDisconnected, "cannot reach rigd at http://" + u.host + ":" + port + " (" + why + ")"};
-  return fd;
-}
-
-Status send_all(int fd, const std::string& s) {
-  std::size_t off = 0;
-  while (off < s.size()) {
-    const ssize_t n = ::send(fd, s.data() + off, s.size() - off, MSG_NOSIGNAL);
-    if (n <= 0) return Error{Errc::kDisconnected, std::string("write: ") + std::strerror(errno)};
-    off += static_cast<std::size_t>(n);
-  }
-  return ok_status();
+void global_init() {
+  static std::once_flag once;
+  std::call_once(once, [] { curl_global_init(CURL_GLOBAL_DEFAULT); });
 }
 
 std::string lower(std::string s) {
@@ -71,148 +22,282 @@ std::string lower(std::string s) {
   return s;
 }
 
-// Status line and headers; leaves the body's first bytes in c.buf.
-Result<ClientResponse> read_head(Conn& c, Clock::time_point deadline) {
-  std::size_t end;
-  while ((end = c.buf.find("\r\n\r\n")) == std::string::npos) {
-    auto r = c.fill(deadline);
-    if (!r) return r.error();
-    if (!*r) return Error{Errc::kTransient, "connection closed before the response headers"};
-  }
-  ClientResponse res;
-  const std::string head = c.buf.substr(0, end);
-  c.buf.erase(0, end + 4);
-  if (head.rfind("HTTP/1.", 0) != 0 || head.size() < 12) return Error{Errc::kTransient, "not an HTTP response"};
-  res.status = std::atoi(head.c_str() + 9);
-  std::size_t pos = head.find("\r\n");
-  while (pos != std::string::npos && pos < head.size()) {
-    const std::size_t next = head.find("\r\n", pos + 2);
-    const std::string line = head.substr(pos + 2, next == std::string::npos ? std::string::npos : next - pos - 2);
-    if (auto colon = line.find(':'); colon != std::string::npos) {
-      std::string v = line.substr(colon + 1);
-      while (!v.empty() && v.front() == ' ') v.erase(0, 1);
-      res.headers[lower(line.substr(0, colon))] = v;
-    }
-    pos = next;
-  }
-  return res;
+bool loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 
-std::string build(const Url& u, const std::string& method, const std::string& target, const std::string& body,
-                  const std::vector<std::string>& extra) {
-  std::string r = method + " " + u.base + target + " HTTP/1.1\r\nHost: " + u.host + ":" + std::to_string(u.port) +
-                  "\r\nConnection: close\r\nUser-Agent: rigctl\r\n";
-  for (const auto& h : extra) r += h + "\r\n";
-  if (!body.empty() || method == "POST") {
-    r += "Content-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) + "\r\n";
+struct Headers {
+  curl_slist* list = nullptr;
+  ~Headers() { curl_slist_free_all(list); }
+  void add(const std::string& h) { list = curl_slist_append(list, h.c_str()); }
+};
+
+using Handle = std::unique_ptr<CURL, decltype(&curl_easy_cleanup)>;
+
+// Response headers; a new status line (after a 100 Continue, say) starts them over.
+size_t on_header(char* p, size_t size, size_t n, void* user) {
+  auto& h = *static_cast<std::map<std::string, std::string>*>(user);
+  std::string line(p, size * n);
+  while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+  if (line.rfind("HTTP/", 0) == 0) h.clear();
+  if (auto colon = line.find(':'); colon != std::string::npos) {
+    std::string v = line.substr(colon + 1);
+    while (!v.empty() && v.front() == ' ') v.erase(0, 1);
+    h[lower(line.substr(0, colon))] = v;
   }
-  return r + "\r\n" + body;
+  return size * n;
+}
+
+size_t on_body(char* p, size_t size, size_t n, void* user) {
+  static_cast<std::string*>(user)->append(p, size * n);
+  return size * n;
+}
+
+/// A handle for url+target with the common options; `errbuf` receives curl's detail.
+Handle open(const Url& u, const std::string& target, Headers& h, const std::vector<std::string>& extra, char* errbuf) {
+  global_init();
+  Handle c(curl_easy_init(), &curl_easy_cleanup);
+  const std::string full = u.origin() + u.base + target;
+  curl_easy_setopt(c.get(), CURLOPT_URL, full.c_str());
+  curl_easy_setopt(c.get(), CURLOPT_NOSIGNAL, 1L);
+  curl_easy_setopt(c.get(), CURLOPT_ERRORBUFFER, errbuf);
+  curl_easy_setopt(c.get(), CURLOPT_USERAGENT, (std::string("rigctl/") + kVersion).c_str());
+  curl_easy_setopt(c.get(), CURLOPT_PROTOCOLS_STR, "http,https");
+  // A rigd on this machine is never behind a proxy, whatever http_proxy says.
+  if (loopback(u.host)) curl_easy_setopt(c.get(), CURLOPT_PROXY, "");
+  if (!u.ca_file.empty()) curl_easy_setopt(c.get(), CURLOPT_CAINFO, u.ca_file.c_str());
+  curl_easy_setopt(c.get(), CURLOPT_SSLVERSION, static_cast<long>(CURL_SSLVERSION_TLSv1_2));
+  for (const auto& e : extra) h.add(e);
+  h.add("Expect:");  // no 100-continue round trip for a JSON body
+  curl_easy_setopt(c.get(), CURLOPT_HTTPHEADER, h.list);
+  return c;
+}
+
+Error curl_error(CURLcode rc, const Url& u, const char* errbuf) {
+  const std::string detail = errbuf[0] ? errbuf : curl_easy_strerror(rc);
+  switch (rc) {
+    case CURLE_COULDNT_RESOLVE_HOST:
+    case CURLE_COULDNT_RESOLVE_PROXY:
+    case CURLE_COULDNT_CONNECT:
+      return Error{Errc::kDisconnected, "cannot reach rigd at " + u.origin() + " (" + detail + ")"};
+    case CURLE_OPERATION_TIMEDOUT:
+      return Error{Errc::kTimeout, "no response from rigd at " + u.origin() + " in time (" + detail + ")"};
+    case CURLE_PEER_FAILED_VERIFICATION:
+    case CURLE_SSL_CONNECT_ERROR:
+    case CURLE_SSL_CACERT_BADFILE:
+    case CURLE_SSL_CERTPROBLEM:
+      return Error{Errc::kPermanent, "TLS with rigd at " + u.origin() + " failed: " + detail +
+                                         (u.ca_file.empty() ? " (give its CA with --cacert FILE)" : "")};
+    default:
+      return Error{Errc::kTransient, "HTTP exchange with rigd at " + u.origin() + " failed: " + detail};
+  }
 }
 
 }  // namespace
 
+std::string Url::origin() const {
+  const bool v6 = host.find(':') != std::string::npos;
+  return scheme + "://" + (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
+}
+
 std::optional<Url> parse_url(const std::string& s) {
-  if (s.rfind("http://", 0) != 0) return std::nullopt;
   Url u;
-  std::string rest = s.substr(7);
+  std::string rest;
+  if (s.rfind("http://", 0) == 0) {
+    rest = s.substr(7);
+  } else if (s.rfind("https://", 0) == 0) {
+    u.scheme = "https";
+    rest = s.substr(8);
+  } else {
+    return std::nullopt;
+  }
   const std::size_t slash = rest.find('/');
   if (slash != std::string::npos) {
     u.base = rest.substr(slash);
     while (!u.base.empty() && u.base.back() == '/') u.base.pop_back();
     rest = rest.substr(0, slash);
   }
-  const std::size_t colon = rest.rfind(':');
-  u.host = rest.substr(0, colon);
-  if (colon != std::string::npos) {
-    const int p = std::atoi(rest.c_str() + colon + 1);
-    if (p <= 0 || p > 65535) return std::nullopt;
-    u.port = static_cast<uint16_t>(p);
+  std::string port;
+  if (!rest.empty() && rest[0] == '[') {  // [v6]:port
+    const std::size_t close = rest.find(']');
+    if (close == std::string::npos) return std::nullopt;
+    u.host = rest.substr(1, close - 1);
+    if (close + 1 < rest.size()) {
+      if (rest[close + 1] != ':') return std::nullopt;
+      port = rest.substr(close + 2);
+    }
   } else {
-    u.port = 80;
+    const std::size_t colon = rest.rfind(':');
+    u.host = rest.substr(0, colon);
+    if (colon != std::string::npos) port = rest.substr(colon + 1);
+    if (u.host.find(':') != std::string::npos) return std::nullopt;  // a bare v6 needs brackets
   }
   if (u.host.empty()) return std::nullopt;
+  if (port.empty()) {
+    u.port = u.scheme == "https" ? 443 : 80;
+  } else {
+    char* end = nullptr;
+    const long p = std::strtol(port.c_str(), &end, 10);
+    if (*end || p <= 0 || p > 65535) return std::nullopt;
+    u.port = static_cast<uint16_t>(p);
+  }
   return u;
 }
 
 Result<ClientResponse> request(const Url& url, const std::string& method, const std::string& target,
                                const std::string& body, const std::vector<std::string>& extra, double timeout_s) {
-  const auto deadline = Clock::now() + std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
-  auto fd = connect_to(url);
-  if (!fd) return fd.error();
-  Conn c;
-  c.fd = *fd;
-  // A server may answer before reading the whole body (413) and close: read its reply anyway.
-  const Status sent = send_all(c.fd, build(url, method, target, body, extra));
-  auto head = read_head(c, deadline);
-  if (!head) return sent ? head : Result<ClientResponse>(sent.error());
-  ClientResponse res = std::move(head.value());
-  if (lower(res.headers["transfer-encoding"]) == "chunked") {
-    std::string out;
-    for (;;) {
-      std::size_t eol;
-      while ((eol = c.buf.find("\r\n")) == std::string::npos) {
-        auto r = c.fill(deadline);
-        if (!r) return r.error();
-        if (!*r) return Error{Errc::kTransient, "truncated chunked body"};
-      }
-      const std::size_t n = std::strtoul(c.buf.c_str(), nullptr, 16);
-      while (c.buf.size() < eol + 2 + n + 2) {
-        auto r = c.fill(deadline);
-        if (!r) return r.error();
-        if (!*r) return Error{Errc::kTransient, "truncated chunked body"};
-      }
-      out += c.buf.substr(eol + 2, n);
-      c.buf.erase(0, eol + 2 + n + 2);
-      if (n == 0) break;
-    }
-    res.body = std::move(out);
-    return res;
+  char errbuf[CURL_ERROR_SIZE] = {0};
+  Headers h;
+  std::vector<std::string> hs = extra;
+  if (!body.empty() || method == "POST") hs.push_back("Content-Type: application/json");
+  Handle c = open(url, target, h, hs, errbuf);
+  ClientResponse res;
+  if (method == "HEAD") {
+    curl_easy_setopt(c.get(), CURLOPT_NOBODY, 1L);
+  } else if (method != "GET") {
+    curl_easy_setopt(c.get(), CURLOPT_CUSTOMREQUEST, method.c_str());
   }
-  const bool has_len = res.headers.count("content-length");
-  const std::size_t len = has_len ? std::strtoul(res.headers["content-length"].c_str(), nullptr, 10) : 0;
-  while (!has_len || c.buf.size() < len) {
-    auto r = c.fill(deadline);
-    if (!r) return r.error();
-    if (!*r) break;
+  if (!body.empty() || method == "POST") {
+    curl_easy_setopt(c.get(), CURLOPT_POSTFIELDS, body.data());
+    curl_easy_setopt(c.get(), CURLOPT_POSTFIELDSIZE_LARGE, static_cast<curl_off_t>(body.size()));
   }
-  if (has_len && c.buf.size() < len) return Error{Errc::kTransient, "truncated body"};
-  res.body = has_len ? c.buf.substr(0, len) : c.buf;
+  curl_easy_setopt(c.get(), CURLOPT_TIMEOUT_MS, static_cast<long>(timeout_s * 1000));
+  curl_easy_setopt(c.get(), CURLOPT_HEADERFUNCTION, on_header);
+  curl_easy_setopt(c.get(), CURLOPT_HEADERDATA, &res.headers);
+  curl_easy_setopt(c.get(), CURLOPT_WRITEFUNCTION, on_body);
+  curl_easy_setopt(c.get(), CURLOPT_WRITEDATA, &res.body);
+  const CURLcode rc = curl_easy_perform(c.get());
+  long status = 0;
+  curl_easy_getinfo(c.get(), CURLINFO_RESPONSE_CODE, &status);
+  // A server may answer before reading the whole body (413) and close: its reply still counts.
+  if (rc != CURLE_OK && !(status > 0 && (rc == CURLE_SEND_ERROR || rc == CURLE_RECV_ERROR)))
+    return curl_error(rc, url, errbuf);
+  res.status = static_cast<int>(status);
   return res;
 }
+
+namespace {
+
+struct Download {
+  const std::function<bool(std::string_view)>* on_body = nullptr;
+  CURL* curl = nullptr;
+  ClientResponse* res = nullptr;
+  bool stopped = false;
+  static size_t on_data(char* p, size_t size, size_t n, void* user) {
+    auto& d = *static_cast<Download*>(user);
+    if (!d.res->status) {
+      long st = 0;
+      curl_easy_getinfo(d.curl, CURLINFO_RESPONSE_CODE, &st);
+      d.res->status = static_cast<int>(st);
+    }
+    if (d.res->status != 200) {
+      d.res->body.append(p, size * n);
+      return size * n;
+    }
+    if (!(*d.on_body)(std::string_view(p, size * n))) {
+      d.stopped = true;
+      return 0;
+    }
+    return size * n;
+  }
+};
+
+}  // namespace
+
+Result<ClientResponse> download(const Url& url, const std::string& target, const std::vector<std::string>& extra,
+                                const std::function<bool(std::string_view)>& on_body, double idle_timeout_s) {
+  char errbuf[CURL_ERROR_SIZE] = {0};
+  Headers h;
+  Handle c = open(url, target, h, extra, errbuf);
+  ClientResponse res;
+  Download d;
+  d.on_body = &on_body;
+  d.curl = c.get();
+  d.res = &res;
+  curl_easy_setopt(c.get(), CURLOPT_LOW_SPEED_LIMIT, 1L);
+  curl_easy_setopt(c.get(), CURLOPT_LOW_SPEED_TIME, std::max(1L, static_cast<long>(idle_timeout_s)));
+  curl_easy_setopt(c.get(), CURLOPT_CONNECTTIMEOUT_MS, static_cast<long>(idle_timeout_s * 1000));
+  curl_easy_setopt(c.get(), CURLOPT_HEADERFUNCTION, on_header);
+  curl_easy_setopt(c.get(), CURLOPT_HEADERDATA, &res.headers);
+  curl_easy_setopt(c.get(), CURLOPT_WRITEFUNCTION, Download::on_data);
+  curl_easy_setopt(c.get(), CURLOPT_WRITEDATA, &d);
+  const CURLcode rc = curl_easy_perform(c.get());
+  if (d.stopped) return res;
+  if (rc == CURLE_PARTIAL_FILE || (rc == CURLE_RECV_ERROR && res.status == 200))
+    return Error{Errc::kTransient, "the body from " + url.origin() + " was cut short (" +
+                                       std::string(errbuf[0] ? errbuf : curl_easy_strerror(rc)) + ")"};
+  if (rc != CURLE_OK) return curl_error(rc, url, errbuf);
+  return res;
+}
+
+namespace {
+
+// Splits the stream into SSE events and hands each to the callback; false stops the transfer.
+struct SseReader {
+  const std::function<bool(const std::string&, const std::string&)>* on_event = nullptr;
+  CURL* curl = nullptr;
+  std::string buf, event, data, error_body;
+  bool stopped = false;
+  long status = 0;
+
+  bool line(std::string l) {
+    if (!l.empty() && l.back() == '\r') l.pop_back();
+    if (l.empty()) {
+      const bool go_on = data.empty() || (*on_event)(event.empty() ? "message" : event, data);
+      event.clear();
+      data.clear();
+      return go_on;
+    }
+    if (l.rfind("event:", 0) == 0) event = l.substr(l.size() > 6 && l[6] == ' ' ? 7 : 6);
+    if (l.rfind("data:", 0) == 0) data += (data.empty() ? "" : "\n") + l.substr(l.size() > 5 && l[5] == ' ' ? 6 : 5);
+    return true;
+  }
+  static size_t on_data(char* p, size_t size, size_t n, void* user) {
+    auto& r = *static_cast<SseReader*>(user);
+    if (!r.status) curl_easy_getinfo(r.curl, CURLINFO_RESPONSE_CODE, &r.status);
+    if (r.status != 200) {
+      r.error_body.append(p, size * n);
+      return size * n;
+    }
+    r.buf.append(p, size * n);
+    std::size_t eol;
+    while ((eol = r.buf.find('\n')) != std::string::npos) {
+      std::string l = r.buf.substr(0, eol);
+      r.buf.erase(0, eol + 1);
+      if (!r.line(std::move(l))) {
+        r.stopped = true;
+        return 0;  // curl ends the transfer (CURLE_WRITE_ERROR), which is what was asked
+      }
+    }
+    return size * n;
+  }
+};
+
+}  // namespace
 
 Result<int> stream_events(const Url& url, const std::string& target, const std::vector<std::string>& extra,
                           const std::function<bool(const std::string&, const std::string&)>& on_event,
                           double idle_timeout_s) {
-  auto fd = connect_to(url);
-  if (!fd) return fd.error();
-  Conn c;
-  c.fd = *fd;
-  if (auto s = send_all(c.fd, build(url, "GET", target, "", extra)); !s) return s.error();
-  auto idle = [&] { return Clock::now() + std::chrono::milliseconds(static_cast<int64_t>(idle_timeout_s * 1000)); };
-  auto head = read_head(c, idle());
-  if (!head) return head.error();
-  if (head->status != 200) return head->status;
-  std::string event, data;
-  for (;;) {
-    std::size_t eol;
-    while ((eol = c.buf.find('\n')) == std::string::npos) {
-      auto r = c.fill(idle());
-      if (!r) return r.error();
-      if (!*r) return 200;
-    }
-    std::string line = c.buf.substr(0, eol);
-    c.buf.erase(0, eol + 1);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty()) {
-      if (!data.empty() && !on_event(event.empty() ? "message" : event, data)) return 200;
-      event.clear();
-      data.clear();
-    } else if (line.rfind("event:", 0) == 0) {
-      event = line.substr(line.size() > 6 && line[6] == ' ' ? 7 : 6);
-    } else if (line.rfind("data:", 0) == 0) {
-      data += (data.empty() ? "" : "\n") + line.substr(line.size() > 5 && line[5] == ' ' ? 6 : 5);
-    }
-  }
+  char errbuf[CURL_ERROR_SIZE] = {0};
+  Headers h;
+  std::vector<std::string> hs = extra;
+  hs.push_back("Accept: text/event-stream");
+  Handle c = open(url, target, h, hs, errbuf);
+  SseReader r;
+  r.on_event = &on_event;
+  r.curl = c.get();
+  // Idle: less than one byte a second for idle_timeout_s (rigd sends a heartbeat comment).
+  curl_easy_setopt(c.get(), CURLOPT_LOW_SPEED_LIMIT, 1L);
+  curl_easy_setopt(c.get(), CURLOPT_LOW_SPEED_TIME, std::max(1L, static_cast<long>(idle_timeout_s)));
+  curl_easy_setopt(c.get(), CURLOPT_CONNECTTIMEOUT_MS, static_cast<long>(idle_timeout_s * 1000));
+  curl_easy_setopt(c.get(), CURLOPT_WRITEFUNCTION, SseReader::on_data);
+  curl_easy_setopt(c.get(), CURLOPT_WRITEDATA, &r);
+  const CURLcode rc = curl_easy_perform(c.get());
+  if (r.stopped) return 200;
+  long status = 0;
+  curl_easy_getinfo(c.get(), CURLINFO_RESPONSE_CODE, &status);
+  if (rc != CURLE_OK && !(status > 0 && rc == CURLE_RECV_ERROR)) return curl_error(rc, url, errbuf);
+  return static_cast<int>(status);
 }
 
 }  // namespace rig::http

@@ -7,6 +7,7 @@ namespace rig::storage {
 Result<std::unique_ptr<ReaderPool>> ReaderPool::open(const std::string& path, int threads, std::size_t max_queue) {
   std::unique_ptr<ReaderPool> p(new ReaderPool());
   p->max_queue_ = max_queue;
+  p->path_ = path;
   for (int i = 0; i < threads; ++i) {
     auto db = Db::open(path, true);
     if (!db) return db.error();

@@ -121,7 +121,8 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
 
   if (r.has("api")) {
     auto a = r.object("api");
-    a->only({"listen", "token", "token_file", "protect_reads", "protect_monitoring", "cors_origin"});
+    a->only(
+        {"listen", "token", "token_file", "protect_reads", "protect_monitoring", "cors_origin", "tls_cert", "tls_key"});
     b.api.listen = a->string("listen", b.api.listen);
     if (b.api.listen.rfind(':') == std::string::npos) a->fail("listen", "must be address:port, e.g. 127.0.0.1:8080");
     b.api.token = a->string("token", "");
@@ -131,6 +132,10 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
     b.api.protect_reads = a->boolean("protect_reads", false);
     b.api.protect_monitoring = a->boolean("protect_monitoring", false);
     b.api.cors_origin = a->string("cors_origin", "");
+    b.api.tls_cert = a->string("tls_cert", "");
+    b.api.tls_key = a->string("tls_key", "");
+    if (b.api.tls_cert.empty() != b.api.tls_key.empty())
+      a->fail(b.api.tls_cert.empty() ? "tls_cert" : "tls_key", "give tls_cert and tls_key together");
   }
   return b;
 }

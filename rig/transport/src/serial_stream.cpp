@@ -7,6 +7,10 @@
 namespace rig::transport {
 namespace asio = boost::asio;
 
+SerialStream::SerialStream(asio::io_context& io, const std::string& trace_logger) : io_(io) {
+  if (!trace_logger.empty()) trace_ = log::get(trace_logger);
+}
+
 SerialStream::~SerialStream() {
   *alive_ = false;
   close();
@@ -42,6 +46,7 @@ void SerialStream::read_loop() {
                          [this, alive = alive_, gen = gen_](boost::system::error_code ec, std::size_t n) {
                            if (!*alive || gen != gen_) return;  // the port was closed (or reopened) meanwhile
                            if (ec) return fail("read", ec);
+                           if (trace_) log::trace_bytes(*trace_, "rx", std::string_view(buf_.data(), n));
                            if (on_data_) on_data_(std::string_view(buf_.data(), n));
                            read_loop();
                          });
@@ -49,6 +54,7 @@ void SerialStream::read_loop() {
 
 void SerialStream::write(std::string bytes) {
   if (!is_open()) return;
+  if (trace_) log::trace_bytes(*trace_, "tx", bytes);
   out_.push_back(std::move(bytes));
   pump();
 }

@@ -6,7 +6,7 @@
 //
 // Error bodies: {"error": {"status", "message", "field"?}}. 400 bad input (names the field), 401/403
 // auth, 404 unknown resource, 409 not now (busy, nothing to confirm, no lease), 413 body too large,
-// 415 not JSON, 503 query queue full.
+// 415 not JSON, 503 query queue full (or two exports running).
 
 #include <filesystem>
 #include <memory>
@@ -22,16 +22,20 @@
 
 namespace rig::api {
 
+class ExportStreams;
+
 struct ApiContext {
-  ApiContext(boost::asio::io_context& i, daemon::Daemon& d, storage::ReaderPool& r) : io(i), daemon(d), readers(r) {}
+  ApiContext(boost::asio::io_context& i, daemon::Daemon& d, storage::ReaderPool& r);
+  ~ApiContext();  // cancels running exports and joins their threads (after the io_context stopped)
   boost::asio::io_context& io;
   daemon::Daemon& daemon;
   storage::ReaderPool& readers;
-  http::Server* server = nullptr;    ///< for its request metrics
+  http::Server* server = nullptr;    ///< for its request metrics and event-stream tickets
   std::filesystem::path sweeps_dir;  ///< submissions by file name resolve here only
   std::filesystem::path openapi;     ///< protocols/openapi.json
   std::set<std::shared_ptr<http::Stream>> streams;
   std::unique_ptr<boost::asio::steady_timer> heartbeat;
+  std::unique_ptr<ExportStreams> exports;  ///< made by add_api_routes
   /// rigd --debug-hooks: POST /api/v1/debug/stall blocks the I/O thread (tests of a busy host).
   bool debug_hooks = false;
 };

@@ -13,6 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rig/api/export_sink.hpp"
 #include "rig/storage/store.hpp"
 
 namespace rig::api {
@@ -40,9 +41,13 @@ nlohmann::json run_events(storage::Db& db, int64_t run, const Query& q);
 nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q);
 /// One raw pulse record: IQ, magnitude and phase per sample.
 nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq);
-/// Export: "csv" (one row per estimate, with the point's parameters), "json" (run, points,
-/// metrics and estimates) or "rslog" (every raw record as a Red Swallow log). Returns the body
-/// and sets content_type.
-std::string export_run(storage::Db& db, int64_t run, const std::string& format, std::string& content_type);
+/// Export formats: "csv" (one row per estimate, with the point's parameters), "json" (run,
+/// points, metrics and estimates) or "rslog" (every raw record as a Red Swallow log). Their
+/// content types; ApiError 400 for another format.
+std::string export_content_type(const std::string& format);
+/// Writes the run in `format` to `out` row by row as SQLite returns them (memory: one chunk and
+/// one point's metadata, whatever the run's size). ApiError 404 for an unknown run, before
+/// anything is written; ExportCancelled from the sink stops it.
+void export_run(storage::Db& db, int64_t run, const std::string& format, ExportSink& out);
 
 }  // namespace rig::api

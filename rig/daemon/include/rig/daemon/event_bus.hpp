@@ -26,6 +26,7 @@ struct Event {
   std::string at;    ///< ISO 8601 UTC
   std::string kind;  ///< state, progress, point, prompt, operator, fault, command, changeover
   nlohmann::json data;
+  std::string who = "rigd";  ///< who caused it (a token's holder, "rigd --run", the page); not sent
   nlohmann::json to_json() const { return {{"id", id}, {"at", at}, {"kind", kind}, {"data", data}}; }
 };
 

@@ -4,7 +4,8 @@
 //
 // A Handler gets the request and an Exchange, and replies exactly once through it, now or later
 // (handlers that query SQLite reply from the I/O thread after a reader thread is done). A handler
-// may instead open a Stream (Server-Sent Events) and keep sending until the client goes away.
+// may instead open a Stream (Server-Sent Events) and keep sending until the client goes away, or
+// a ChunkedBody that it fills as its producer makes the data.
 // Threading: everything here is used on the I/O thread only.
 
 #include <functional>
@@ -48,18 +49,38 @@ class Stream {
   virtual void on_close(std::function<void()> f) = 0;
 };
 
+/// A response body sent as it is produced (Transfer-Encoding: chunked), for exports too large to
+/// hold in memory. write() queues one chunk and calls `sent` once it is on the wire: the
+/// producer's cue for the next, so at most what it has in flight is buffered. end() sends the
+/// last chunk and closes the connection; abort() closes it without one, so the client sees the
+/// body cut short (an error midway). A client that goes away, or stops reading for the request
+/// timeout × 3, closes it (closed(), on_close).
+class ChunkedBody {
+ public:
+  virtual ~ChunkedBody() = default;
+  virtual void write(std::string data, std::function<void()> sent) = 0;
+  virtual void end() = 0;
+  virtual void abort() = 0;
+  virtual bool closed() const = 0;
+  /// Called once when the client disconnects, the body is aborted or the server stops.
+  virtual void on_close(std::function<void()> f) = 0;
+};
+
 class Exchange {
  public:
   virtual ~Exchange() = default;
   virtual void reply(Response r) = 0;
   virtual std::shared_ptr<Stream> stream(const std::string& content_type) = 0;
+  /// Starts a chunked response with head's status, content type and headers (its body unused).
+  virtual std::shared_ptr<ChunkedBody> chunked(const Response& head) = 0;
 };
 
-/// Who may call a route: kRead is open unless the config protects reads; kWrite (moves hardware
-/// or changes data) always needs the bearer token.
-/// kRead: open unless reads are protected; kWrite: always needs the token; kMonitor (health,
-/// metrics): open unless monitoring is protected, so a scraper needs no API token.
-enum class Access { kRead, kWrite, kMonitor };
+/// Who may call a route. kRead: open unless reads are protected; kWrite (moves hardware or
+/// changes data): always needs the bearer token; kMonitor (health, metrics): open unless
+/// monitoring is protected, so a scraper needs no API token; kStream: as kRead, and when reads
+/// are protected a "?ticket=" from Server::mint_ticket also admits (a browser's EventSource
+/// cannot send an Authorization header).
+enum class Access { kRead, kWrite, kMonitor, kStream };
 
 using Handler = std::function<void(Request&, std::shared_ptr<Exchange>)>;
 

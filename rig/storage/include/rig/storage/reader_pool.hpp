@@ -26,6 +26,8 @@ class ReaderPool {
   ~ReaderPool();
   bool post(Job job);
   std::size_t queue_depth() const;
+  /// The database file (for a job that needs its own connection, e.g. a long export).
+  const std::string& path() const { return path_; }
 
  private:
   ReaderPool() = default;
@@ -36,6 +38,7 @@ class ReaderPool {
   std::condition_variable cv_;
   std::deque<Job> q_;
   std::size_t max_queue_ = 256;
+  std::string path_;
   bool stop_ = false;
 };
 

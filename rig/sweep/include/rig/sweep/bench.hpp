@@ -59,6 +59,9 @@ struct ApiBench {
   bool protect_reads = false;
   bool protect_monitoring = false;  ///< /healthz and /metrics need the token (default: open to scrapers)
   std::string cors_origin;          ///< empty: no CORS
+  /// PEM certificate (chain) and private key, relative to the bench file: rigd then serves
+  /// HTTPS only (TLS 1.2+). Empty: plain HTTP (loopback, or behind a TLS-terminating proxy).
+  std::string tls_cert, tls_key;
 };
 
 struct Bench {

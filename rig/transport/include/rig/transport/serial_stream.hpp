@@ -4,6 +4,8 @@
 // given baud, input flushed on open (stale bytes from before we came are not ours).
 // The ByteStream contract (byte_stream.hpp): I/O thread only; open() returns its errors;
 // read/write failures go to on_error once, and the stream closes itself (Disconnected).
+// Tracing: with a logger name ("stand", "kit"), every chunk read and written is logged in hex at
+// trace level on that logger (rigd --log-level kit=trace); nothing is formatted otherwise.
 
 #include <cstdint>
 #include <deque>
@@ -15,13 +17,14 @@
 #include <boost/asio/serial_port.hpp>
 
 #include "rig/core/result.hpp"
+#include "rig/log/log.hpp"
 #include "rig/transport/byte_stream.hpp"
 
 namespace rig::transport {
 
 class SerialStream final : public ByteStream {
  public:
-  explicit SerialStream(boost::asio::io_context& io) : io_(io) {}
+  explicit SerialStream(boost::asio::io_context& io, const std::string& trace_logger = "");
   ~SerialStream() override;
 
   Status open(const std::string& path, unsigned baud) override;
@@ -46,6 +49,7 @@ class SerialStream final : public ByteStream {
   uint64_t gen_ = 0;  // bumped on close: completions of a closed port's operations are ignored
   std::array<char, 4096> buf_{};
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+  std::shared_ptr<spdlog::logger> trace_;  // null: no tracing
 };
 
 }  // namespace rig::transport
