@@ -5,5 +5,5 @@ add_subdirectory(devices)
 add_subdirectory(tools)
 
 # rig-sim: the whole simulated rig in one process.
-rig_add_executable(rig-sim SOURCES sim_main.cpp control/control_server.cpp DEPS rig::sim_devices)
+rig_add_executable(rig-sim SOURCES sim_main.cpp control/control_server.cpp DEPS rig::sim_devices rig::log)
 target_include_directories(rig-sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -29,6 +29,7 @@
 #include "protocols/grbl_json.hpp"
 #include "protocols/json_fields.hpp"
 #include "rig/core/scheduling.hpp"
+#include "rig/log/log.hpp"
 #include "sim/devices/crazyflie_device.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/devices/grbl_device.hpp"
@@ -107,6 +108,15 @@ int main(int argc, char** argv) {
     seed = std::strtoull(opt["--seed"].c_str(), &end, 10);
     if (*end != '\0' || opt["--seed"].empty()) return usage_error("--seed '" + opt["--seed"] + "' is not a number");
   }
+  // The same logging as rigd's (stderr, or the journal under systemd; SPDLOG_LEVEL), logger "sim".
+  rig::log::Options lo;
+  lo.levels = std::getenv("SPDLOG_LEVEL") ? std::getenv("SPDLOG_LEVEL") : "info";
+  lo.ident = "rig-sim";
+  if (auto st = rig::log::setup(lo); !st) return usage_error(st.error().message);
+  struct LogShutdown {
+    ~LogShutdown() { rig::log::shutdown(); }  // after the devices below are gone
+  } log_shutdown;
+  const auto sim_log = rig::log::get("sim");
 
   try {
     const std::string cfg_path = opt["--config"];
@@ -342,8 +352,7 @@ int main(int argc, char** argv) {
 
     // The simulated devices must keep real time like the hardware they stand in for.
     const SchedOutcome io_sched = elevate_this_thread(sched), synth_sched = worker.elevate(sched);
-    std::cerr << "rig-sim: scheduling: I/O thread " << io_sched.summary << ", synthesis " << synth_sched.summary
-              << "\n";
+    sim_log->info("scheduling: I/O thread {}, synthesis {}", io_sched.summary, synth_sched.summary);
     const nlohmann::json ready = {{"evalkit", kit.endpoint().link()},
                                   {"stand", stand.endpoint().link()},
                                   {"natnet", "127.0.0.1:" + std::to_string(mocap.command_port())},
@@ -364,7 +373,7 @@ int main(int argc, char** argv) {
     }
     std::cout << "READY " << ready.dump() << std::endl;
     io.run();
-    std::cerr << "rig-sim: shutting down\n";
+    sim_log->info("shutting down");
   } catch (const std::exception& e) {
     std::cerr << "rig-sim: " << e.what() << "\n";
     return 2;

@@ -1,8 +1,8 @@
 // rigctl: the command line for rigd's REST API (the same routes the web page uses).
 //
-// Commands and options: kHelp below (rigctl --help). Exit status: 0 ok (a watched sweep passed),
-// 1 a watched sweep finished with marginal, failed or invalid points, 2 bad usage, 3 rigd
-// unreachable, 4 refused by rigd (an HTTP error), 5 a watched sweep aborted or ended in error.
+// Commands and options: class Cli below (rigctl --help, rigctl COMMAND --help). Exit status: 0 ok (a watched sweep
+// passed), 1 a watched sweep finished with marginal, failed or invalid points, 2 bad usage, 3 rigd unreachable, 4
+// refused by rigd (an HTTP error), 5 a watched sweep aborted or ended in error.
 
 #include <unistd.h>
 
@@ -18,6 +18,7 @@
 #include <variant>
 #include <vector>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include "rig/core/token_file.hpp"
@@ -39,52 +40,9 @@ struct Ctx {
   mutable int failure = kRefused;  ///< why the last call() failed: kUnreachable or kRefused
 };
 
-// One line per command: its usage, then what it does.
-const std::vector<std::pair<std::string, std::string>> kCommands = {
-    {"status", "rig state, devices and health, the running sweep"},
-    {"ports", "USB serial ports on this machine (no rigd needed)"},
-    {"sweeps", "sweep files rigd can run by name"},
-    {"validate FILE", "plan a sweep file: problems, duration, changeovers"},
-    {"dry-run FILE", "the whole plan as JSON"},
-    {"submit FILE|NAME [--operator sim|prompt] [--resume] [--watch]", "start a sweep (and follow it)"},
-    {"watch", "progress and ETA until the running sweep ends (--json: one event per line)"},
-    {"pause | resume | abort | estop", "steer the running sweep; estop stops everything"},
-    {"confirm NAME", "answer the operator prompt (a changeover is done)"},
-    {"runs [--sweep S] [--surface S] [--status S] [--outcome O] [--bench B] [--from D] [--to D] [--q TEXT] "
-     "[--height H] [--limit N] [--cursor C | --all]",
-     "stored runs, newest first, a page at a time"},
-    {"run ID", "points and the paper's MSE table"},
-    {"export ID [--format csv|json|rslog] [-o FILE]", "a run's data"},
-};
-
-const char* kOptions =
-    "options:\n"
-    "  --url URL         rigd's address (default $RIGD_URL, else http://127.0.0.1:8080); https://,\n"
-    "                    IPv6 as http://[::1]:8080; proxies from http_proxy/https_proxy/no_proxy\n"
-    "  --cacert FILE     https: the CA certificate(s) to trust (default $RIGD_CACERT, else the system's)\n"
-    "  --token-file FILE the API token, first line (default $RIGD_TOKEN_FILE; keeps it out of ps)\n"
-    "  --token TOKEN     the API token (default $RIGD_TOKEN)\n"
-    "  --json            machine-readable output\n"
-    "  -h, --help        this help (COMMAND --help: that command's)\n"
-    "  --version         rigctl's version\n"
+const char* kExitStatus =
     "exit status: 0 ok, 1 a watched sweep missed its limits, 2 bad usage, 3 rigd unreachable,\n"
-    "             4 refused by rigd, 5 a watched sweep aborted\n";
-
-void help(std::ostream& o, const std::string& command = "") {
-  for (const auto& [use, what] : kCommands) {
-    const std::string first = use.substr(0, use.find(' '));
-    if (!command.empty() && first != command && use.find("| " + command) == std::string::npos) continue;
-    if (!command.empty()) return void(o << "usage: rigctl [options] " << use << "\n  " << what << "\n" << kOptions);
-  }
-  o << "usage: rigctl [options] COMMAND [ARGS]\ncommands:\n";
-  for (const auto& [use, what] : kCommands) o << "  " << use << "\n      " << what << "\n";
-  o << kOptions;
-}
-
-int usage() {
-  help(std::cerr);
-  return kUsage;
-}
+    "             4 refused by rigd, 5 a watched sweep aborted";
 
 int error(const std::string& m, int code = kUsage) {
   std::cerr << "rigctl: " << m << "\n";
@@ -253,35 +211,13 @@ json read_sweep_file(const std::string& path) {
   return j;
 }
 
+/// The parsed command line: the command and its argument, and the options given (by their
+/// first name: "--sweep", "-o"), valued or flags.
 struct Args {
-  std::vector<std::string> words;            ///< the command and its arguments
-  std::map<std::string, std::string> flags;  ///< valued options
+  std::vector<std::string> words;
+  std::map<std::string, std::string> flags;
   std::set<std::string> bools;
 };
-
-const std::set<std::string> kValued = {"--url",      "--token",  "--token-file", "--cacert",  "-o",       "--format",
-                                       "--operator", "--cursor", "--sweep",      "--surface", "--status", "--outcome",
-                                       "--bench",    "--from",   "--to",         "--q",       "--limit",  "--height"};
-const std::set<std::string> kBools = {"--json", "--watch", "--resume", "--all", "--help", "-h", "--version"};
-
-// Every option is known: an unknown one is an error naming it (never silently ignored).
-std::variant<Args, std::string> parse(int argc, char** argv) {
-  Args a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string w = argv[i];
-    if (kBools.count(w)) {
-      a.bools.insert(w == "-h" ? "--help" : w);
-    } else if (kValued.count(w)) {
-      if (i + 1 >= argc) return "option " + w + " needs a value";
-      a.flags[w] = argv[++i];
-    } else if (w.size() > 1 && w[0] == '-') {
-      return "unknown option '" + w + "' (see rigctl --help)";
-    } else {
-      a.words.push_back(w);
-    }
-  }
-  return a;
-}
 
 int print(const json& j) {
   std::cout << j.dump(2) << "\n";
@@ -481,21 +417,134 @@ int dispatch(const Ctx& c, const Args& a) {
   return error("unknown command '" + cmd + "' (see rigctl --help)");
 }
 
+// The command line on CLI11: global options (also after the command), one subcommand per
+// command with its own options and --help. Every option given lands in Args by its name.
+class Cli {
+ public:
+  Cli() {
+    app_.fallthrough();  // global options after the command reach the app
+    app_.footer(kExitStatus);
+    app_.set_version_flag("--version", std::string("rigctl ") + rig::kVersion, "rigctl's version");
+    app_.set_help_flag("-h,--help", "this help (COMMAND --help: that command's)");
+    valued(&app_, "--url", "URL",
+           "rigd's address (default $RIGD_URL, else http://127.0.0.1:8080); https://, IPv6 as http://[::1]:8080; "
+           "proxies from http_proxy/https_proxy/no_proxy");
+    valued(&app_, "--token-file", "FILE", "the API token, first line (default $RIGD_TOKEN_FILE; keeps it out of ps)");
+    valued(&app_, "--token", "TOKEN", "the API token (default $RIGD_TOKEN)");
+    valued(&app_, "--cacert", "FILE",
+           "https: the CA certificate(s) to trust (default $RIGD_CACERT, else the system's)");
+    flag(&app_, "--json", "machine-readable output (watch: one event per line)");
+    define_commands();
+  }
+
+  /// Parses argv: Args, or an exit code (help and version printed: 0; a usage error named: 2).
+  std::variant<Args, int> parse(int argc, char** argv) {
+    if (argc < 2) {
+      std::cerr << app_.help();
+      return kUsage;
+    }
+    try {
+      app_.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+      return app_.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+      return app_.exit(e);
+    } catch (const CLI::ExtrasError&) {
+      return unexpected();
+    } catch (const CLI::ParseError& e) {
+      // No command taken but words left: an unknown command, not "a subcommand is required".
+      if (app_.get_subcommands().empty() && !app_.remaining().empty()) return unexpected();
+      return error(std::string(e.what()) + " (see " + help_hint() + ")");
+    }
+    Args a;
+    for (CLI::App* sub : app_.get_subcommands()) a.words.push_back(sub->get_name());
+    if (!positional_.empty()) a.words.push_back(positional_);
+    for (const auto& [opt, name] : given_) {
+      if (opt->count() == 0) continue;
+      if (opt->get_expected_min() == 0)
+        a.bools.insert(name);
+      else
+        a.flags[name] = opt->results().back();
+    }
+    return a;
+  }
+
+ private:
+  void valued(CLI::App* on, const std::string& name, const std::string& type, const std::string& what) {
+    given_.emplace_back(on->add_option(name, what)->type_name(type), name);
+  }
+  void flag(CLI::App* on, const std::string& name, const std::string& what) {
+    given_.emplace_back(on->add_flag(name, what), name);
+  }
+  CLI::App* command(const std::string& name, const std::string& what, const std::string& arg = "",
+                    const std::string& arg_what = "") {
+    CLI::App* s = app_.add_subcommand(name, what);
+    s->footer(kExitStatus);
+    if (!arg.empty()) s->add_option(arg, positional_, arg_what)->required();
+    return s;
+  }
+  void define_commands() {
+    command("status", "rig state, devices and health, the running sweep");
+    command("ports", "USB serial ports on this machine (no rigd needed)");
+    command("sweeps", "sweep files rigd can run by name");
+    command("validate", "plan a sweep file: problems, duration, changeovers", "FILE", "a sweep file");
+    command("dry-run", "the whole plan as JSON", "FILE", "a sweep file");
+    CLI::App* submit = command("submit", "start a sweep (and follow it)", "FILE|NAME",
+                               "a sweep file, or the name of one in rigd's sweeps directory");
+    valued(submit, "--operator", "sim|prompt", "simulated bench: who does changeovers (default prompt)");
+    given_.back().first->check(CLI::IsMember({"sim", "prompt"}));
+    flag(submit, "--resume", "continue the newest unfinished run of this sweep");
+    flag(submit, "--watch", "follow it until it ends (exit status as for watch)");
+    command("watch", "progress and ETA until the running sweep ends (--json: one event per line)");
+    for (const char* c : {"pause", "resume", "abort"}) command(c, std::string(c) + " the running sweep");
+    command("estop", "stop everything: motors locked, stand in feed hold, sweep aborted");
+    command("confirm", "answer the operator prompt (a changeover is done)", "NAME", "who did it (recorded)");
+    CLI::App* runs = command("runs", "stored runs, newest first, a page at a time");
+    for (const char* k : {"--sweep", "--surface", "--status", "--outcome", "--bench"}) valued(runs, k, "S", "filter");
+    valued(runs, "--from", "DATE", "created on or after (2026-12-01 or 2026-12-01T10:00)");
+    valued(runs, "--to", "DATE", "created before");
+    valued(runs, "--q", "TEXT", "free text in the sweep, config and provenance");
+    valued(runs, "--height", "M", "height in metres (within 5 mm)");
+    valued(runs, "--limit", "N", "runs per page (1..500, default 50)");
+    valued(runs, "--cursor", "C", "the next page (printed after each page)");
+    CLI::Option* cursor = given_.back().first;
+    flag(runs, "--all", "follow every page");
+    given_.back().first->excludes(cursor);
+    command("run", "points and the paper's MSE table", "ID", "a run id");
+    CLI::App* ex = command("export", "a run's data, streamed", "ID", "a run id");
+    valued(ex, "--format", "csv|json|rslog", "csv (default), json or rslog");
+    given_.back().first->check(CLI::IsMember({"csv", "json", "rslog"}));
+    valued(ex, "-o", "FILE", "write FILE (through FILE.part, renamed when whole) instead of stdout");
+    app_.require_subcommand(1);
+  }
+  // An argument nobody takes: an unknown option or command, named.
+  int unexpected() {
+    std::vector<std::string> left = app_.remaining();
+    for (CLI::App* sub : app_.get_subcommands())
+      for (const auto& w : sub->remaining()) left.push_back(w);
+    for (const auto& w : left)
+      if (w.size() > 1 && w[0] == '-') return error("unknown option '" + w + "' (see " + help_hint() + ")");
+    const std::string w = left.empty() ? "?" : left.front();
+    return error((app_.get_subcommands().empty() ? "unknown command '" : "unexpected argument '") + w + "' (see " +
+                 help_hint() + ")");
+  }
+  std::string help_hint() {
+    const auto subs = app_.get_subcommands();
+    return subs.empty() ? "rigctl --help" : "rigctl " + subs.front()->get_name() + " --help";
+  }
+
+  CLI::App app_{"rigctl: the command line for rigd's REST API (the routes the web page uses)", "rigctl"};
+  std::string positional_;
+  std::vector<std::pair<CLI::Option*, std::string>> given_;
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const auto parsed = parse(argc, argv);
-  if (const auto* why = std::get_if<std::string>(&parsed)) return error(*why);
+  Cli cli;
+  const auto parsed = cli.parse(argc, argv);
+  if (const int* code = std::get_if<int>(&parsed)) return *code;
   const Args& a = std::get<Args>(parsed);
-  if (a.bools.count("--version")) {
-    std::cout << "rigctl " << rig::kVersion << "\n";
-    return kOk;
-  }
-  if (a.bools.count("--help")) {
-    help(std::cout, a.words.empty() ? "" : a.words[0]);
-    return kOk;
-  }
-  if (a.words.empty()) return usage();
   Ctx c;
   const auto env = [](const char* k) { return std::string(std::getenv(k) ? std::getenv(k) : ""); };
   std::string url = a.flags.count("--url") ? a.flags.at("--url") : env("RIGD_URL");

@@ -78,7 +78,7 @@ expect 0 '"changeovers"' -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" -
 expect 2 "no unfinished run of sweep 'demo'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --resume "$src/fixtures/sweeps/demo.json" --db "$tmp/empty.sqlite"
 expect 3 "cannot reach rigd at http://127.0.0.1:1" -- "$bin/rigctl" --url http://127.0.0.1:1 status
 expect 2 "bad --url 'ftp://x'" -- "$bin/rigctl" --url ftp://x status
-expect 2 "usage: rigctl" -- "$bin/rigctl"
+expect 2 "Usage: rigctl" -- "$bin/rigctl"
 
 [ "$failures" -eq 0 ] && echo "cli tools: all checks passed"
 exit "$failures"

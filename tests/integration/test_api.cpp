@@ -113,6 +113,7 @@ TEST_CASE("API: /metrics is valid Prometheus text with integer counters, process
   REQUIRE(m.status == 200);
   const auto s = parse_prometheus(m.raw);
   CHECK(s.at("rigd_pulses_total") == "0");
+  CHECK(s.at("rigd_log_dropped_total") == "0");
   CHECK(std::stod(s.at("process_resident_memory_bytes")) > 1e6);
   CHECK(std::stod(s.at("process_open_fds")) >= 3);
   CHECK(std::stod(s.at("process_start_time_seconds")) > 1.6e9);  // a Unix time, not ticks since boot
@@ -433,13 +434,20 @@ TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging
   CHECK_THAT(help_out, Catch::Contains("exit status: 0 ok") && Catch::Contains("--token-file"));
   auto [rhelp, rhelp_out] = sh(bin + " runs --help");
   CHECK(rhelp == 0);
-  CHECK_THAT(rhelp_out, Catch::StartsWith("usage: rigctl [options] runs") && Catch::Contains("--cursor C | --all"));
+  CHECK_THAT(rhelp_out, Catch::Contains("Usage: rigctl runs [OPTIONS]") && Catch::Contains("--cursor C") &&
+                            Catch::Contains("--all") && Catch::Contains("exit status: 0 ok"));
   auto [ver, ver_out] = sh(bin + " --version");
   CHECK(ver == 0);
   CHECK(ver_out == "rigctl " + std::string(rig::kVersion) + "\n");
   auto [unknown, unknown_out] = sh(bin + " status --frobnicate");
   CHECK(unknown == 2);
-  CHECK_THAT(unknown_out, Catch::Contains("unknown option '--frobnicate'"));
+  CHECK_THAT(unknown_out, Catch::Contains("unknown option '--frobnicate' (see rigctl status --help)"));
+  auto [unknown_cmd, unknown_cmd_out] = sh(bin + " frobnicate");
+  CHECK(unknown_cmd == 2);
+  CHECK_THAT(unknown_cmd_out, Catch::Contains("unknown command 'frobnicate'"));
+  auto [excl, excl_out] = sh(bin + " runs --all --cursor 3");
+  CHECK(excl == 2);
+  CHECK_THAT(excl_out, Catch::Contains("--cursor excludes --all"));
   CHECK(sh(bin + " --url http://127.0.0.1:1 status").first == 3);  // unreachable
 
   Rigd d({"--serve", "--db", temp_db()});

@@ -97,6 +97,11 @@ TEST_CASE("rigd serves HTTPS with the bench's certificate and rigctl trusts it o
   INFO(ok_out);
   CHECK(ok == 0);
   CHECK(nlohmann::json::parse(ok_out, nullptr, false).contains("state"));
+  // A proxy from the environment is never used for a loopback rigd (this one answers nothing).
+  const auto [proxied, proxied_out] = sh("https_proxy=http://127.0.0.1:1 http_proxy=http://127.0.0.1:1 " + kRigctl +
+                                         " --url " + url + " --cacert " + cert.string() + " status");
+  INFO(proxied_out);
+  CHECK(proxied == 0);
 
   // The system's CAs do not know a self-signed certificate: refused, saying what to do.
   const auto [untrusted, untrusted_out] = sh(kRigctl + " --url " + url + " status");

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "rig/core/process_stats.hpp"
+#include "rig/log/log.hpp"
 #include "rig/version.hpp"
 
 namespace rig::api {
@@ -61,6 +62,8 @@ std::string metrics_text(const ApiContext& ctx) {
   e.sample("rigd_points_total{status=\"invalid\"}", c.points_invalid);
   e.one("rigd_runs_started_total", "counter", "Runs started or resumed.", c.runs_started);
   e.one("rigd_estops_total", "counter", "E-stops.", c.estops);
+  e.one("rigd_log_dropped_total", "counter", "Log messages dropped because the logging queue was full.",
+        static_cast<uint64_t>(log::dropped()));
   e.one("rigd_pulse_pair_rate", "gauge", "Pulse pairs per second over the last point.", c.last_pair_rate);
   e.one("rigd_writer_queue_depth", "gauge", "Jobs waiting for the SQLite writer thread.",
         static_cast<uint64_t>(ctx.daemon.writer().queue_depth()));
