@@ -326,8 +326,8 @@ int export_run(const Ctx& c, const Args& a) {
                             bytes += b.size();
                             return static_cast<bool>(out);
                           });
-  const bool written = static_cast<bool>(out);
-  if (to_file) f.close();
+  if (to_file) f.close();  // the last bytes reach the file here: check after, not before
+  const bool written = to_file ? !f.fail() : static_cast<bool>(std::cout);
   auto give_up = [&](const std::string& why, int code) {
     if (to_file) std::remove(part.c_str());
     return error(why, code);

@@ -1,10 +1,13 @@
 // Streamed exports: a run of a million estimate rows leaves rigd's memory bounded (peak RSS read
 // from /proc), the files are whole (CSV rows counted, JSON parsed by a SAX counter), the streamed
 // JSON is byte for byte the document dumped whole, and a client that goes away frees its slot.
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <thread>
 
 #include "child_process.hpp"
 #include "rig/api/queries.hpp"

@@ -88,9 +88,18 @@ TEST_CASE("rigd serves HTTPS with the bench's certificate and rigctl trusts it o
   INFO(made_out);
   REQUIRE(made == 0);
   const auto bench = write_bench(tmp.path, {{"tls_cert", cert.string()}, {"tls_key", key.string()}});
-  ChildProcess rigd({RIG_BIN_DIR "/rigd", "--bench", bench.string(), "--http", "127.0.0.1:0"});
+  // access=debug: failed handshakes are logged at debug (a port scan must not flood the log).
+  ChildProcess rigd(
+      {RIG_BIN_DIR "/rigd", "--bench", bench.string(), "--http", "127.0.0.1:0", "--log-level", "info,access=debug"});
   const int port = port_after(rigd, "listening on https://127.0.0.1:");
   const std::string url = "https://127.0.0.1:" + std::to_string(port);
+
+  // Plain HTTP to the TLS port gets no answer, and rigd logs the failed handshake (the first one).
+  rig::http::Url plain;
+  plain.port = static_cast<uint16_t>(port);
+  const auto r = rig::http::request(plain, "GET", "/api/v1/status", "", {}, 10);
+  CHECK((!r || r->status == 0));
+  CHECK(rigd.read_until("TLS handshake failed"));
 
   const auto [ok, ok_out] = sh(kRigctl + " --url " + url + " --cacert " + cert.string() + " --token " +
                                rig::test::kSimToken + " --json status");
@@ -107,13 +116,6 @@ TEST_CASE("rigd serves HTTPS with the bench's certificate and rigctl trusts it o
   const auto [untrusted, untrusted_out] = sh(kRigctl + " --url " + url + " status");
   CHECK(untrusted == 3);
   CHECK_THAT(untrusted_out, Catch::Contains("TLS") && Catch::Contains("--cacert"));
-
-  // Plain HTTP to the TLS port gets no answer, and rigd logs the failed handshake.
-  rig::http::Url plain;
-  plain.port = static_cast<uint16_t>(port);
-  const auto r = rig::http::request(plain, "GET", "/api/v1/status", "", {}, 10);
-  CHECK((!r || r->status == 0));
-  CHECK(rigd.read_until("TLS handshake failed"));
 
   // The access log has the request, who (a token was presented), never the token.
   CHECK(rigd.read_until("GET /api/v1/status [GET /api/v1/status] 200"));
@@ -190,8 +192,14 @@ TEST_CASE("under systemd rigd says READY once it listens and pings the watchdog 
                      RIG_SOURCE_DIR "/fixtures/bench-sim.json", "--http", "127.0.0.1:0", "--db", rig::test::temp_db()});
   const std::string ready = ns.until("READY=1");
   REQUIRE_FALSE(ready.empty());
-  CHECK_THAT(ready, Catch::Contains("STATUS=idle, serving http://127.0.0.1:"));
-  REQUIRE(rigd.read_until("listening on"));  // READY came after the API listened
+  const std::string tag = "STATUS=idle, serving http://127.0.0.1:";
+  REQUIRE_THAT(ready, Catch::Contains(tag));
+  // READY means the API answers already: ask it at once, at the port READY names.
+  rig::http::Url u;
+  u.port = static_cast<uint16_t>(std::stoi(ready.substr(ready.find(tag) + tag.size())));
+  const auto health = rig::http::request(u, "GET", "/healthz");
+  REQUIRE(health);
+  CHECK(health->status > 0);
   CHECK_FALSE(ns.until("WATCHDOG=1").empty());
   CHECK_FALSE(ns.until("WATCHDOG=1").empty());
   REQUIRE(::kill(rigd.pid(), SIGTERM) == 0);
@@ -225,6 +233,10 @@ TEST_CASE("with protected reads the event stream admits a fresh ticket and refus
   REQUIRE(ok);
   CHECK(*ok == 200);
   CHECK(first == "status");
+  // A ticket admits the stream only: a read route still wants the token.
+  const auto status_by_ticket = rig::http::request(u, "GET", "/api/v1/status?ticket=" + ticket);
+  REQUIRE(status_by_ticket);
+  CHECK(status_by_ticket->status == 401);
   // The same expiry with another signature, and no ticket at all: 401.
   const std::string forged = ticket.substr(0, ticket.find('.') + 1) + std::string(64, '0');
   for (const std::string& target : {"/api/v1/events?ticket=" + forged, std::string("/api/v1/events")}) {

@@ -104,14 +104,25 @@ function logEvent(kind, e) {
 // The live stream. With a token the page first asks for a ticket (EventSource cannot send the
 // Authorization header that protected reads need) and asks again for each reconnect, resuming
 // after the last event it saw.
-let eventSource = null, lastEventId = 0, reconnect = null;
+// Each call supersedes the ones before it: one still waiting for its ticket opens nothing.
+let eventSource = null, lastEventId = 0, reconnect = null, connects = 0;
 async function connectEvents() {
+  const mine = ++connects;
   if (eventSource) eventSource.close();
+  eventSource = null;
   clearTimeout(reconnect);
   let query = `after=${lastEventId}`;
   if (token()) {
-    try { query += "&ticket=" + encodeURIComponent((await api("POST", "/api/v1/events/ticket", {})).ticket); }
-    catch (e) { $("rig-state").textContent = "events: " + e.message; reconnect = setTimeout(connectEvents, 5000); return; }
+    try {
+      const t = (await api("POST", "/api/v1/events/ticket", {})).ticket;
+      if (mine !== connects) return;
+      query += "&ticket=" + encodeURIComponent(t);
+    } catch (e) {
+      if (mine !== connects) return;
+      $("rig-state").textContent = "events: " + e.message;
+      reconnect = setTimeout(connectEvents, 5000);
+      return;
+    }
   }
   const es = (eventSource = new EventSource("/api/v1/events?" + query));
   es.addEventListener("status", (m) => renderStatus(JSON.parse(m.data)));
@@ -130,9 +141,11 @@ async function connectEvents() {
   // EventSource retries on its own with the same URL, whose ticket expires: reconnect here with a
   // fresh one instead.
   es.onerror = () => {
+    es.close();
+    if (es !== eventSource) return;  // a superseded stream: its successor reconnects
     batrig.eventsOpen = false;
     $("rig-state").textContent = "reconnecting…";
-    es.close();
+    clearTimeout(reconnect);
     reconnect = setTimeout(connectEvents, 2000);
   };
 }

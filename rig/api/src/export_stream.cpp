@@ -71,7 +71,13 @@ class BodySink final : public ExportSink {
 
 ExportStreams::~ExportStreams() {
   for (auto& [job, thread] : jobs_) job->cancel();
-  for (auto& [job, thread] : jobs_) thread.join();
+  for (auto& [job, thread] : jobs_) {
+    thread.join();
+    // Handlers still queued on the stopped io_context hold the job: let go of the exchange and
+    // body now, while the server's objects live, not when the io_context is torn down.
+    job->ex.reset();
+    job->body.reset();
+  }
 }
 
 void ExportStreams::reap() {

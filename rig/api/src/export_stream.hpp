@@ -4,7 +4,10 @@
 // and no reader-pool thread held by a slow client); it hands chunks to the I/O thread and waits
 // while kInFlight of them are not yet written, so rigd holds at most kInFlight × 64 KiB per
 // export, whatever the run's size. At most kMaxRunning at once (the caller answers 503 beyond).
-// A client that goes away cancels its export at the next chunk.
+// A client that goes away cancels its export at the next chunk; one that stops reading is cut
+// off after 3 × the request timeout without progress. Trade-off: the read transaction holds its
+// WAL snapshot while the client reads, so a client that trickles (a chunk every few seconds)
+// keeps SQLite from checkpointing past it and the WAL grows until the export ends.
 //
 // Threading: start() and running() on the I/O thread; the destructor (after the io_context has
 // stopped) cancels every export and joins its thread. Errors: an unknown run or format is an

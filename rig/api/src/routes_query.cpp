@@ -27,7 +27,12 @@ void add_query_routes(http::Router& r, ApiContext& ctx) {
       for (const auto& [k, v] : rq.query)
         if (k != "format") throw ApiError(400, "unknown query parameter '" + k + "' (allowed: format)", k);
       const std::string fmt = rq.q("format").value_or("json");
-      export_content_type(fmt);  // 400 for a bad format, before any work
+      const std::string type = export_content_type(fmt);  // 400 for a bad format, before any work
+      if (rq.method == "HEAD") {                          // the headers a GET would send; no export runs
+        Response head;
+        head.content_type = type;
+        return ex->reply(std::move(head));
+      }
       if (!ctx.exports->start(ex, id, fmt))
         ex->reply(Response::error(
             503, "exports running already: " + std::to_string(ExportStreams::kMaxRunning) + "; retry when one ends"));

@@ -53,7 +53,7 @@ void log_fault(spdlog::logger& l, const nlohmann::json& d) {
 }  // namespace
 
 void log_event(const Event& e) {
-  static const auto logger = log::get("rigd");
+  const auto logger = log::get("rigd");  // not cached: setup() may replace it
   spdlog::logger& l = *logger;
   const auto& d = e.data;
   if (e.kind == "state") return log_state(l, d);

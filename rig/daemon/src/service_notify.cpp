@@ -10,8 +10,8 @@ namespace rig::daemon {
 
 ServiceNotifier::ServiceNotifier(boost::asio::io_context& io) : timer_(io) {
   uint64_t usec = 0;
-  // unset_environment = 0: rig-sim, started later, must not see WATCHDOG_* (it is not the main pid
-  // anyway; sd_watchdog_enabled checks WATCHDOG_PID).
+  // unset_environment = 0: the variables stay (rig-sim inherits them, harmless: the unit has
+  // NotifyAccess=main and rig-sim sends nothing).
   if (sd_watchdog_enabled(0, &usec) > 0) interval_s_ = static_cast<double>(usec) / 2e6;
 }
 

@@ -25,17 +25,9 @@ Health NatNetMocapSource::health() const {
   return {};
 }
 
-namespace {
-// Hex of every datagram at trace level (rigd --log-level mocap=trace).
-spdlog::logger& tracer() {
-  static const auto l = log::get("mocap");
-  return *l;
-}
-}  // namespace
-
 void NatNetMocapSource::send(uint16_t id, std::string_view payload) {
   auto b = std::make_shared<std::string>(nn::message(id, payload));
-  log::trace_bytes(tracer(), "tx", *b);
+  log::trace_bytes(*trace_, "tx", *b);
   sock_.async_send_to(boost::asio::buffer(*b), server_, [b](boost::system::error_code, std::size_t) {});
 }
 
@@ -64,7 +56,7 @@ void NatNetMocapSource::receive() {
                            [this, alive = alive_](boost::system::error_code ec, std::size_t n) {
                              if (!*alive || ec == boost::asio::error::operation_aborted) return;
                              if (ec) return receive();
-                             log::trace_bytes(tracer(), "rx", std::string_view(buf_.data(), n));
+                             log::trace_bytes(*trace_, "rx", std::string_view(buf_.data(), n));
                              on_datagram(std::string_view(buf_.data(), n));
                              receive();
                            });

@@ -7,7 +7,7 @@ namespace rig::devices {
 using boost::asio::ip::udp;
 
 UdpCrtpLink::UdpCrtpLink(boost::asio::io_context& io, const std::string& host, uint16_t port)
-    : sock_(io), peer_(boost::asio::ip::make_address(host), port) {}
+    : sock_(io), peer_(boost::asio::ip::make_address(host), port), trace_(log::get("crazyflie")) {}
 
 UdpCrtpLink::~UdpCrtpLink() {
   *alive_ = false;
@@ -28,18 +28,10 @@ Status UdpCrtpLink::open(OnPacket on_packet, OnProblem on_problem) {
   return ok_status();
 }
 
-namespace {
-// Hex of every datagram at trace level (rigd --log-level crazyflie=trace).
-spdlog::logger& tracer() {
-  static const auto l = log::get("crazyflie");
-  return *l;
-}
-}  // namespace
-
 void UdpCrtpLink::send(const protocols::crtp::Packet& p) {
   if (!sock_.is_open()) return;
   auto b = std::make_shared<std::string>(p.bytes());
-  log::trace_bytes(tracer(), "tx", *b);
+  log::trace_bytes(*trace_, "tx", *b);
   sock_.async_send(boost::asio::buffer(*b), [b](boost::system::error_code, std::size_t) {});
 }
 
@@ -53,7 +45,7 @@ void UdpCrtpLink::receive() {
                           "nothing listens at " + peer_.address().to_string() + ":" + std::to_string(peer_.port())});
       }
     } else if (!ec) {
-      log::trace_bytes(tracer(), "rx", std::string_view(buf_.data(), n));
+      log::trace_bytes(*trace_, "rx", std::string_view(buf_.data(), n));
       if (auto p = protocols::crtp::parse(std::string_view(buf_.data(), n)); p && on_packet_) on_packet_(*p);
     }
     receive();

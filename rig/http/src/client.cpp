@@ -169,8 +169,9 @@ Result<ClientResponse> request(const Url& url, const std::string& method, const 
   const CURLcode rc = curl_easy_perform(c.get());
   long status = 0;
   curl_easy_getinfo(c.get(), CURLINFO_RESPONSE_CODE, &status);
-  // A server may answer before reading the whole body (413) and close: its reply still counts.
-  if (rc != CURLE_OK && !(status > 0 && (rc == CURLE_SEND_ERROR || rc == CURLE_RECV_ERROR)))
+  // A server may answer an error before reading the whole body (413) and close: that reply still
+  // counts. A success cut short does not.
+  if (rc != CURLE_OK && !(status >= 400 && (rc == CURLE_SEND_ERROR || rc == CURLE_RECV_ERROR)))
     return curl_error(rc, url, errbuf);
   res.status = static_cast<int>(status);
   return res;
@@ -222,6 +223,11 @@ Result<ClientResponse> download(const Url& url, const std::string& target, const
   curl_easy_setopt(c.get(), CURLOPT_WRITEFUNCTION, Download::on_data);
   curl_easy_setopt(c.get(), CURLOPT_WRITEDATA, &d);
   const CURLcode rc = curl_easy_perform(c.get());
+  if (!res.status) {  // an empty body: the write callback never ran
+    long st = 0;
+    curl_easy_getinfo(c.get(), CURLINFO_RESPONSE_CODE, &st);
+    res.status = static_cast<int>(st);
+  }
   if (d.stopped) return res;
   if (rc == CURLE_PARTIAL_FILE || (rc == CURLE_RECV_ERROR && res.status == 200))
     return Error{Errc::kTransient, "the body from " + url.origin() + " was cut short (" +

@@ -70,6 +70,8 @@ class SessionBase {
   virtual void push_chunk(std::string data, std::function<void()> sent, bool last) = 0;
   /// Closes a chunked body without its final chunk.
   virtual void abort_chunked() = 0;
+  /// Chunk framing on the wire: false for an HTTP/1.0 client (the body ends at the close).
+  virtual bool framed() const = 0;
 };
 
 struct Server::Impl : std::enable_shared_from_this<Server::Impl> {
@@ -148,13 +150,14 @@ class ChunkedBodyImpl final : public ChunkedBody {
   explicit ChunkedBodyImpl(std::shared_ptr<SessionBase> s) : s_(std::move(s)) {}
   void write(std::string data, std::function<void()> sent) override {
     if (closed_ || data.empty()) return;
+    if (!s_->framed()) return s_->push_chunk(std::move(data), std::move(sent), false);
     char size[20];
     std::snprintf(size, sizeof size, "%zx\r\n", data.size());
     s_->push_chunk(size + std::move(data) + "\r\n", std::move(sent), false);
   }
   void end() override {
     if (closed_) return;
-    s_->push_chunk("0\r\n\r\n", nullptr, true);
+    s_->push_chunk(s_->framed() ? "0\r\n\r\n" : "", nullptr, true);
   }
   void abort() override {
     if (!closed_) s_->abort_chunked();
@@ -200,7 +203,8 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
       auto self = this->shared_from_this();
       stream_.async_handshake(ssl::stream_base::server, [self](beast::error_code ec) {
         if (!ec) return self->read();
-        self->srv_->access->info("{} TLS handshake failed: {}", self->remote_, ec.message());
+        // debug: a port scan must not flood the log (and push real lines out of its queue).
+        self->srv_->access->debug("{} TLS handshake failed: {}", self->remote_, ec.message());
         self->close();
       });
     } else {
@@ -265,15 +269,20 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
     if (kTls) h += "Strict-Transport-Security: max-age=31536000\r\n";
     if (!srv_->cfg.cors_origin.empty()) h += "Access-Control-Allow-Origin: " + srv_->cfg.cors_origin + "\r\n";
     for (const auto& [k, v] : head.headers) h += k + ": " + v + "\r\n";
-    h += "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n";
+    // HTTP/1.0 has no chunked coding: its body ends where the connection does.
+    h += framed() ? "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n" : "Connection: close\r\n\r\n";
     auto body = std::make_shared<ChunkedBodyImpl>(this->shared_from_this());
     chunked_ = body;
     chunked_status_ = head.status;
     chunked_t0_ = t0;
-    enqueue({std::move(h), nullptr, false});
+    // The read that notices a client going away has no deadline; each chunk's write gets one
+    // (write_next). Beast keeps a pending read's timer, so the read must be pending first.
+    lowest().expires_never();
     watch_close();
+    enqueue({std::move(h), nullptr, false});
     return body;
   }
+  bool framed() const override { return !http10_; }
 
   // SSE writes, in order; a client more than kMaxQueued events behind is dropped.
   void push(std::string data) override {
@@ -290,7 +299,9 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
   }
 
   void abort_chunked() override {
-    srv_->access->warn("{} {} {} chunked body aborted after {} B", remote_, line_.method, line_.path, chunked_bytes_);
+    srv_->access->warn("{} {} {} chunked body aborted by rigd after {} B", remote_, line_.method, line_.path,
+                       chunked_bytes_);
+    chunked_aborted_ = true;
     stream_gone();
   }
 
@@ -353,6 +364,12 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
   }
   void stream_gone() {
     if (dead_) return;
+    if (!chunked_.expired() && !chunked_aborted_) {  // a body the client did not take to its end
+      ++srv_->by_status[chunked_status_];
+      srv_->access->info("{} {} {} [chunked] {} {} B {:.1f} ms: cut off (the client went away or stopped reading)",
+                         remote_, line_.method, line_.path, chunked_status_, chunked_bytes_,
+                         (steady_now_s() - chunked_t0_) * 1e3);
+    }
     dead_ = true;
     writing_ = false;
     if (is_sse_) --srv_->streams;
@@ -405,6 +422,7 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
   int chunked_status_ = 200;
   double chunked_t0_ = 0;
   std::size_t chunked_bytes_ = 0;
+  bool http10_ = false, chunked_aborted_ = false;
   bool dead_ = false;
 };
 
@@ -450,6 +468,7 @@ void Session<S>::handle(bh::request<bh::string_body> raw, double t0) {
   }
   rq.body = std::move(raw.body());
   const bool keep = raw.keep_alive(), head = rq.method == "HEAD";
+  http10_ = raw.version() < 11;
   const std::size_t qpos = rq.target.find('?');
   line_.method = rq.method;
   line_.path = rq.target.substr(0, std::min<std::size_t>(qpos, 200));  // the query may carry a ticket

@@ -150,6 +150,9 @@ Status setup(const Options& o) {
   s.where = where;
   s.pool = std::make_shared<spdlog::details::thread_pool>(kQueueSize, 1);
   for (const char* n : kLoggers) make_logger(s, n);
+  // Lines below warn reach the file within a second, not only at the next warning (a watchdog
+  // kill or crash loses at most that second).
+  spdlog::flush_every(std::chrono::seconds(1));
   return ok_status();
 }
 
@@ -175,7 +178,7 @@ std::size_t dropped() {
 void shutdown() {
   State& s = state();
   std::lock_guard lk(s.m);
-  spdlog::drop_all();  // each async logger flushes what it queued
+  spdlog::shutdown();  // stops the periodic flush; each async logger flushes what it queued
   s.pool.reset();      // joins the logging thread once the last logger is gone
   s.sinks.clear();
 }

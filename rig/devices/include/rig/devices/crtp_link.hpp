@@ -21,6 +21,7 @@
 
 #include "protocols/crtp.hpp"
 #include "rig/core/result.hpp"
+#include "rig/log/log.hpp"
 
 namespace rig::devices {
 
@@ -56,6 +57,7 @@ class UdpCrtpLink final : public CrtpLink {
   OnPacket on_packet_;
   OnProblem on_problem_;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+  std::shared_ptr<spdlog::logger> trace_;  // "crazyflie": every datagram in hex at trace level
 };
 
 }  // namespace rig::devices

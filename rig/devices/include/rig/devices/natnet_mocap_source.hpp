@@ -22,6 +22,7 @@
 #include "protocols/natnet.hpp"
 #include "rig/core/health.hpp"
 #include "rig/core/result.hpp"
+#include "rig/log/log.hpp"
 
 namespace rig::devices {
 
@@ -77,6 +78,7 @@ class NatNetMocapSource {
   double last_frame_s_ = 0;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
+  std::shared_ptr<spdlog::logger> trace_ = log::get("mocap");  // datagrams in hex at trace
 };
 
 }  // namespace rig::devices
