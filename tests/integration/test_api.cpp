@@ -26,6 +26,7 @@
 #include "rig/storage/store.hpp"
 #include "rig/version.hpp"
 #include "rigd_process.hpp"
+#include "shell.hpp"
 
 namespace {
 
@@ -416,15 +417,7 @@ TEST_CASE("rigctl submit --watch: exit 0 when the sweep passes, 1 when it misses
 }
 
 namespace {
-// A shell command's exit status and merged output.
-std::pair<int, std::string> sh(const std::string& cmd) {
-  std::string out;
-  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  const int st = ::pclose(f);
-  return {WEXITSTATUS(st), out};
-}
+using rig::test::sh;
 }  // namespace
 
 TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging, token file, exit codes 0 to 5") {

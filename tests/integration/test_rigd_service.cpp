@@ -18,9 +18,11 @@
 #include "protocols/json_fields.hpp"
 #include "rig/http/client.hpp"
 #include "rigd_process.hpp"
+#include "shell.hpp"
 
 namespace fs = std::filesystem;
 using rig::test::ChildProcess;
+using rig::test::sh;
 
 namespace {
 
@@ -45,15 +47,6 @@ fs::path write_bench(const fs::path& dir, const nlohmann::json& api) {
   const fs::path p = dir / "bench.json";
   std::ofstream(p) << b.dump(2);
   return p;
-}
-
-std::pair<int, std::string> sh(const std::string& cmd) {
-  std::string out;
-  FILE* f = ::popen((cmd + " 2>&1").c_str(), "r");
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) out += buf;
-  const int st = ::pclose(f);
-  return {WEXITSTATUS(st), out};
 }
 
 /// The port in rigd's "listening on <prefix>PORT/" line.

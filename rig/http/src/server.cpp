@@ -124,12 +124,12 @@ bool Server::Impl::ticket_valid(const std::string& ticket) const {
 
 namespace {
 
-class SseStream final : public Stream {
+// What a handler holds of a session that streams (SSE or a chunked body): closed once the client
+// goes away or the body ends, then it lets go of the session.
+template <class Interface>
+class SessionHandle : public Interface {
  public:
-  explicit SseStream(std::shared_ptr<SessionBase> s) : s_(std::move(s)) {}
-  void send(std::string data) override {
-    if (!closed_ && s_) s_->push(std::move(data));
-  }
+  explicit SessionHandle(std::shared_ptr<SessionBase> s) : s_(std::move(s)) {}
   bool closed() const override { return closed_; }
   void on_close(std::function<void()> f) override { on_close_ = std::move(f); }
   void closed_now() {
@@ -139,15 +139,25 @@ class SseStream final : public Stream {
     if (on_close_) std::exchange(on_close_, nullptr)();
   }
 
- private:
+ protected:
   std::shared_ptr<SessionBase> s_;
   bool closed_ = false;
+
+ private:
   std::function<void()> on_close_;
 };
 
-class ChunkedBodyImpl final : public ChunkedBody {
+class SseStream final : public SessionHandle<Stream> {
  public:
-  explicit ChunkedBodyImpl(std::shared_ptr<SessionBase> s) : s_(std::move(s)) {}
+  using SessionHandle::SessionHandle;
+  void send(std::string data) override {
+    if (!closed_ && s_) s_->push(std::move(data));
+  }
+};
+
+class ChunkedBodyImpl final : public SessionHandle<ChunkedBody> {
+ public:
+  using SessionHandle::SessionHandle;
   void write(std::string data, std::function<void()> sent) override {
     if (closed_ || data.empty()) return;
     if (!s_->framed()) return s_->push_chunk(std::move(data), std::move(sent), false);
@@ -162,19 +172,6 @@ class ChunkedBodyImpl final : public ChunkedBody {
   void abort() override {
     if (!closed_) s_->abort_chunked();
   }
-  bool closed() const override { return closed_; }
-  void on_close(std::function<void()> f) override { on_close_ = std::move(f); }
-  void closed_now() {
-    if (closed_) return;
-    closed_ = true;
-    s_.reset();
-    if (on_close_) std::exchange(on_close_, nullptr)();
-  }
-
- private:
-  std::shared_ptr<SessionBase> s_;
-  bool closed_ = false;
-  std::function<void()> on_close_;
 };
 
 /// What the access log says of the request being answered.
