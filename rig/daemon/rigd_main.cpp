@@ -292,6 +292,48 @@ std::string url_of(const http::ServerConfig& hc, uint16_t port) {
          ":" + std::to_string(port) + "/";
 }
 
+/// The API on the io_context (unless --no-http): its URL, or an error's text in `why`.
+std::unique_ptr<http::Server> start_api(const Setup& s, asio::io_context& io, http::Router& router,
+                                        api::ApiContext& api, std::string& url, std::string& why) {
+  api.sweeps_dir = s.bench_dir / "sweeps";
+  api.debug_hooks = s.args.debug_hooks;
+  api.openapi = s.data ? s.data->openapi : fs::path();
+  if (s.args.no_http) return nullptr;
+  auto hc = server_config(s);
+  if (!hc) {
+    why = hc.error().message;
+    return nullptr;
+  }
+  api::add_api_routes(router, api);
+  auto server = std::make_unique<http::Server>(io, hc.value(), router);
+  api.server = server.get();
+  if (auto st = server->start(); !st) {
+    why = st.error().message;
+    return nullptr;
+  }
+  url = url_of(hc.value(), server->port());
+  log::get("rigd")->info("listening on {} (web page and /api/v1)", url);
+  return server;
+}
+
+/// Every event to the log, the console (unless the journal is the record) and systemd's status.
+void follow_events(daemon::Daemon& rigd, daemon::ServiceNotifier& notify,
+                   std::optional<daemon::ConsoleReporter>& console, bool still_serving, const std::string& url) {
+  rigd.subscribe([&notify, &console, still_serving, url](const daemon::Event& e) {
+    daemon::log_event(e);
+    if (console) console->on_event(e);
+    const std::string ev = e.kind == "state" ? e.data.value("event", "") : "";
+    const std::string run = e.data.value("run", nlohmann::json()).dump();
+    if (ev == "started" || ev == "resumed") notify.status("running run " + run);
+    if (ev != "finished" && ev != "aborted") return;
+    notify.status("idle: run " + run + " " + ev);
+    if (still_serving && console) {
+      std::printf("still serving %s : plots of this run, new sweeps from the page (Ctrl-C stops)\n", url.c_str());
+      std::fflush(stdout);
+    }
+  });
+}
+
 /// The daemon's life on the io_context: devices up, the API, a sweep for --run, until a signal
 /// or (without --serve) the sweep's end. Returns the exit status.
 int serve(Setup& s) {
@@ -300,33 +342,20 @@ int serve(Setup& s) {
   asio::io_context io;
   daemon::ServiceNotifier notify(io);
   daemon::Daemon rigd(io, s.bench, s.ep, *s.writer, s.sim.get());
-
   http::Router router;
   api::ApiContext api{io, rigd, *s.readers};
-  api.sweeps_dir = s.bench_dir / "sweeps";
-  api.debug_hooks = s.args.debug_hooks;
-  api.openapi = s.data ? s.data->openapi : fs::path();
-  std::unique_ptr<http::Server> server;
-  std::string url;
-  if (!s.args.no_http) {
-    auto hc = server_config(s);
-    if (!hc) return fail(hc.error().message);
-    api::add_api_routes(router, api);
-    server = std::make_unique<http::Server>(io, hc.value(), router);
-    api.server = server.get();
-    if (auto st = server->start(); !st) return fail(st.error().message);
-    url = url_of(hc.value(), server->port());
-    logger->info("listening on {} (web page and /api/v1)", url);
-  }
+  std::string url, why;
+  std::unique_ptr<http::Server> server = start_api(s, io, router, api, url, why);
+  if (!why.empty()) return fail(why);
 
   int exit_code = 0;
   bool stopping = false;
   asio::signal_set signals(io, SIGINT, SIGTERM);
-  auto stop = [&](const char* why) {
+  auto stop = [&](const char* reason) {
     if (stopping) return;
     stopping = true;
-    if (why) logger->warn("{}: stopping", why);
-    notify.stopping(why ? why : "the sweep ended");
+    if (reason) logger->warn("{}: stopping", reason);
+    notify.stopping(reason ? reason : "the sweep ended");
     rigd.shutdown([&]() {
       if (server) server->stop();
       if (api.heartbeat) api.heartbeat->cancel();
@@ -346,20 +375,7 @@ int serve(Setup& s) {
   // The console is for a terminal or a job's captured output; under systemd the log is the record.
   std::optional<daemon::ConsoleReporter> console;
   if (!log::stderr_is_journal()) console.emplace(stdout, s.db_path);
-  rigd.subscribe([&](const daemon::Event& e) {
-    daemon::log_event(e);
-    if (console) console->on_event(e);
-    const std::string ev = e.kind == "state" ? e.data.value("event", "") : "";
-    if (ev == "started" || ev == "resumed")
-      notify.status("running run " + e.data.value("run", nlohmann::json()).dump());
-    if (ev == "finished" || ev == "aborted") {
-      notify.status("idle: run " + e.data.value("run", nlohmann::json()).dump() + " " + ev);
-      if (serving && server && console) {
-        std::printf("still serving %s : plots of this run, new sweeps from the page (Ctrl-C stops)\n", url.c_str());
-        std::fflush(stdout);
-      }
-    }
-  });
+  follow_events(rigd, notify, console, serving && server, url);
   rigd.on_run_end = [&](int64_t, int code) {
     if (s.args.modes()) exit_code = code;  // a sweep submitted over the API is not rigd's outcome
     if (!serving) asio::post(io, [&] { stop(nullptr); });
