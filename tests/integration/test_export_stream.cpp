@@ -134,7 +134,7 @@ TEST_CASE("a run of a million rows exports as CSV and JSON with rigd's memory bo
   fs::remove_all(dir);
 }
 
-TEST_CASE("the streamed JSON export is the document dumped whole, and an unknown run is a 404") {
+TEST_CASE("the streamed JSON export is the document dumped whole and an unknown run is a 404") {
   const std::string db_path = make_db(300);  // several 64 KiB chunks
   auto db = rig::storage::Db::open(db_path, true);
   REQUIRE(db);

@@ -239,3 +239,12 @@ TEST_CASE("with protected reads the event stream admits a fresh ticket and refus
     CHECK(*refused == 401);
   }
 }
+
+TEST_CASE("a device logger at trace shows that device's serial traffic in hex while the others stay quiet") {
+  ChildProcess rigd({RIG_BIN_DIR "/rigd", "--bench", RIG_SOURCE_DIR "/fixtures/bench-sim.json", "--http", "127.0.0.1:0",
+                     "--db", rig::test::temp_db(), "--log-level", "info,stand=trace"});
+  // After its banner the stand is asked for its settings: "$$\n" is 24 24 0a.
+  CHECK(rigd.read_until("trace [stand] tx 3 B: 24 24 0a", 30));
+  CHECK(rigd.read_until("trace [stand] rx ", 30));
+  CHECK(rigd.text().find("[kit] tx") == std::string::npos);
+}

@@ -17,7 +17,7 @@ fail() { echo "FAIL: $*"; [ -f "$tmp/rigd.log" ] && tail -20 "$tmp/rigd.log"; ex
 (cd "$build" && cpack -G DEB -B "$tmp/pkg" >"$tmp/cpack.log" 2>&1) || { cat "$tmp/cpack.log"; fail "cpack"; }
 deb=$(ls "$tmp"/pkg/batrig_*.deb)
 dpkg-deb -I "$deb" >"$tmp/info"
-for dep in libserialport0 libsystemd0 libssl3 libcurl4; do
+for dep in libserialport0 libsystemd0 libssl3 libcurl4 openssl; do
   grep -q "Depends: .*$dep" "$tmp/info" || fail "the package does not declare $dep"
 done
 dpkg-deb -e "$deb" "$tmp/control"
@@ -35,8 +35,22 @@ if find "$tmp/root" -path '*node_modules*' | grep -q .; then fail "node_modules 
 marker="installed-page-$$"
 echo "<!-- $marker -->" >>"$usr/share/batrig/web/index.html"
 
+# The source and build trees hidden under empty mounts in a private mount namespace, where the
+# kernel lets us make one (root, or a user namespace); else they stay and the marker above is
+# what proves the page came from the install.
+src=$(cd "$(dirname "$0")/../.." && pwd)
+hidden() {
+  if unshare -m --propagation private true 2>/dev/null; then
+    unshare -m --propagation private sh -c \
+      'mount -t tmpfs none "$1" && { [ ! -d "$2" ] || mount -t tmpfs none "$2"; } && shift 2 && exec "$@"' \
+      sh "$src" "$build" "$@"
+  else
+    echo "note: no mount namespace here: the source tree stays visible" >&2
+    "$@"
+  fi
+}
 ex=$usr/share/batrig/examples
-"$usr/bin/rigd" --bench "$ex/bench-sim.json" --run "$ex/sweeps/demo.json" --db "$tmp/demo.sqlite" \
+hidden "$usr/bin/rigd" --bench "$ex/bench-sim.json" --run "$ex/sweeps/demo.json" --db "$tmp/demo.sqlite" \
   --http 127.0.0.1:0 >"$tmp/rigd.log" 2>&1 &
 pid=$!
 # Blocks until rigd says where it listens (tail follows the log; grep stops at the line).
@@ -58,4 +72,5 @@ grep -qF '"openapi"' <<<"$openapi" || fail "openapi.json not served from the ins
 wait "$pid" || fail "the demo sweep exited $?"
 pid=
 grep -q "point 4/4" "$tmp/rigd.log" || fail "the demo did not run its 4 points"
+grep -q "no mount namespace" "$tmp/rigd.log" || echo "(source and build trees were hidden)"
 echo "ok: $(basename "$deb") installs into a bare root, serves its page and runs the demo"
