@@ -147,6 +147,9 @@ int watch(const Ctx& c, int64_t run) {
     if (!(*st)["run"].value("running", false) && (*st)["run"].value("id", 0LL) == run)
       if (const auto final_code = ended(c, run)) return *final_code;
   }
+  // Nothing ran since rigd started and none was named: there is nothing to follow (a nightly
+  // job must not hang here).
+  if (run == 0) return error("no sweep has run since rigd started: nothing to watch", kRefused);
   auto res = http::stream_events(
       c.url, "/api/v1/events", c.auth,
       [&](const std::string& ev, const std::string& data) {

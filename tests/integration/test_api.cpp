@@ -452,6 +452,9 @@ TEST_CASE("rigctl behaves like a Unix tool: help, version, unknown flags, paging
   const std::string dir = std::filesystem::path(temp_db()).parent_path();
   const std::string file = dir + "/tool.json";
   std::ofstream(file) << sw.dump();
+  auto [idle_watch, idle_watch_out] = d.rigctl("watch");  // nothing ran yet: returns, does not hang
+  CHECK(idle_watch == 4);
+  CHECK_THAT(idle_watch_out, Catch::Contains("nothing to watch"));
   CHECK(d.rigctl("submit " + file + " --operator sim --watch").first == 0);  // run 1
   CHECK(d.rigctl("submit " + file + " --operator sim").first == 0);          // run 2
   auto [busy, busy_out] = d.rigctl("submit " + file + " --operator sim");    // while run 2 runs
