@@ -5,10 +5,13 @@ include(Catch)
 add_library(rig_test_main STATIC support/catch_main.cpp)
 target_link_libraries(rig_test_main PUBLIC Catch2::Catch2)
 
-# rig_add_test(<name> SOURCES ... LIBS ... [LABELS ...]): a Catch2 executable whose cases are
-# discovered by ctest; each case times out after 60 s.
+# rig_add_test(<name> SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s]): a Catch2 executable whose
+# cases are discovered by ctest; each case times out after TIMEOUT s (default 60).
 function(rig_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 60)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE rig_test_main rig::warnings ${ARG_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
@@ -19,7 +22,7 @@ function(rig_add_test name)
   endif()
   # --warn NoTests: a ctest entry whose filter matches no test case fails instead of passing
   # silently (a ';' in a test name once split four cases into filters that ran nothing).
-  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 60 LABELS "${ARG_LABELS}")
+  catch_discover_tests(${name} EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
 endfunction()
 
 rig_add_test(test_redswallow SOURCES unit/test_redswallow.cpp LIBS rig::protocols)
@@ -71,8 +74,10 @@ rig_add_integration_test(test_api SOURCES integration/test_api.cpp LIBS rig::sto
 add_dependencies(test_api rigd rigctl)
 rig_add_integration_test(test_rigd_service SOURCES integration/test_rigd_service.cpp LIBS rig::http rig::protocols)
 add_dependencies(test_rigd_service rigd rigctl)
+# A million rows through rigd and parsed back: about 14 s here, several times that beside busy
+# loops (late is fine, wrong is not).
 rig_add_integration_test(test_export_stream SOURCES integration/test_export_stream.cpp
-                         LIBS rig::api rig::http rig::storage)
+                         LIBS rig::api rig::http rig::storage TIMEOUT 300)
 add_dependencies(test_export_stream rigd rigctl)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
