@@ -29,6 +29,7 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)  # sd_notify, the
 find_package(OpenSSL 3 REQUIRED)                                 # HTTPS in rigd (Beast's ssl_stream)
 find_package(CURL REQUIRED)                                      # rigctl's and the tests' HTTP client
 find_package(CLI11 2.1 REQUIRED)                                 # rigd's and rigctl's options
+find_package(date REQUIRED)                                      # time zones for job schedules
 
 # Warning set shared by every target.
 add_library(rig_warnings INTERFACE)

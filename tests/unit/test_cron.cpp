@@ -1,8 +1,10 @@
 // Cron expressions as crontab(5) defines them: fields, names, steps, the day-of-month/day-of-week
-// OR rule, shorthands, leap days, and errors that name the field and token.
+// OR rule, shorthands, leap days, and errors that name the field and token; and when a job fires in
+// a time zone across daylight-saving changes (cronie's rules), from the system's tz database.
 #include <catch2/catch.hpp>
 
 #include "rig/jobs/cron.hpp"
+#include "rig/jobs/schedule.hpp"
 
 using rig::jobs::CivilMinute;
 using rig::jobs::Cron;
@@ -84,4 +86,59 @@ TEST_CASE("cron: bad expressions name the field and the token") {
     REQUIRE_FALSE(c);
     CHECK_THAT(c.error().message, Catch::Contains(b.says));
   }
+}
+
+namespace {
+
+using rig::jobs::Instant;
+
+Instant utc(int y, unsigned mo, unsigned d, int h, int mi) {
+  return Instant(std::chrono::sys_days(std::chrono::year{y} / mo / d) + std::chrono::hours(h) +
+                 std::chrono::minutes(mi));
+}
+
+std::string fire(const char* e, const char* zone, Instant after) {
+  auto f = rig::jobs::next_fire(cron(e), zone, after);
+  INFO(e << " in " << zone << ": " << (f ? "" : f.error().message));
+  REQUIRE(f);
+  if (!*f) return "never";
+  const auto day = std::chrono::floor<std::chrono::days>(**f);
+  const std::chrono::year_month_day ymd(day);
+  const auto min = std::chrono::duration_cast<std::chrono::minutes>(**f - day).count();
+  char b[64];
+  std::snprintf(b, sizeof b, "%04d-%02u-%02u %02lld:%02lldZ", static_cast<int>(ymd.year()),
+                static_cast<unsigned>(ymd.month()), static_cast<unsigned>(ymd.day()), static_cast<long long>(min / 60),
+                static_cast<long long>(min % 60));
+  return b;
+}
+
+}  // namespace
+
+TEST_CASE("schedule: a cron job fires at its local time in its zone") {
+  CHECK(fire("0 2 * * *", "UTC", utc(2026, 12, 18, 3, 0)) == "2026-12-19 02:00Z");
+  CHECK(fire("0 2 * * *", "Europe/Zurich", utc(2026, 12, 18, 3, 0)) == "2026-12-19 01:00Z");   // CET = UTC+1
+  CHECK(fire("0 2 * * *", "America/New_York", utc(2027, 7, 1, 0, 0)) == "2027-07-01 06:00Z");  // EDT = UTC-4
+  CHECK(fire("0 0 30 2 *", "UTC", utc(2026, 12, 18, 0, 0)) == "never");
+}
+
+TEST_CASE("schedule: spring forward fires a fixed-hour job at the jump and skips by-the-clock times") {
+  // Zurich, 2027-03-28: at 01:00Z the clock jumps from 02:00 CET to 03:00 CEST.
+  CHECK(fire("30 2 * * *", "Europe/Zurich", utc(2027, 3, 27, 12, 0)) == "2027-03-28 01:00Z");
+  CHECK(fire("30 2 * * *", "Europe/Zurich", utc(2027, 3, 28, 1, 0)) == "2027-03-29 00:30Z");   // once
+  CHECK(fire("30 * * * *", "Europe/Zurich", utc(2027, 3, 28, 0, 30)) == "2027-03-28 01:30Z");  // 03:30 CEST
+}
+
+TEST_CASE("schedule: fall back fires a fixed-hour job once and a by-the-clock job in both hours") {
+  // Zurich, 2027-10-31: at 01:00Z the clock goes back from 03:00 CEST to 02:00 CET.
+  CHECK(fire("30 2 * * *", "Europe/Zurich", utc(2027, 10, 30, 12, 0)) == "2027-10-31 00:30Z");  // 02:30 CEST
+  CHECK(fire("30 2 * * *", "Europe/Zurich", utc(2027, 10, 31, 0, 30)) == "2027-11-01 01:30Z");  // not again
+  CHECK(fire("0 * * * *", "Europe/Zurich", utc(2027, 10, 31, 0, 0)) == "2027-10-31 01:00Z");    // 02:00 CET
+  CHECK(fire("0 * * * *", "Europe/Zurich", utc(2027, 10, 31, 1, 0)) == "2027-10-31 02:00Z");    // 03:00 CET
+}
+
+TEST_CASE("schedule: an unknown time zone is named") {
+  const auto f = rig::jobs::next_fire(cron("0 2 * * *"), "Mars/Olympus", utc(2026, 12, 18, 0, 0));
+  REQUIRE_FALSE(f);
+  CHECK_THAT(f.error().message, Catch::Contains("'Mars/Olympus' is not a time zone"));
+  CHECK(rig::jobs::check_time_zone("Europe/Zurich"));
 }

@@ -146,6 +146,7 @@ Result<Cron> Cron::parse(std::string_view expr) {
   if (auto s = field(kDom, w[2], c.dom_); !s) return s.error();
   if (auto s = field(kMonth, w[3], c.month_); !s) return s.error();
   if (auto s = field(kDow, w[4], c.dow_); !s) return s.error();
+  c.hour_any_ = w[1][0] == '*';
   c.dom_any_ = w[2][0] == '*';
   c.dow_any_ = w[4][0] == '*';
   return c;

@@ -34,6 +34,8 @@ class Cron {
   std::optional<CivilMinute> next_after(const CivilMinute& t) const;
   /// The expression as given (trimmed).
   const std::string& text() const { return text_; }
+  /// The hour field starts with "*": the job runs by the clock across daylight-saving changes.
+  bool hour_wildcard() const { return hour_any_; }
 
  private:
   bool day_matches(int year, int month, int day) const;
@@ -43,7 +45,7 @@ class Cron {
   std::bitset<32> dom_;    // 1..31
   std::bitset<13> month_;  // 1..12
   std::bitset<7> dow_;     // 0 = Sunday
-  bool dom_any_ = true, dow_any_ = true;
+  bool dom_any_ = true, dow_any_ = true, hour_any_ = true;
 };
 
 }  // namespace rig::jobs
