@@ -515,8 +515,8 @@ class Cli {
     given_.back().first->excludes(cursor);
     command("run", "points and the paper's MSE table", "ID", "a run id");
     CLI::App* ex = command("export", "a run's data, streamed", "ID", "a run id");
-    valued(ex, "--format", "csv|json|rslog", "csv (default), json or rslog");
-    given_.back().first->check(CLI::IsMember({"csv", "json", "rslog"}));
+    valued(ex, "--format", "csv|json|rslog|junit", "csv (default), json, rslog or junit (a CI server's report)");
+    given_.back().first->check(CLI::IsMember({"csv", "json", "rslog", "junit"}));
     valued(ex, "-o", "FILE", "write FILE (through FILE.part, renamed when whole) instead of stdout");
     app_.require_subcommand(1);
   }

@@ -15,6 +15,7 @@
 #include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 #include "rigd_process.hpp"
+#include "shell.hpp"
 
 namespace fs = std::filesystem;
 
@@ -186,4 +187,52 @@ TEST_CASE("clients that go away mid-export free their slots and a later export i
   REQUIRE(missing);
   CHECK(missing->status == 404);
   CHECK_THAT(missing->body, Catch::Contains("run"));
+}
+
+TEST_CASE("a run as JUnit XML: a suite per surface and height and failures errors and skips as the points ended") {
+  const std::string db_path = make_db(10);
+  {
+    auto rw = rig::storage::Db::open(db_path, false);
+    REQUIRE(rw);
+    auto& d = **rw;
+    // Point 0 passes, point 1 misses the MSE limit, point 2 is invalid, point 3 failed on a device.
+    REQUIRE(
+        d.exec("UPDATE runs SET sweep_json = '{\"limits\": {\"batrig\": {\"mse\": {\"pass\": 0.01, \"marginal\": "
+               "0.05}}}}' WHERE id = 1"));
+    REQUIRE(d.exec("UPDATE points SET started_at = '2026-12-18T10:00:00Z', finished_at = '2026-12-18T10:00:08Z'"));
+    REQUIRE(
+        d.exec("INSERT INTO metrics (point_id, method, n, rejected, mse, rmse, bias, std, mse_all, shift_s, verdict) "
+               "VALUES (1, 'batrig', 200, 4, 0.0004, 0.02, 0.001, 0.02, 0.0004, 0, 'pass'), "
+               "(1, 'flow', 290, 0, 0.04, 0.2, 0.01, 0.2, 0.04, 0, ''), "
+               "(2, 'batrig', 180, 30, 0.07, 0.26, 0.05, 0.25, 0.07, 0, 'fail')"));
+    REQUIRE(
+        d.exec("UPDATE points SET status = 'invalid', outcome = NULL, reason = 'simulator fell behind <0.3 s>' "
+               "WHERE idx = 2"));
+    REQUIRE(
+        d.exec("UPDATE points SET status = 'failed', outcome = NULL, reason = 'stand: no reply within 2 s' "
+               "WHERE idx = 3"));
+  }
+  auto db = rig::storage::Db::open(db_path, true);
+  REQUIRE(db);
+  rig::api::StringSink x;
+  rig::api::export_run(**db, 1, "junit", x);
+  const std::string& r = x.text;
+  INFO(r);
+  CHECK(r.rfind("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"run 1: big on sim\"", 0) == 0);
+  CHECK_THAT(r, Catch::Contains("tests=\"5\" failures=\"1\" errors=\"1\" skipped=\"1\""));
+  CHECK_THAT(r,
+             Catch::Contains("<testsuite name=\"table 0.40 m\" tests=\"3\" failures=\"0\" errors=\"0\" skipped=\"1\""));
+  CHECK_THAT(r, Catch::Contains("<testsuite name=\"carpet, wool 0.40 m\" tests=\"2\" failures=\"1\" errors=\"1\""));
+  CHECK_THAT(r, Catch::Contains("name=\"point 0 (0.60 m/s, thrust 0.60, repeat 0) batrig\" time=\"4.000\""));
+  CHECK_THAT(r, Catch::Contains("<property name=\"mse\" value=\"0.0004\"/>"));
+  CHECK_THAT(r, Catch::Contains("<failure type=\"limit\" message=\"batrig graded fail: MSE 0.07 (m/s)^2, 30 of 210 "
+                                "pairs rejected (limits: mse pass 0.01, marginal 0.05)\"/>"));
+  CHECK_THAT(r, Catch::Contains("<skipped message=\"invalid: simulator fell behind &lt;0.3 s&gt;\"/>"));
+  CHECK_THAT(r, Catch::Contains("<error type=\"device\" message=\"stand: no reply within 2 s\"/>"));
+  // Well-formed XML, as a CI server's parser will read it.
+  const std::string file = fs::path(db_path).parent_path() / "run.xml";
+  std::ofstream(file) << r;
+  const auto [lint, lint_out] = rig::test::sh("xmllint --noout " + file);
+  INFO(lint_out);
+  CHECK(lint == 0);
 }

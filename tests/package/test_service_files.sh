@@ -55,7 +55,7 @@ complete_words() {  # the completions of the command line "$@" (the last word be
 got=$(complete_words rigctl exp)
 [ "$got" = export ] || fail "completing 'rigctl exp' gave '$got', not 'export'"
 got=$(complete_words rigctl export 1 --format '')
-[ "$got" = "csv json rslog" ] || fail "completing 'rigctl export 1 --format ' gave '$got'"
+[ "$got" = "csv json rslog junit" ] || fail "completing 'rigctl export 1 --format ' gave '$got'"
 got=$(complete_words rigctl runs --status f)
 [ "$got" = finished ] || fail "completing 'rigctl runs --status f' gave '$got'"
 got=$(cd "$pkg" && complete_words rigctl submit rigd.serv)

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <map>
 
+#include "junit.hpp"
 #include "protocols/redswallow.hpp"
 #include "query_params.hpp"
 #include "rig/api/csv.hpp"
@@ -146,9 +147,10 @@ void export_rslog(storage::Db& db, int64_t run, ExportSink& sink) {
 
 std::string export_content_type(const std::string& format) {
   if (format == "json") return "application/json";
+  if (format == "junit") return "application/xml";
   if (format == "csv") return "text/csv; charset=utf-8";
   if (format == "rslog") return "text/plain; charset=utf-8";
-  throw ApiError(400, "'format' must be csv, json or rslog", "format");
+  throw ApiError(400, "'format' must be csv, json, rslog or junit", "format");
 }
 
 void export_run(storage::Db& db, int64_t run, const std::string& format, ExportSink& out) {
@@ -156,6 +158,7 @@ void export_run(storage::Db& db, int64_t run, const std::string& format, ExportS
   if (format == "json") export_json(db, run, out);
   if (format == "csv") export_csv(db, run, out);
   if (format == "rslog") export_rslog(db, run, out);
+  if (format == "junit") out.write(junit_report(get_run(db, run)));  // a case per point × method: small
   out.finish();
 }
 
