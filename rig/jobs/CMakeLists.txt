@@ -1,3 +1,4 @@
-# rig::jobs: nightly jobs (issue 11, in progress): cron expressions and when they fire in a time
-# zone (Howard Hinnant's date/tz over the system's tz database).
-rig_add_library(jobs SOURCES src/cron.cpp src/schedule.cpp src/planner.cpp DEPS rig::core PRIVATE_DEPS date::date-tz)
+# rig::jobs: nightly jobs (issue 11, in progress): cron expressions, when they fire in a time zone
+# (Howard Hinnant's date/tz over the system's tz database), the planner, job files.
+rig_add_library(jobs SOURCES src/cron.cpp src/schedule.cpp src/planner.cpp src/job_file.cpp
+  DEPS rig::core nlohmann_json::nlohmann_json PRIVATE_DEPS rig::protocols date::date-tz)

@@ -31,7 +31,7 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ ${PROJECT_SOURCE_DIR}/protocols/do
 install(FILES ${PROJECT_SOURCE_DIR}/fixtures/bench-example.json ${PROJECT_SOURCE_DIR}/fixtures/bench-sim.json
               ${PROJECT_SOURCE_DIR}/fixtures/sim.json
         DESTINATION ${RIG_DATA}/examples)
-install(DIRECTORY ${PROJECT_SOURCE_DIR}/fixtures/sweeps ${PROJECT_SOURCE_DIR}/fixtures/scenarios
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/fixtures/sweeps ${PROJECT_SOURCE_DIR}/fixtures/jobs ${PROJECT_SOURCE_DIR}/fixtures/scenarios
                   ${PROJECT_SOURCE_DIR}/fixtures/surfaces
         DESTINATION ${RIG_DATA}/examples)
 install(FILES ${PROJECT_SOURCE_DIR}/docs/man/rigd.1 ${PROJECT_SOURCE_DIR}/docs/man/rigctl.1

@@ -3,6 +3,7 @@
 // disabled jobs. Days of schedule in microseconds; no waiting for wall time.
 #include <catch2/catch.hpp>
 
+#include "rig/jobs/job_file.hpp"
 #include "rig/jobs/planner.hpp"
 
 using namespace rig::jobs;
@@ -106,4 +107,43 @@ TEST_CASE("planner: a disabled job does nothing") {
   CHECK(show(plan(jobs, st, at(18, 0), true)).empty());
   CHECK(show(plan(jobs, st, at(19, 3), true)).empty());
   CHECK_FALSE(next_wake(jobs, st));
+}
+
+TEST_CASE("job files: the fixture loads and bad fields are named") {
+  const Job j = load_job(RIG_SOURCE_DIR "/fixtures/jobs/nightly-demo.json");
+  CHECK(j.spec.name == "nightly-demo");
+  CHECK(j.sweep == "demo.json");
+  REQUIRE(j.spec.when);
+  CHECK(j.spec.when->text() == "0 2 * * *");
+  CHECK(j.spec.time_zone == "Europe/Zurich");
+  CHECK(j.spec.window == hours(6));
+  CHECK(j.tags == std::vector<std::string>{"nightly", "demo"});
+  CHECK_FALSE(j.baseline_run);
+  CHECK(job_from_json(j.to_json(), "round trip").to_json() == j.to_json());
+
+  const nlohmann::json good = {{"name", "n"}, {"sweep", "demo.json"}, {"when", "now"}};
+  CHECK_FALSE(job_from_json(good, "x").spec.when);  // runs when asked only
+  struct Bad {
+    nlohmann::json patch;
+    const char* says;
+  };
+  for (const Bad& b :
+       {Bad{{{"when", "0 25 * * *"}}, "field 'when' is not \"now\" or a cron expression: cron hour"},
+        Bad{{{"time_zone", "Mars/Olympus"}}, "field 'time_zone' 'Mars/Olympus' is not a time zone"},
+        Bad{{{"colour", "red"}}, "field 'colour' is not a known field"},
+        Bad{{{"name", "a b"}}, "field 'name' must be 1 to 64 letters"},
+        Bad{{{"sweep", "../x.json"}}, "field 'sweep' must name a file in the bench's sweeps/"},
+        Bad{{{"notify", {{{"webhook", "ftp://x"}}}}}, "field 'notify[0].webhook' must be an http(s) URL"},
+        Bad{{{"window_h", 500}}, "field 'window_h' = 500"},
+        Bad{{{"baseline", {{"run", 0}}}}, "field 'baseline.run'"}}) {
+    nlohmann::json j2 = good;
+    j2.update(b.patch);
+    INFO(j2.dump());
+    try {
+      job_from_json(j2, "jobs/n.json");
+      FAIL("accepted");
+    } catch (const std::runtime_error& e) {
+      CHECK_THAT(e.what(), Catch::Contains("jobs/n.json: ") && Catch::Contains(b.says));
+    }
+  }
 }

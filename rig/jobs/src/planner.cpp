@@ -6,7 +6,8 @@ namespace rig::jobs {
 namespace {
 
 std::optional<Instant> fire_after(const JobSpec& j, Instant t) {
-  auto f = next_fire(j.when, j.time_zone, t);
+  if (!j.when) return std::nullopt;
+  auto f = next_fire(*j.when, j.time_zone, t);
   return f ? f.value() : std::nullopt;  // a bad zone was refused when the job was loaded
 }
 

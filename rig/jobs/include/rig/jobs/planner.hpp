@@ -25,7 +25,7 @@ namespace rig::jobs {
 
 struct JobSpec {
   std::string name;
-  Cron when;
+  std::optional<Cron> when;  ///< empty: runs only when asked ("when": "now", rigctl job run)
   std::string time_zone = "UTC";
   std::chrono::seconds window{6 * 3600};  ///< how long after its due time a job may still start
   int priority = 0;                       ///< higher first
