@@ -43,6 +43,7 @@ rig_add_test(test_http SOURCES unit/test_http.cpp LIBS rig::api)
 rig_add_test(test_log SOURCES unit/test_log.cpp LIBS rig::log)
 rig_add_test(test_cron SOURCES unit/test_cron.cpp LIBS rig::jobs)
 rig_add_test(test_planner SOURCES unit/test_planner.cpp LIBS rig::jobs)
+rig_add_test(test_webhook SOURCES unit/test_webhook.cpp LIBS rig::jobs)
 # The stand and kit drivers against scripted transcripts: no rig-sim.
 rig_add_test(test_driver_transcripts SOURCES unit/test_driver_transcripts.cpp support/scripted_stream.cpp
              LIBS rig::devices)
