@@ -110,7 +110,6 @@ int main(int argc, char** argv) {
   }
   // The same logging as rigd's (stderr, or the journal under systemd; SPDLOG_LEVEL), logger "sim".
   rig::log::Options lo;
-  lo.levels = std::getenv("SPDLOG_LEVEL") ? std::getenv("SPDLOG_LEVEL") : "info";
   lo.ident = "rig-sim";
   if (auto st = rig::log::setup(lo); !st) return usage_error(st.error().message);
   struct LogShutdown {

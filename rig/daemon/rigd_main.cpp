@@ -34,6 +34,7 @@
 #include "rig/daemon/event_log.hpp"
 #include "rig/daemon/service_notify.hpp"
 #include "rig/daemon/sim_launcher.hpp"
+#include "rig/http/client.hpp"
 #include "rig/http/server.hpp"
 #include "rig/log/log.hpp"
 #include "rig/storage/reader_pool.hpp"
@@ -287,9 +288,11 @@ Result<http::ServerConfig> server_config(const Setup& s) {
 }
 
 std::string url_of(const http::ServerConfig& hc, uint16_t port) {
-  const bool v6 = hc.address.find(':') != std::string::npos;
-  return std::string(hc.tls_cert.empty() ? "http" : "https") + "://" + (v6 ? "[" + hc.address + "]" : hc.address) +
-         ":" + std::to_string(port) + "/";
+  http::Url u;  // the client's own spelling of an origin (IPv6 in brackets), so rigctl's --url matches
+  u.scheme = hc.tls_cert.empty() ? "http" : "https";
+  u.host = hc.address;
+  u.port = port;
+  return u.origin() + "/";
 }
 
 /// The API on the io_context (unless --no-http): its URL, or an error's text in `why`.
@@ -425,9 +428,8 @@ int main(int argc, char** argv) {
   }
   if (s.args.list_ports) return list_ports();
   if (const auto why = check_args(s.args); !why.empty()) return fail(why);
-  const char* env_level = std::getenv("SPDLOG_LEVEL");
   log::Options lo;
-  lo.levels = !s.args.log_level.empty() ? s.args.log_level : env_level ? env_level : "info";
+  lo.levels = s.args.log_level;  // empty: $SPDLOG_LEVEL, else info
   lo.file = s.args.log_file;
   if (auto st = log::setup(lo); !st) return fail(st.error().message);
   int code = 0;

@@ -142,7 +142,7 @@ TEST_CASE("rigd listens on IPv6 loopback and rigctl reaches it by a bracketed UR
   INFO(out);
   CHECK(code == 0);
   CHECK(nlohmann::json::parse(out, nullptr, false).contains("state"));
-  CHECK(rigd.read_until("[::1]:"));  // the access log names the IPv6 peer
+  CHECK(rigd.read_until("[access] ::1:"));  // the access log names the IPv6 peer
 }
 
 namespace {

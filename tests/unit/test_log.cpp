@@ -71,3 +71,22 @@ TEST_CASE("a log file that cannot be opened is an error naming it") {
   CHECK_THAT(s.error().message, Catch::Contains(o.file));
   std::filesystem::remove(file);
 }
+
+TEST_CASE("without a level spec SPDLOG_LEVEL sets the levels") {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("test_log.env." + std::to_string(::getpid()))).string();
+  ::setenv("SPDLOG_LEVEL", "error,kit=info", 1);
+  rig::log::Options o;
+  o.file = path;
+  o.target = rig::log::Target::kStderr;
+  REQUIRE(rig::log::setup(o));
+  ::unsetenv("SPDLOG_LEVEL");
+  rig::log::get("rigd")->warn("a warning below error");
+  rig::log::get("rigd")->error("an error");
+  rig::log::get("kit")->info("kit at info");
+  rig::log::shutdown();
+  const std::string text = slurp(path);
+  CHECK(text.find("a warning below error") == std::string::npos);
+  CHECK_THAT(text, Catch::Contains("an error") && Catch::Contains("kit at info"));
+  std::filesystem::remove(path);
+}

@@ -121,7 +121,8 @@ bool stderr_is_journal() {
 }
 
 Status setup(const Options& o) {
-  auto lv = parse_levels(o.levels);
+  const char* env = std::getenv("SPDLOG_LEVEL");
+  auto lv = parse_levels(!o.levels.empty() ? o.levels : env ? env : "info");
   if (!lv) return lv.error();
   std::vector<spdlog::sink_ptr> sinks;
   const bool journal = o.target == Target::kJournal || (o.target == Target::kAuto && stderr_is_journal());

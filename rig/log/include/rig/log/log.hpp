@@ -30,7 +30,7 @@ inline constexpr const char* kLoggers[] = {"rigd", "access", "stand", "kit", "mo
 enum class Target { kAuto, kStderr, kJournal };
 
 struct Options {
-  std::string levels = "info";  ///< a level spec (see above)
+  std::string levels;  ///< a level spec (see above); empty: $SPDLOG_LEVEL, else "info"
   std::string file;             ///< a rotating log file (10 MiB × 5) as well; empty: none
   Target target = Target::kAuto;
   std::string ident = "rigd";  ///< the journal's SYSLOG_IDENTIFIER
