@@ -386,6 +386,86 @@ int sweeps(const Ctx& c) {
   return kOk;
 }
 
+std::string str_or(const json& j, const char* k, const char* dflt = "-") {
+  return j.contains(k) && j[k].is_string() ? j[k].get<std::string>() : dflt;
+}
+
+int list_jobs(const Ctx& c) {
+  auto r = call(c, "GET", "/api/v1/jobs");
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("%-20s %-32s %-21s %-7s %s\n", "job", "when (time zone)", "next due (UTC)", "enabled", "state");
+  for (const auto& j : (*r)["jobs"]) {
+    const std::string when =
+        str_or(j, "when") + (j.value("when", "") == "now" ? "" : " (" + str_or(j, "time_zone") + ")");
+    std::string state = j.value("running", false)  ? "running run " + j["run"].dump()
+                        : j["run"].is_number()     ? "interrupted run " + j["run"].dump() + " (resumes)"
+                        : j["pending"].is_string() ? std::string(j.value("deferred", false) ? "deferred" : "waiting") +
+                                                         " (due " + str_or(j, "pending") + ")"
+                                                   : "-";
+    std::printf("%-20s %-32s %-21s %-7s %s\n", str_or(j, "name").c_str(), when.c_str(), str_or(j, "next_due").c_str(),
+                j.value("enabled", false) ? "yes" : "no", state.c_str());
+  }
+  for (const auto& p : (*r)["problems"])
+    std::fprintf(stderr, "rigctl: rigd could not load %s\n", p.get<std::string>().c_str());
+  return kOk;
+}
+
+// One history entry as a line: what, when, for which due time and run, and why.
+void print_history_entry(const json& e) {
+  const json& d = e["detail"];
+  std::string what;
+  for (const char* k : {"why", "who", "exit_code", "outcome", "url", "error"})
+    if (d.contains(k))
+      what +=
+          std::string(what.empty() ? "" : ", ") + k + " " + (d[k].is_string() ? d[k].get<std::string>() : d[k].dump());
+  if (d.contains("reports") && d["reports"].contains("junit"))
+    what += (what.empty() ? "" : ", ") + std::string("junit ") + d["reports"]["junit"].get<std::string>();
+  std::printf("%6lld  %-20s %-16s %-9s %-21s %-5s %s\n", e.value("id", 0LL), str_or(e, "at").c_str(),
+              str_or(e, "job").c_str(), str_or(e, "kind").c_str(), str_or(e, "due").c_str(),
+              e["run"].is_number() ? e["run"].dump().c_str() : "-", what.c_str());
+}
+
+int job_history(const Ctx& c, const std::string& name) {
+  auto r = call(c, "GET", "/api/v1/job-history?limit=100" + (name.empty() ? "" : "&job=" + esc(name)));
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("%6s  %-20s %-16s %-9s %-21s %-5s %s\n", "id", "at (UTC)", "job", "kind", "due", "run", "detail");
+  for (const auto& e : (*r)["history"]) print_history_entry(e);
+  return kOk;
+}
+
+// rigctl job ACTION NAME: show, run, enable, disable, history, remove; create FILE.
+int job(const Ctx& c, const std::string& action, const std::string& arg) {
+  if (action == "history") return job_history(c, arg);
+  if (action == "create") {
+    std::ifstream f(arg);
+    if (!f) return error("cannot read job file '" + arg + "'");
+    const json body = json::parse(f, nullptr, false);
+    if (body.is_discarded()) return error("job file '" + arg + "' is not JSON");
+    auto r = call(c, "POST", "/api/v1/jobs", body);
+    if (!r) return c.failure;
+    if (c.as_json) return print(*r);
+    std::printf("job %s created, next due %s\n", str_or(*r, "name").c_str(), str_or(*r, "next_due").c_str());
+    return kOk;
+  }
+  if (action == "show") {
+    auto r = call(c, "GET", "/api/v1/jobs/" + esc(arg));
+    if (!r) return c.failure;
+    return print(*r);
+  }
+  const std::string target = "/api/v1/jobs/" + esc(arg) + (action == "remove" ? "" : "/" + action);
+  auto r = call(c, action == "remove" ? "DELETE" : "POST", target, action == "remove" ? json(nullptr) : json::object());
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  const char* done = action == "run"      ? "asked to run (it starts when the rig is free, within its window)"
+                     : action == "remove" ? "removed"
+                     : action == "enable" ? "enabled"
+                                          : "disabled";
+  std::printf("job %s %s\n", arg.c_str(), done);
+  return kOk;
+}
+
 // A POST whose only answer is its status: 0, or why not.
 int post(const Ctx& c, const std::string& target, const json& body) {
   auto r = call(c, "POST", target, body);
@@ -396,6 +476,9 @@ int post(const Ctx& c, const std::string& target, const json& body) {
 
 int dispatch(const Ctx& c, const Args& a) {
   const std::string& cmd = a.words[0];
+  if (cmd == "job" && a.words.size() < 3 && a.words.at(1) != "history")
+    throw std::invalid_argument("job " + a.words.at(1) + " needs " +
+                                (a.words[1] == "create" ? "a job file" : "a job name"));
   auto need = [&](const char* what) {
     if (a.words.size() < 2) throw std::invalid_argument(cmd + " needs " + what);
   };
@@ -417,6 +500,8 @@ int dispatch(const Ctx& c, const Args& a) {
   if (cmd == "runs") return runs(c, a);
   if (cmd == "run") return need("a run id"), show_run(c, a.words[1]);
   if (cmd == "export") return need("a run id"), export_run(c, a);
+  if (cmd == "jobs") return list_jobs(c);
+  if (cmd == "job") return job(c, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
   return error("unknown command '" + cmd + "' (see rigctl --help)");
 }
 
@@ -461,6 +546,7 @@ class Cli {
     }
     Args a;
     for (CLI::App* sub : app_.get_subcommands()) a.words.push_back(sub->get_name());
+    if (!action_.empty()) a.words.push_back(action_);
     if (!positional_.empty()) a.words.push_back(positional_);
     for (const auto& [opt, name] : given_) {
       if (opt->count() == 0) continue;
@@ -518,6 +604,13 @@ class Cli {
     valued(ex, "--format", "csv|json|rslog|junit", "csv (default), json, rslog or junit (a CI server's report)");
     given_.back().first->check(CLI::IsMember({"csv", "json", "rslog", "junit"}));
     valued(ex, "-o", "FILE", "write FILE (through FILE.part, renamed when whole) instead of stdout");
+    command("jobs", "the nightly jobs: schedule, next due time, state");
+    CLI::App* job = app_.add_subcommand("job", "one job: show, run now, enable, disable, history, create, remove");
+    job->footer(kExitStatus);
+    job->add_option("ACTION", action_, "show|run|enable|disable|history|remove NAME, or create FILE")
+        ->required()
+        ->check(CLI::IsMember({"show", "run", "enable", "disable", "history", "remove", "create"}));
+    job->add_option("NAME", positional_, "the job (history: optional, all jobs without), or a job file for create");
     app_.require_subcommand(1);
   }
   // An argument nobody takes: an unknown option or command, named.
@@ -537,7 +630,7 @@ class Cli {
   }
 
   CLI::App app_{"rigctl: the command line for rigd's REST API (the routes the web page uses)", "rigctl"};
-  std::string positional_;
+  std::string positional_, action_;
   std::vector<std::pair<CLI::Option*, std::string>> given_;
 };
 

@@ -28,6 +28,8 @@
 #include <boost/asio/signal_set.hpp>
 
 #include "rig/api/api.hpp"
+#include "rig/api/reports.hpp"
+#include "rig/core/time.hpp"
 #include "rig/core/token_file.hpp"
 #include "rig/daemon/console_reporter.hpp"
 #include "rig/daemon/daemon.hpp"
@@ -36,6 +38,7 @@
 #include "rig/daemon/sim_launcher.hpp"
 #include "rig/http/client.hpp"
 #include "rig/http/server.hpp"
+#include "rig/jobs/job_runner.hpp"
 #include "rig/log/log.hpp"
 #include "rig/storage/reader_pool.hpp"
 #include "rig/version.hpp"
@@ -72,7 +75,7 @@ std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string
 
 struct Args {
   std::string bench, run, resume, dry_run, db, seed, http, web, attach, token_file, op = "sim", sched, data_dir;
-  std::string log_level, log_file;
+  std::string log_level, log_file, jobs_dir, reports_dir;
   bool serve = false, no_http = false, debug_hooks = false, list_ports = false;
   int modes() const { return !run.empty() + !resume.empty() + !dry_run.empty(); }
   const std::string& sweep_file() const { return !run.empty() ? run : !resume.empty() ? resume : dry_run; }
@@ -108,8 +111,13 @@ void define_options(CLI::App& app, Args& a) {
                  "crazyflie logs that device's traffic in hex")
       ->type_name("SPEC");
   app.add_option("--log-file", a.log_file, "also log to this file (rotated at 10 MiB, 5 kept)")->type_name("FILE");
+  app.add_option("--jobs", a.jobs_dir, "the job files' directory (default: jobs/ beside the bench file)")
+      ->type_name("DIR");
+  app.add_option("--reports", a.reports_dir, "where a job's run reports go (default: reports/ beside the database)")
+      ->type_name("DIR");
   app.add_flag("--list-ports", a.list_ports, "list USB serial ports (VID:PID, serial number) and exit");
-  app.add_flag("--debug-hooks", a.debug_hooks, "tests only: POST /api/v1/debug/stall blocks the I/O thread");
+  app.add_flag("--debug-hooks", a.debug_hooks,
+               "tests only: POST /api/v1/debug/stall blocks the I/O thread, /api/v1/debug/clock sets the job clock");
   app.set_version_flag("--version", std::string("rigd ") + kVersion);
   for (CLI::Option* o : app.get_options()) o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // later wins
   app.footer(
@@ -319,6 +327,70 @@ std::unique_ptr<http::Server> start_api(const Setup& s, asio::io_context& io, ht
   return server;
 }
 
+/// The nightly jobs (serving only): loaded from the jobs directory and the database, started on
+/// the job clock (the system clock, which --debug-hooks lets a test move).
+std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io, daemon::Daemon& rigd,
+                                            api::ApiContext& api, const std::string& url) {
+  auto offset = std::make_shared<std::chrono::seconds>(0);
+  auto clock = [offset] {
+    return std::chrono::floor<std::chrono::seconds>(std::chrono::system_clock::now()) + *offset;
+  };
+  const fs::path sweeps = s.bench_dir / "sweeps";
+  const fs::path reports =
+      !s.args.reports_dir.empty() ? fs::path(s.args.reports_dir) : fs::path(s.db_path).parent_path() / "reports";
+  jobs::JobHost host;
+  host.busy = [&rigd] { return rigd.busy_why(); };
+  host.check = [&rigd, sweeps](const jobs::Job& j) -> Status {
+    try {
+      const auto sw = sweep::load_sweep((sweeps / j.sweep).string());
+      const auto plan = sweep::plan(sw, rigd.bench(), "table", rigd.bench().stand.height_at_z_min_m);
+      if (!plan.ok())
+        return Error{Errc::kInvalidArgument, "sweep " + j.sweep + " cannot run here: " + plan.problems.front()};
+    } catch (const std::exception& e) {
+      return Error{Errc::kInvalidArgument, e.what()};
+    }
+    return ok_status();
+  };
+  host.start = [&rigd, sweeps](const jobs::Job& j, std::optional<int64_t> resume,
+                               std::function<void(Result<int64_t>)> done) {
+    sweep::Sweep sw;
+    try {
+      sw = sweep::load_sweep((sweeps / j.sweep).string());
+    } catch (const std::exception& e) {
+      return done(Error{Errc::kInvalidArgument, e.what()});
+    }
+    daemon::SubmitOptions so;
+    so.resume = resume.has_value();
+    so.who = "job " + j.spec.name;
+    rigd.submit(std::move(sw), so, [done](Result<nlohmann::json> r) {
+      if (!r) return done(r.error());
+      done(r.value().at("run").get<int64_t>());
+    });
+  };
+  host.report = [&io, &readers = *s.readers, reports](int64_t run, std::function<void(nlohmann::json)> done) {
+    api::write_run_reports(io, readers, run, reports, std::move(done));
+  };
+  host.origin = {{"bench", s.bench.id}, {"url", url}};
+  host.on_record = [&rigd](const jobs::HistoryEntry& h) {
+    nlohmann::json d = {{"job", h.job}, {"kind", h.kind}, {"at", iso_utc(h.at)}, {"detail", h.detail}};
+    d["due"] = h.due ? nlohmann::json(iso_utc(*h.due)) : nlohmann::json();
+    d["run"] = h.run ? nlohmann::json(*h.run) : nlohmann::json();
+    rigd.emit("job", d, h.detail.value("who", "rigd"));
+  };
+  auto runner = std::make_unique<jobs::JobRunner>(io, *s.writer, std::move(host), clock);
+  const fs::path dir = !s.args.jobs_dir.empty() ? fs::path(s.args.jobs_dir) : s.bench_dir / "jobs";
+  auto db = storage::Db::open(s.db_path, true);
+  if (!db) throw std::runtime_error(db.error().message);
+  for (const auto& p : runner->load(*db.value(), dir)) log::get("jobs")->error("job file not loaded: {}", p);
+  api.jobs = runner.get();
+  api.set_job_clock = [offset, r = runner.get()](jobs::Instant t) {
+    *offset = t - std::chrono::floor<std::chrono::seconds>(std::chrono::system_clock::now());
+    r->poke();
+  };
+  rigd.on_lease_released = [r = runner.get()] { r->poke(); };
+  return runner;
+}
+
 /// Every event to the log, the console (unless the journal is the record) and systemd's status.
 void follow_events(daemon::Daemon& rigd, daemon::ServiceNotifier& notify,
                    std::optional<daemon::ConsoleReporter>& console, bool still_serving, const std::string& url) {
@@ -351,6 +423,12 @@ int serve(Setup& s) {
   std::unique_ptr<http::Server> server = start_api(s, io, router, api, url, why);
   if (!why.empty()) return fail(why);
 
+  std::unique_ptr<jobs::JobRunner> job_runner;
+  try {
+    if (serving && server) job_runner = start_jobs(s, io, rigd, api, url);
+  } catch (const std::exception& e) {
+    return fail(std::string("the jobs: ") + e.what());
+  }
   int exit_code = 0;
   bool stopping = false;
   asio::signal_set signals(io, SIGINT, SIGTERM);
@@ -359,6 +437,7 @@ int serve(Setup& s) {
     stopping = true;
     if (reason) logger->warn("{}: stopping", reason);
     notify.stopping(reason ? reason : "the sweep ended");
+    if (job_runner) job_runner->stop();  // first: a job's run cut short stays open, resumed at the next start
     rigd.shutdown([&]() {
       if (server) server->stop();
       if (api.heartbeat) api.heartbeat->cancel();
@@ -379,7 +458,8 @@ int serve(Setup& s) {
   std::optional<daemon::ConsoleReporter> console;
   if (!log::stderr_is_journal()) console.emplace(stdout, s.db_path);
   follow_events(rigd, notify, console, serving && server, url);
-  rigd.on_run_end = [&](int64_t, int code) {
+  rigd.on_run_end = [&](int64_t run, int code) {
+    if (job_runner) job_runner->run_ended(run, code);
     if (s.args.modes()) exit_code = code;  // a sweep submitted over the API is not rigd's outcome
     if (!serving) asio::post(io, [&] { stop(nullptr); });
   };
@@ -402,6 +482,7 @@ int serve(Setup& s) {
   const SchedOutcome sched = elevate_this_thread(s.bench.scheduling);
   rigd.set_scheduling(sched.summary);
   logger->info("I/O thread scheduling: {}", sched.summary);
+  if (job_runner) job_runner->start();
   notify.ready(url.empty() ? "running (no API)" : "idle, serving " + url);
   io.run();
   return exit_code;

@@ -42,7 +42,9 @@ install(FILES rigd.service DESTINATION lib/systemd/system)
 install(FILES 60-batrig.rules DESTINATION lib/udev/rules.d)
 
 # The .deb: runtime libraries from Debian 12's packages (libsystemd0: sd_notify and the journal;
-# libssl3: rigd's HTTPS; libcurl4: rigctl's client). postinst makes the batrig system user (in
+# libssl3: rigd's HTTPS; libcurl4: rigctl's client and webhooks; libspdlog1.10 and libfmt9: the
+# logs; libdate-tz3 with tzdata: job schedules in local time). test_install.sh holds every
+# library the programs load against this list. postinst makes the batrig system user (in
 # dialout), /etc/batrig with the bench, an API token and a self-signed certificate, and
 # /var/lib/batrig; prerm stops the service on removal.
 set(CPACK_GENERATOR DEB)
@@ -53,7 +55,7 @@ set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "${PROJECT_DESCRIPTION}")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libserialport0, libsqlite3-0, libsystemd0, libssl3, libcurl4, openssl, adduser")
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libc6 (>= 2.36), libstdc++6 (>= 12), libgcc-s1, libserialport0, libsqlite3-0, libsystemd0, libssl3, libcurl4, libspdlog1.10, libfmt9, libdate-tz3, tzdata, openssl, adduser")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_CURRENT_SOURCE_DIR}/postinst ${CMAKE_CURRENT_SOURCE_DIR}/prerm)
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
 set(CPACK_STRIP_FILES ON)

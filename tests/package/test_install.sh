@@ -20,10 +20,23 @@ dpkg-deb -I "$deb" >"$tmp/info"
 for dep in libserialport0 libsystemd0 libssl3 libcurl4 openssl; do
   grep -q "Depends: .*$dep" "$tmp/info" || fail "the package does not declare $dep"
 done
+dpkg-deb -x "$deb" "$tmp/root"
+# Every shared library the installed programs load comes from a package the .deb depends on
+# (readelf's NEEDED entries, found through dpkg -S; libc6's own libraries are always there).
+depends=$(sed -n 's/^ Depends: //p' "$tmp/info")
+for bin in "$tmp"/root/usr/bin/*; do
+  for lib in $(readelf -d "$bin" | sed -n 's/.*Shared library: \[\(.*\)\]/\1/p'); do
+    path=$(ldconfig -p | awk -v l="$lib" '$1 == l { print $NF; exit }')
+    [ -n "$path" ] || fail "$(basename "$bin") needs $lib, which this machine does not have"
+    real=$(readlink -f "$path")  # dpkg knows a file by the name its package ships (merged /usr: either)
+    pkg=$( { dpkg -S "$real" || dpkg -S "${real#/usr}" || dpkg -S "$path"; } 2>/dev/null | head -1 | cut -d: -f1 || true)
+    [ -n "$pkg" ] || fail "$(basename "$bin") needs $lib from no package"
+    case ", $depends," in *", $pkg"[\ ,]*) ;; *) fail "$(basename "$bin") needs $lib from $pkg, not in Depends: $depends" ;; esac
+  done
+done
 dpkg-deb -e "$deb" "$tmp/control"
 [ -x "$tmp/control/postinst" ] || fail "no postinst"
 [ -x "$tmp/control/prerm" ] || fail "no prerm"
-dpkg-deb -x "$deb" "$tmp/root"
 usr=$tmp/root/usr
 for f in bin/rigd bin/rigctl bin/rig-sim share/batrig/openapi.json share/batrig/web/index.html \
          share/batrig/web/vendor/uplot/uPlot.iife.min.js share/batrig/examples/bench-sim.json \

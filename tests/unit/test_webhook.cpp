@@ -1,82 +1,14 @@
 // Webhooks against a small HTTP receiver in the test: retried with back-off until a 2xx, the JSON
 // summary delivered as sent; an unreachable receiver and a bad URL reported, not thrown.
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
-#include <atomic>
 #include <catch2/catch.hpp>
 #include <future>
-#include <mutex>
-#include <thread>
-#include <vector>
 
+#include "http_receiver.hpp"
 #include "rig/jobs/webhook.hpp"
 
 namespace {
 
-/// Answers each POST with the next status of `script` (the last one repeats), keeping the bodies.
-class Receiver {
- public:
-  explicit Receiver(std::vector<int> script) : script_(std::move(script)) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
-    socklen_t n = sizeof a;
-    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
-    port_ = ntohs(a.sin_port);
-    REQUIRE(::listen(fd_, 8) == 0);
-    thread_ = std::thread([this] { serve(); });
-  }
-  ~Receiver() {
-    ::shutdown(fd_, SHUT_RDWR);
-    ::close(fd_);
-    thread_.join();
-  }
-  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_) + "/hooks/batrig"; }
-  std::vector<std::string> requests() {
-    std::lock_guard l(m_);
-    return requests_;
-  }
-
- private:
-  void serve() {
-    for (std::size_t i = 0;; ++i) {
-      const int c = ::accept(fd_, nullptr, nullptr);
-      if (c < 0) return;
-      std::string req;
-      char b[4096];
-      for (;;) {  // headers, then Content-Length bytes of body
-        const auto head_end = req.find("\r\n\r\n");
-        if (head_end != std::string::npos) {
-          const auto cl = req.find("Content-Length: ");
-          const std::size_t len = cl == std::string::npos ? 0 : std::stoul(req.substr(cl + 16));
-          if (req.size() >= head_end + 4 + len) break;
-        }
-        const ssize_t n = ::read(c, b, sizeof b);
-        if (n <= 0) break;
-        req.append(b, static_cast<std::size_t>(n));
-      }
-      {
-        std::lock_guard l(m_);
-        requests_.push_back(req);
-      }
-      const int status = script_[std::min(i, script_.size() - 1)];
-      const std::string res =
-          "HTTP/1.1 " + std::to_string(status) + " X\r\nContent-Length: 0\r\nConnection: close\r\n\r\n";
-      (void)!::write(c, res.data(), res.size());
-      ::close(c);
-    }
-  }
-  std::vector<int> script_;
-  int fd_ = -1;
-  uint16_t port_ = 0;
-  std::mutex m_;
-  std::vector<std::string> requests_;
-  std::thread thread_;
-};
+using rig::test::Receiver;
 
 rig::jobs::Delivery send(const std::string& url, const nlohmann::json& body, int attempts) {
   std::promise<rig::jobs::Delivery> got;

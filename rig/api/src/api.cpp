@@ -14,6 +14,7 @@ void add_api_routes(http::Router& router, ApiContext& ctx) {
   add_event_routes(router, ctx);
   add_control_routes(router, ctx);
   add_query_routes(router, ctx);
+  add_job_routes(router, ctx);
 }
 
 }  // namespace rig::api

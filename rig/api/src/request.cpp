@@ -16,6 +16,8 @@ int status_for(Errc e) {
       return 409;
     case Errc::kTimeout:
       return 504;
+    case Errc::kNotFound:
+      return 404;
     default:
       return 500;
   }

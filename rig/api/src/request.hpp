@@ -28,7 +28,7 @@ using http::Exchange;
 using http::Request;
 using http::Response;
 
-/// kInvalidArgument → 400, kRejected → 409, kTimeout → 504, else 500.
+/// kInvalidArgument → 400, kNotFound → 404, kRejected → 409, kTimeout → 504, else 500.
 int status_for(Errc e);
 /// 200 {"ok": true}, or the error with its status.
 http::Response from_status(const Status& s);
@@ -76,5 +76,6 @@ void add_status_routes(http::Router& r, ApiContext& ctx);   // healthz, metrics,
 void add_event_routes(http::Router& r, ApiContext& ctx);    // the SSE stream and its keep-alives
 void add_control_routes(http::Router& r, ApiContext& ctx);  // sweeps, commands, lease, jog
 void add_query_routes(http::Router& r, ApiContext& ctx);    // runs, points, exports
+void add_job_routes(http::Router& r, ApiContext& ctx);      // nightly jobs and their history
 
 }  // namespace rig::api

@@ -39,6 +39,21 @@ void Daemon::stop_now(const char* why) {
   bus_.emit("state", {{"event", "stopping"}, {"why", why}}, "rigd", false);
 }
 
+Status Daemon::release_lease(const std::string& lease) {
+  auto s = manual_.release_lease(lease);
+  if (s && on_lease_released) on_lease_released();
+  return s;
+}
+
+std::optional<std::string> Daemon::busy_why() const {
+  if (runner_.running()) {
+    const auto run = runner_.status().value("run", nlohmann::json::object());
+    return "a sweep is running (run " + run.value("id", nlohmann::json()).dump() + ")";
+  }
+  if (manual_.leased()) return "the stand is leased for manual control by " + manual_.holder();
+  return std::nullopt;
+}
+
 Status Daemon::abort(const std::string& who) {
   if (auto s = runner_.abort(who); !s) return s;
   stop_now("abort");

@@ -25,6 +25,7 @@ Job job_from_json(const nlohmann::json& j, const std::string& origin) {
   job.spec.name = r.string("name");
   if (!good_name(job.spec.name)) r.fail("name", "must be 1 to 64 letters, digits, '-', '_' or '.'");
   job.sweep = r.string("sweep");
+  job.description = r.string("description", "");
   if (job.sweep.empty() || job.sweep.find('/') != std::string::npos)
     r.fail("sweep", "must name a file in the bench's sweeps/ directory");
   const std::string when = r.string("when");
@@ -64,6 +65,7 @@ Job load_job(const std::string& path) {
 nlohmann::json Job::to_json() const {
   nlohmann::json j = {{"name", spec.name},
                       {"sweep", sweep},
+                      {"description", description},
                       {"when", spec.when ? spec.when->text() : "now"},
                       {"time_zone", spec.time_zone},
                       {"window_h", static_cast<double>(spec.window.count()) / 3600},

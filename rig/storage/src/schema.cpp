@@ -125,8 +125,32 @@ INSERT OR IGNORE INTO run_sensors(run_id, sensor_id, fop_hz)
   WHERE e.run_id IS NOT NULL AND e.detail_json LIKE '%measured_fop_hz%';
 )SQL";
 
+// Version 4: nightly jobs (rig/jobs): each job as rigd last saw it, with the planner's state and
+// the run it has open (resumed after a restart), and the history of every decision and outcome.
+const char* kV4 = R"SQL(
+CREATE TABLE jobs (
+  name TEXT PRIMARY KEY,
+  spec_json TEXT NOT NULL,         -- the job as loaded (a file's contents, or an API body)
+  source TEXT NOT NULL,            -- the job file's path, or 'api'
+  enabled INTEGER,                 -- set by rigctl job enable/disable; NULL: the job's own
+  state_json TEXT NOT NULL,        -- the planner's JobState
+  run_id INTEGER,                  -- the run the job has started and not yet seen end
+  updated_at TEXT NOT NULL
+);
+CREATE TABLE job_history (
+  id INTEGER PRIMARY KEY,
+  job TEXT NOT NULL,
+  at TEXT NOT NULL,                -- when rigd recorded it (the job clock)
+  due TEXT,                        -- the due time it concerns
+  kind TEXT NOT NULL,              -- started, deferred, missed, refused, finished, report, notified, enabled, ...
+  run_id INTEGER,
+  detail_json TEXT NOT NULL
+);
+CREATE INDEX job_history_job ON job_history(job, id);
+)SQL";
+
 // Migration steps in order: step k takes the schema from version k to k + 1.
-const char* const kSteps[] = {kV1, kV2, kV3};
+const char* const kSteps[] = {kV1, kV2, kV3, kV4};
 static_assert(std::size(kSteps) == kSchemaVersion);
 
 }  // namespace

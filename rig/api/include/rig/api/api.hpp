@@ -18,6 +18,7 @@
 #include "rig/daemon/daemon.hpp"
 #include "rig/http/router.hpp"
 #include "rig/http/server.hpp"
+#include "rig/jobs/job_runner.hpp"
 #include "rig/storage/reader_pool.hpp"
 
 namespace rig::api {
@@ -38,6 +39,10 @@ struct ApiContext {
   std::unique_ptr<ExportStreams> exports;  ///< made by add_api_routes
   /// rigd --debug-hooks: POST /api/v1/debug/stall blocks the I/O thread (tests of a busy host).
   bool debug_hooks = false;
+  /// The nightly jobs (null when rigd serves no API beyond a --run); set_job_clock moves their
+  /// clock (POST /api/v1/debug/clock under --debug-hooks).
+  jobs::JobRunner* jobs = nullptr;
+  std::function<void(jobs::Instant)> set_job_clock;
 };
 
 void add_api_routes(http::Router& router, ApiContext& ctx);

@@ -9,6 +9,7 @@
 //   Disconnected   port or peer gone            lifecycle error; reconnect
 //   InvalidArgument caller bug (e.g. beyond limits) fix the caller
 //   Cancelled      stop, e-stop or shutdown     not an error for the sweep log
+//   NotFound       no such job, run, calibration  (the API's 404) check the name
 //
 // Header-only, no I/O; any thread.
 
@@ -19,7 +20,7 @@
 
 namespace rig {
 
-enum class Errc { kTimeout, kTransient, kRejected, kPermanent, kDisconnected, kInvalidArgument, kCancelled };
+enum class Errc { kTimeout, kTransient, kRejected, kPermanent, kDisconnected, kInvalidArgument, kCancelled, kNotFound };
 
 inline const char* to_string(Errc e) {
   switch (e) {
@@ -37,6 +38,8 @@ inline const char* to_string(Errc e) {
       return "invalid_argument";
     case Errc::kCancelled:
       return "cancelled";
+    case Errc::kNotFound:
+      return "not_found";
   }
   return "?";
 }

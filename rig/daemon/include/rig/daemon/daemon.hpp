@@ -16,6 +16,7 @@
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <boost/asio/io_context.hpp>
@@ -53,7 +54,7 @@ class Daemon {
   Status confirm(const std::string& who) { return runner_.confirm(who); }
 
   Result<nlohmann::json> take_lease(const std::string& who, double seconds) { return manual_.take_lease(who, seconds); }
-  Status release_lease(const std::string& lease) { return manual_.release_lease(lease); }
+  Status release_lease(const std::string& lease);
   void jog(const std::string& lease, double x_mm, double feed_mm_min, std::function<void(Status)> done) {
     manual_.jog(lease, x_mm, feed_mm_min, std::move(done));
   }
@@ -65,10 +66,18 @@ class Daemon {
   /// What the I/O thread got from elevate_this_thread (shown in status).
   void set_scheduling(std::string summary) { scheduling_ = std::move(summary); }
   bool busy() const { return runner_.running(); }
+  /// Why the rig cannot take a sweep now (one runs, the stand is leased), or nullopt when free.
+  std::optional<std::string> busy_why() const;
   const sweep::Bench& bench() const { return bench_; }
   const DaemonCounters& counters() const { return counters_; }
   const LoopMonitor& loop_monitor() const { return loop_; }
   storage::Writer& writer() { return writer_; }
+
+  /// An event from outside the daemon's parts (the job runner's "job" events): to the listeners
+  /// and the ring, not the run's audit log.
+  void emit(const std::string& kind, const nlohmann::json& data, const std::string& who) {
+    bus_.emit(kind, data, who, false);
+  }
 
   using Listener = EventBus::Listener;
   int subscribe(Listener l) { return bus_.subscribe(std::move(l)); }
@@ -79,6 +88,8 @@ class Daemon {
   /// Called on the I/O thread when a run ends: exit code 0 pass, 1 marginal, failed or invalid
   /// points, 2 error.
   std::function<void(int64_t run, int exit_code)> on_run_end;
+  /// Called on the I/O thread when a lease is released (the rig may be free for a waiting job).
+  std::function<void()> on_lease_released;
 
   /// Stops whatever runs (feed hold, motors off) and closes the devices; `done` when quiet.
   void shutdown(std::function<void()> done);

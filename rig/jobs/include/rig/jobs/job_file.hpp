@@ -25,6 +25,7 @@ namespace rig::jobs {
 struct Job {
   JobSpec spec;
   std::string sweep;  ///< a sweep file in the bench's sweeps/ directory
+  std::string description;
   std::vector<std::string> tags;
   std::vector<std::string> webhooks;  ///< http(s) URLs that get a JSON summary of each run
   std::optional<int64_t> baseline_run;
