@@ -23,7 +23,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/web/node_modules/uplot/dist/uPlot.iife.min.j
               ${PROJECT_SOURCE_DIR}/web/node_modules/uplot/dist/uPlot.min.css
               ${PROJECT_SOURCE_DIR}/web/node_modules/uplot/LICENSE
         DESTINATION ${RIG_DATA}/web/vendor/uplot)
-install(FILES ${PROJECT_SOURCE_DIR}/protocols/openapi.json DESTINATION ${RIG_DATA})
+install(FILES ${PROJECT_SOURCE_DIR}/protocols/openapi.json ${PROJECT_SOURCE_DIR}/protocols/junit.xsd DESTINATION ${RIG_DATA})
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ ${PROJECT_SOURCE_DIR}/protocols/docs/
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs

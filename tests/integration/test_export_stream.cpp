@@ -219,20 +219,26 @@ TEST_CASE("a run as JUnit XML: a suite per surface and height and failures error
   const std::string& r = x.text;
   INFO(r);
   CHECK(r.rfind("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"run 1: big on sim\"", 0) == 0);
-  CHECK_THAT(r, Catch::Contains("tests=\"5\" failures=\"1\" errors=\"1\" skipped=\"1\""));
+  CHECK_THAT(r, Catch::Contains("tests=\"5\" failures=\"1\" errors=\"1\" time="));
   CHECK_THAT(r,
              Catch::Contains("<testsuite name=\"table 0.40 m\" tests=\"3\" failures=\"0\" errors=\"0\" skipped=\"1\""));
   CHECK_THAT(r, Catch::Contains("<testsuite name=\"carpet, wool 0.40 m\" tests=\"2\" failures=\"1\" errors=\"1\""));
   CHECK_THAT(r, Catch::Contains("name=\"point 0 (0.60 m/s, thrust 0.60, repeat 0) batrig\" time=\"4.000\""));
-  CHECK_THAT(r, Catch::Contains("<property name=\"mse\" value=\"0.0004\"/>"));
+  CHECK_THAT(r, Catch::Contains("<system-out>bias=0.001\nmse=0.0004\n"));
+  CHECK_THAT(r, Catch::Contains("<property name=\"surface\" value=\"carpet, wool\"/>"));
   CHECK_THAT(r, Catch::Contains("<failure type=\"limit\" message=\"batrig graded fail: MSE 0.07 (m/s)^2, 30 of 210 "
                                 "pairs rejected (limits: mse pass 0.01, marginal 0.05)\"/>"));
   CHECK_THAT(r, Catch::Contains("<skipped message=\"invalid: simulator fell behind &lt;0.3 s&gt;\"/>"));
   CHECK_THAT(r, Catch::Contains("<error type=\"device\" message=\"stand: no reply within 2 s\"/>"));
-  // Well-formed XML, as a CI server's parser will read it.
+  // Valid against the strict schema Jenkins' xUnit plugin checks (protocols/junit.xsd).
   const std::string file = fs::path(db_path).parent_path() / "run.xml";
   std::ofstream(file) << r;
-  const auto [lint, lint_out] = rig::test::sh("xmllint --noout " + file);
+  const auto [lint, lint_out] =
+      rig::test::sh("xmllint --noout --schema " RIG_SOURCE_DIR "/protocols/junit.xsd " + file);
   INFO(lint_out);
   CHECK(lint == 0);
+  // The schema is strict where CI servers are: properties inside a testcase are refused.
+  std::ofstream(file) << "<testsuites><testsuite tests=\"1\"><testcase name=\"x\"><properties/></testcase>"
+                         "</testsuite></testsuites>";
+  CHECK(rig::test::sh("xmllint --noout --schema " RIG_SOURCE_DIR "/protocols/junit.xsd " + file).first != 0);
 }

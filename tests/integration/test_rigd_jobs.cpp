@@ -80,7 +80,7 @@ TEST_CASE("a cron job fires on the job clock and its JUnit report and webhook fo
   REQUIRE(job_event(r, "nightly", "report", &report));
   const std::string junit = report["detail"]["reports"]["junit"];
   CHECK(fs::path(junit) == d.dir / "reports" / ("run-" + std::to_string(run)) / "junit.xml");
-  CHECK(rig::test::sh("xmllint --noout " + junit).first == 0);
+  CHECK(rig::test::sh("xmllint --noout --schema " RIG_SOURCE_DIR "/protocols/junit.xsd " + junit).first == 0);
   REQUIRE(hook.wait_for(1, 60));
   const auto body = nlohmann::json::parse(rig::test::Receiver::body(hook.requests()[0]));
   CHECK(body["job"] == "nightly");

@@ -67,17 +67,31 @@ struct Case {
   bool failure = false, error = false, skipped = false;
 };
 
-std::string properties(const json& metrics) {
-  std::string o = "      <properties>\n";
-  for (const auto& [k, v] : metrics.items()) {
-    if (v.is_null()) continue;
-    o += "        <property name=\"" + xml_escape(k) + "\" value=\"" +
-         xml_escape(v.is_number_float() ? num(v.get<double>())
-                    : v.is_string()     ? v.get<std::string>()
-                                        : v.dump()) +
-         "\"/>\n";
-  }
-  return o + "      </properties>\n";
+std::string value_text(const json& v) {
+  return v.is_number_float() ? num(v.get<double>()) : v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+// A case's metrics as name=value lines in its <system-out>: the strict schema (protocols/junit.xsd)
+// allows no <properties> in a <testcase>, and Jenkins and GitLab show a case's output beside it.
+std::string metrics_out(const json& metrics) {
+  std::string o = "      <system-out>";
+  for (const auto& [k, v] : metrics.items())
+    if (!v.is_null()) o += xml_escape(k + "=" + value_text(v)) + "\n";
+  return o + "</system-out>\n";
+}
+
+// The suite's context: which run, sweep and bench, and the surface and height of its points.
+std::string suite_properties(const json& run, const json& params) {
+  const std::vector<std::pair<std::string, std::string>> props = {
+      {"run", text(run, "id")},
+      {"sweep", text(run, "sweep_name")},
+      {"bench", text(run, "bench_id")},
+      {"surface", text(params, "surface")},
+      {"height_m", num(params.value("height_m", NAN), "%.3f")}};
+  std::string o = "    <properties>\n";
+  for (const auto& [k, v] : props)
+    o += "      <property name=\"" + xml_escape(k) + "\" value=\"" + xml_escape(v) + "\"/>\n";
+  return o + "    </properties>\n";
 }
 
 /// The sweep's limits for a method, as "mse pass 0.01, marginal 0.05; ..." for a failure message.
@@ -113,7 +127,7 @@ std::vector<Case> point_cases(const json& run, const json& p, const std::string&
     return out;
   }
   for (const auto& [method, m] : metrics.items()) {
-    Case c{point + " " + method, suite, properties(m), t / static_cast<double>(metrics.size())};
+    Case c{point + " " + method, suite, "", t / static_cast<double>(metrics.size())};
     const std::string verdict = text(m, "verdict");
     if (!verdict.empty() && verdict != "pass") {
       c.failure = true;
@@ -123,6 +137,7 @@ std::vector<Case> point_cases(const json& run, const json& p, const std::string&
                            " pairs rejected" + limits_of(run, method)) +
                 "\"/>\n";
     }
+    c.body += metrics_out(m);
     out.push_back(c);
   }
   return out;
@@ -134,13 +149,17 @@ std::string junit_report(const json& run) {
   // Suites in the order their first point ran: surface, then height.
   std::vector<std::string> order;
   std::map<std::string, std::vector<Case>> suites;
+  std::map<std::string, json> suite_params;
   for (const auto& p : run.value("points", json::array())) {
     const json& prm = p.value("params", json::object());
     const std::string suite = text(prm, "surface") + " " + num(prm.value("height_m", NAN), "%.2f") + " m";
-    if (!suites.count(suite)) order.push_back(suite);
+    if (!suites.count(suite)) {
+      order.push_back(suite);
+      suite_params[suite] = prm;
+    }
     for (auto& c : point_cases(run, p, suite)) suites[suite].push_back(std::move(c));
   }
-  int tests = 0, failures = 0, errors = 0, skipped = 0;
+  int tests = 0, failures = 0, errors = 0;
   double time = 0;
   std::string body;
   const std::string sweep = text(run, "sweep_name");
@@ -160,19 +179,17 @@ std::string junit_report(const json& run) {
     const int n = static_cast<int>(suites[name].size());
     body += "  <testsuite name=\"" + xml_escape(name) + "\" tests=\"" + std::to_string(n) + "\" failures=\"" +
             std::to_string(f) + "\" errors=\"" + std::to_string(e) + "\" skipped=\"" + std::to_string(s) +
-            "\" time=\"" + num(t, "%.3f") + "\" timestamp=\"" + xml_escape(text(run, "created_at")) + "\">\n" + cases +
-            "  </testsuite>\n";
+            "\" time=\"" + num(t, "%.3f") + "\" timestamp=\"" + xml_escape(text(run, "created_at")) + "\">\n" +
+            suite_properties(run, suite_params[name]) + cases + "  </testsuite>\n";
     tests += n;
     failures += f;
     errors += e;
-    skipped += s;
     time += t;
   }
   return "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"" +
          xml_escape("run " + text(run, "id") + ": " + sweep + " on " + text(run, "bench_id")) + "\" tests=\"" +
          std::to_string(tests) + "\" failures=\"" + std::to_string(failures) + "\" errors=\"" + std::to_string(errors) +
-         "\" skipped=\"" + std::to_string(skipped) + "\" time=\"" + num(time, "%.3f") + "\">\n" + body +
-         "</testsuites>\n";
+         "\" time=\"" + num(time, "%.3f") + "\">\n" + body + "</testsuites>\n";
 }
 
 }  // namespace rig::api
