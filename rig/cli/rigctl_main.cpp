@@ -466,6 +466,55 @@ int job(const Ctx& c, const std::string& action, const std::string& arg) {
   return kOk;
 }
 
+std::string num_or(const json& j, const char* k, const char* fmt) {
+  if (!j.contains(k) || !j[k].is_number()) return "-";
+  char b[48];
+  std::snprintf(b, sizeof b, fmt, j[k].get<double>());
+  return b;
+}
+
+int list_calibrations(const Ctx& c) {
+  auto r = call(c, "GET", "/api/v1/calibrations");
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("%5s  %-20s %-6s %-8s %-10s %-12s %-12s %s\n", "id", "created (UTC)", "run", "active", "scale",
+              "baseline m", "drift ppm", "hash");
+  for (const auto& x : (*r)["calibrations"])
+    std::printf("%5lld  %-20s %-6s %-8s %-10s %-12s %-12s %.12s\n", x.value("id", 0LL), str_or(x, "created_at").c_str(),
+                x["source_run"].is_number() ? x["source_run"].dump().c_str() : "-",
+                x.value("active", false) ? "yes" : "", num_or(x, "velocity_scale", "%.4f").c_str(),
+                num_or(x, "baseline_m", "%.5f").c_str(), num_or(x, "kit_clock_drift_ppm", "%.1f").c_str(),
+                str_or(x, "hash").c_str());
+  return kOk;
+}
+
+// rigctl calibration ACTION ID: show, activate (--why), compare (--with M, default the active one).
+int calibration(const Ctx& c, const Args& a, const std::string& action, const std::string& id) {
+  if (action == "show") {
+    auto r = call(c, "GET", "/api/v1/calibrations/" + esc(id));
+    return r ? print(*r) : c.failure;
+  }
+  if (action == "activate") {
+    json body = json::object();
+    if (a.flags.count("--why")) body["why"] = a.flags.at("--why");
+    auto r = call(c, "POST", "/api/v1/calibrations/" + esc(id) + "/activate", body);
+    if (!r) return c.failure;
+    if (c.as_json) return print(*r);
+    std::printf("calibration %s active (hash %.12s); later runs apply it\n", id.c_str(), str_or(*r, "hash").c_str());
+    return kOk;
+  }
+  const std::string with = a.flags.count("--with") ? "?with=" + esc(a.flags.at("--with")) : "";
+  auto r = call(c, "GET", "/api/v1/calibrations/" + esc(id) + "/compare" + with);
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("calibration %s -> %s\n%-40s %14s %14s %12s %10s %7s\n", (*r)["a"].dump().c_str(),
+              (*r)["b"].dump().c_str(), "value", "a", "b", "delta", "sigma", "z");
+  for (const auto& [name, d] : (*r)["deltas"].items())
+    std::printf("%-40s %14.6g %14.6g %12.4g %10s %7s\n", name.c_str(), d.value("a", 0.0), d.value("b", 0.0),
+                d.value("delta", 0.0), num_or(d, "sigma", "%.3g").c_str(), num_or(d, "z", "%.1f").c_str());
+  return kOk;
+}
+
 // A POST whose only answer is its status: 0, or why not.
 int post(const Ctx& c, const std::string& target, const json& body) {
   auto r = call(c, "POST", target, body);
@@ -476,6 +525,8 @@ int post(const Ctx& c, const std::string& target, const json& body) {
 
 int dispatch(const Ctx& c, const Args& a) {
   const std::string& cmd = a.words[0];
+  if (cmd == "calibration" && a.words.size() < 3)
+    throw std::invalid_argument("calibration " + a.words.at(1) + " needs a calibration id");
   if (cmd == "job" && a.words.size() < 3 && a.words.at(1) != "history")
     throw std::invalid_argument("job " + a.words.at(1) + " needs " +
                                 (a.words[1] == "create" ? "a job file" : "a job name"));
@@ -501,6 +552,8 @@ int dispatch(const Ctx& c, const Args& a) {
   if (cmd == "run") return need("a run id"), show_run(c, a.words[1]);
   if (cmd == "export") return need("a run id"), export_run(c, a);
   if (cmd == "jobs") return list_jobs(c);
+  if (cmd == "calibrations") return list_calibrations(c);
+  if (cmd == "calibration") return calibration(c, a, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
   if (cmd == "job") return job(c, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
   return error("unknown command '" + cmd + "' (see rigctl --help)");
 }
@@ -611,6 +664,15 @@ class Cli {
         ->required()
         ->check(CLI::IsMember({"show", "run", "enable", "disable", "history", "remove", "create"}));
     job->add_option("NAME", positional_, "the job (history: optional, all jobs without), or a job file for create");
+    command("calibrations", "the bench's calibration records, newest first (the active one marked)");
+    CLI::App* cal = app_.add_subcommand("calibration", "one calibration record: show, activate (roll back), compare");
+    cal->footer(kExitStatus);
+    cal->add_option("ACTION", action_, "show|activate|compare ID")
+        ->required()
+        ->check(CLI::IsMember({"show", "activate", "compare"}));
+    cal->add_option("ID", positional_, "the calibration id (its version)");
+    valued(cal, "--with", "ID", "compare: the other record (default the active one)");
+    valued(cal, "--why", "TEXT", "activate: the reason (recorded)");
     app_.require_subcommand(1);
   }
   // An argument nobody takes: an unknown option or command, named.

@@ -3,7 +3,7 @@
 rig_add_library(daemon
   SOURCES src/event_bus.cpp src/device_set.cpp src/sweep_runner.cpp src/sweep_point.cpp src/manual_control.cpp src/console_reporter.cpp src/loop_monitor.cpp
           src/daemon.cpp src/sim_launcher.cpp src/event_log.cpp src/service_notify.cpp
-  DEPS rig::devices rig::analysis rig::sweep rig::storage rig::timesync rig::version rig::log
+  DEPS rig::devices rig::analysis rig::calibration rig::sweep rig::storage rig::timesync rig::version rig::log
   PRIVATE_DEPS PkgConfig::SYSTEMD)
 
 rig_add_executable(rigd SOURCES rigd_main.cpp DEPS rig::daemon rig::api rig::log CLI11::CLI11)

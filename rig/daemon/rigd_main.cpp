@@ -29,6 +29,7 @@
 
 #include "rig/api/api.hpp"
 #include "rig/api/reports.hpp"
+#include "rig/calibration/service.hpp"
 #include "rig/core/time.hpp"
 #include "rig/core/token_file.hpp"
 #include "rig/daemon/console_reporter.hpp"
@@ -391,6 +392,19 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io
   return runner;
 }
 
+/// Calibration records: the bench's active one loaded, later records derived from calibration runs.
+std::unique_ptr<calibration::CalibrationService> start_calibration(const Setup& s, asio::io_context& io,
+                                                                   daemon::Daemon& rigd, api::ApiContext& api) {
+  auto svc = std::make_unique<calibration::CalibrationService>(
+      io, *s.writer, *s.readers, s.bench.id, [&rigd](const nlohmann::json& r) { rigd.set_calibration(r); },
+      [&rigd](const nlohmann::json& d, const std::string& who) { rigd.emit("calibration", d, who); });
+  auto db = storage::Db::open(s.db_path, true);
+  if (!db) throw std::runtime_error(db.error().message);
+  svc->load(*db.value());
+  api.calibration = svc.get();
+  return svc;
+}
+
 /// Every event to the log, the console (unless the journal is the record) and systemd's status.
 void follow_events(daemon::Daemon& rigd, daemon::ServiceNotifier& notify,
                    std::optional<daemon::ConsoleReporter>& console, bool still_serving, const std::string& url) {
@@ -424,7 +438,9 @@ int serve(Setup& s) {
   if (!why.empty()) return fail(why);
 
   std::unique_ptr<jobs::JobRunner> job_runner;
+  std::unique_ptr<calibration::CalibrationService> calibrations;
   try {
+    calibrations = start_calibration(s, io, rigd, api);
     if (serving && server) job_runner = start_jobs(s, io, rigd, api, url);
   } catch (const std::exception& e) {
     return fail(std::string("the jobs: ") + e.what());
@@ -461,7 +477,10 @@ int serve(Setup& s) {
   rigd.on_run_end = [&](int64_t run, int code) {
     if (job_runner) job_runner->run_ended(run, code);
     if (s.args.modes()) exit_code = code;  // a sweep submitted over the API is not rigd's outcome
-    if (!serving) asio::post(io, [&] { stop(nullptr); });
+    // A calibration run's record is derived and stored before a --run rigd stops.
+    calibrations->run_ended(run, [&, serving] {
+      if (!serving) stop(nullptr);
+    });
   };
   rigd.bring_up();
   if (s.sweep) {

@@ -326,6 +326,17 @@ TEST_CASE("jobs created over the API persist and file jobs are removed only with
   rig.settle();
   rig.start_rigd();
   CHECK(rig.runner->list().size() == 1);
+  // A job file that stops reading keeps its stored state (a person's disable, an open run) for
+  // when it is mended; a file that is gone takes its job with it.
+  REQUIRE(rig.runner->set_enabled("nightly", false, "ana"));
+  rig.settle();
+  std::ofstream(rig.dir / "jobs" / "nightly.json") << "{\"name\": \"nightly\",";
+  rig.start_rigd();
+  CHECK(rig.runner->list().empty());
+  CHECK(rig.kinds("nightly").back() == "disabled");
+  rig.job_file("nightly", kNightly);
+  rig.start_rigd();
+  CHECK(rig.job("nightly")["enabled"] == false);
   fs::remove(rig.dir / "jobs" / "nightly.json");
   rig.start_rigd();
   CHECK(rig.runner->list().empty());

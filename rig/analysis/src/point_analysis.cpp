@@ -85,9 +85,17 @@ EstimatorConfig estimator_config(const PointRecording& r, const sweep::Sweep& sw
 }
 
 // Both ultrasonic methods from the same records, then the filter; estimate times on the host clock.
-void ultrasonic(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench, PointAnalysis& a) {
+void ultrasonic(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench,
+                const AppliedCalibration* cal, PointAnalysis& a) {
   if (r.pulses.empty()) return;
   EstimatorConfig ec = estimator_config(r, sw, bench);
+  if (cal) {
+    ec.phi0_batrig_rad = cal->phi0_batrig_rad;
+    ec.phi0_paper_rad = cal->phi0_paper_rad;
+    if (cal->phase_sign) ec.phase_sign = *cal->phase_sign;
+    if (cal->baseline_m) ec.baseline_m = *cal->baseline_m;
+    a.calibration = *cal;
+  }
   const double kit_t0 = static_cast<double>(r.pulses.front().time_us) * 1e-6;
   const double g = r.kit_ready_s;
   const auto fit = a.kit;
@@ -104,6 +112,8 @@ void ultrasonic(const PointRecording& r, const sweep::Sweep& sw, const sweep::Be
     est.push(rec, a.estimates);
   }
   est.finish(a.estimates);
+  a.phi0_batrig = est.phi0_batrig();
+  a.phi0_paper = est.phi0_paper();
   for (auto& e : a.estimates) e.t_s = kit_to_host(e.t_s);
   FilterConfig fc;
   fc.dv_dphi = est.speed_of_sound() * est.speed_of_sound() / (4 * 3.14159265358979 * ec.baseline_m * est.carrier_hz());
@@ -152,7 +162,17 @@ void flow_and_onboard(const PointRecording& r, const Series& truth, const sweep:
 
 }  // namespace
 
-PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench) {
+nlohmann::json AppliedCalibration::to_json() const {
+  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
+  return {
+      {"id", id},
+      {"paper", {{"phi0_paper_rad", opt(phi0_paper_rad)}}},
+      {"batrig",
+       {{"phi0_batrig_rad", opt(phi0_batrig_rad)}, {"phase_sign", opt(phase_sign)}, {"baseline_m", opt(baseline_m)}}}};
+}
+
+PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const sweep::Bench& bench,
+                      const AppliedCalibration* calibration) {
   PointAnalysis a;
   a.kit = r.kit_clock;
   a.mocap = r.mocap_clock;
@@ -175,7 +195,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   if (r.host.sim_status_unknown)
     a.invalid.emplace_back("simulator status unavailable: rig-sim did not report whether it kept real time");
   const Series truth = truth_from_mocap(r, a.mocap, a);
-  ultrasonic(r, sw, bench, a);
+  ultrasonic(r, sw, bench, calibration, a);
   score_ultrasonic(truth, sw, a);
   flow_and_onboard(r, truth, sw, a);
   for (const auto& [name, m] : a.methods) {

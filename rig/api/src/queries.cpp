@@ -91,14 +91,16 @@ nlohmann::json get_run(storage::Db& db, int64_t run) {
   auto out = run_row(db, run);
   auto points = storage::query_rows(
       db,
-      "SELECT id, idx, params_json, status, outcome, reason, started_at, finished_at FROM points WHERE run_id = ? "
-      "ORDER BY idx",
+      "SELECT id, idx, params_json, status, outcome, reason, started_at, finished_at, calib_json FROM points "
+      "WHERE run_id = ? ORDER BY idx",
       {run});
   std::map<int64_t, std::size_t> by_id;
   for (std::size_t i = 0; i < points.size(); ++i) {
     auto& p = points[i];
     p["params"] = parse_or_null(p["params_json"]);
     p.erase("params_json");
+    p["calibration"] = parse_or_null(p["calib_json"]);  // offsets measured on the static lead or applied
+    p.erase("calib_json");
     p["metrics"] = nlohmann::json::object();
     p["alignment"] = nlohmann::json::object();
     by_id[p["id"].get<int64_t>()] = i;

@@ -45,7 +45,7 @@ nlohmann::json run_row(storage::Db& db, int64_t run) {
   auto r = storage::query_rows(
       db,
       "SELECT id, created_at, finished_at, sweep_name, bench_id, status, outcome, resumed, config_json, "
-      "provenance_json, sweep_json FROM runs WHERE id = ?",
+      "provenance_json, sweep_json, calibration_id FROM runs WHERE id = ?",
       {run});
   if (r.empty()) throw ApiError(404, "no run " + std::to_string(run));
   auto o = r[0];

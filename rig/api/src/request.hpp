@@ -77,5 +77,6 @@ void add_event_routes(http::Router& r, ApiContext& ctx);    // the SSE stream an
 void add_control_routes(http::Router& r, ApiContext& ctx);  // sweeps, commands, lease, jog
 void add_query_routes(http::Router& r, ApiContext& ctx);    // runs, points, exports
 void add_job_routes(http::Router& r, ApiContext& ctx);      // nightly jobs and their history
+void add_calibration_routes(http::Router& r, ApiContext& ctx);  // calibration records
 
 }  // namespace rig::api

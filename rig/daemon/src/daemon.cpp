@@ -78,6 +78,10 @@ nlohmann::json Daemon::status() const {
   st["lease"] = manual_.status();
   st["writer_queue"] = writer_.queue_depth();
   st["scheduling"] = scheduling_;
+  const auto& cal = runner_.calibration();
+  st["calibration"] = cal ? nlohmann::json{{"id", (*cal)["id"]}, {"hash", (*cal)["hash"]},
+                                           {"source_run", cal->value("source_run", nlohmann::json())}}
+                          : nlohmann::json();
   return st;
 }
 

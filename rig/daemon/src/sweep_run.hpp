@@ -1,6 +1,7 @@
 #pragma once
 // A run as the sweep runner keeps it (I/O thread only), shared by its two source files.
 
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -20,6 +21,7 @@ struct SweepRunner::Run {
   double started_s = 0;
   std::vector<std::string> prompt;
   std::size_t points_done = 0, points_failed = 0, points_invalid = 0;
+  std::optional<nlohmann::json> calibration;  ///< the record its points apply (none for a calibration sweep)
 };
 
 }  // namespace rig::daemon

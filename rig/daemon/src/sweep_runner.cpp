@@ -7,6 +7,7 @@
 #include <boost/asio/detached.hpp>
 #include <boost/asio/post.hpp>
 
+#include "rig/calibration/record.hpp"
 #include "rig/core/await.hpp"
 #include "rig/daemon/offload.hpp"
 #include "rig/version.hpp"
@@ -64,11 +65,24 @@ void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(
   abort_ = paused_ = false;
   state_ = "starting";
   run_ = run;
-  const nlohmann::json prov = {{"batrig", kVersion},
-                               {"bench", bench_.id},
-                               {"sensor_model", bench_.kit.sensor_model},
-                               {"baseline_m", bench_.kit.baseline_m},
-                               {"phase_sign", bench_.kit.phase_sign}};
+  nlohmann::json prov = {{"batrig", kVersion},
+                         {"bench", bench_.id},
+                         {"sensor_model", bench_.kit.sensor_model},
+                         {"baseline_m", bench_.kit.baseline_m},
+                         {"phase_sign", bench_.kit.phase_sign},
+                         {"sweep_kind", run->sweep.kind}};
+  if (calibration_ && !run->sweep.is_calibration()) {
+    run->calibration = calibration_;
+    prov["calibration"] = {{"id", (*calibration_)["id"]},
+                           {"hash", (*calibration_)["hash"]},
+                           {"source_run", calibration_->value("source_run", nlohmann::json())},
+                           {"applies",
+                            {{"paper", {"phi0_paper_rad"}},
+                             {"batrig", {"phi0_batrig_rad", "phase_sign", "baseline_m"}},
+                             {"batrig_raw", {"phi0_batrig_rad", "phase_sign", "baseline_m"}},
+                             {"flow", nlohmann::json::array()},
+                             {"onboard", nlohmann::json::array()}}}};
+  }
   // The run row is created by the writer thread (SQLite's one writer); the sweep starts when it exists.
   store_.open_run(run->sweep, bench_, prov, run->opt.resume, [this, run, done](Result<storage::RunInfo> info) {
     asio::post(io_, [this, run, info, done]() {
@@ -79,6 +93,7 @@ void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(
         return;
       }
       run->id = info->id;
+      if (info->resumed) run->calibration = info->calibration;  // what it started with, not today's
       run->done.insert(info->done.begin(), info->done.end());
       // Points committed before a crash still count towards the run's exit code.
       run->points_failed = info->failed;
@@ -97,7 +112,7 @@ void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(
                           {"points", run->plan.order.size()},
                           {"already_done", info->done.size()},
                           {"duration_s", run->plan.duration_s}});
-      asio::co_spawn(io_, run_sweep(run), asio::detached);
+      asio::co_spawn(io_, run_sweep(run), [this, run](std::exception_ptr e) { ended_by_exception(run, e); });
     });
   });
 }
@@ -283,8 +298,10 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
   dev_.fit_clocks(rec);
   const sweep::Sweep& sw = r.sweep;
   const sweep::Bench& bench = bench_;
-  auto job = [&rec, &sw, &bench]() -> Result<std::shared_ptr<const analysis::PointAnalysis>> {
-    return std::make_shared<const analysis::PointAnalysis>(analysis::analyse(rec, sw, bench));
+  std::optional<analysis::AppliedCalibration> cal;
+  if (r.calibration) cal = calibration::applied_for(*r.calibration, p.height_m, p.thrust > 0);
+  auto job = [&rec, &sw, &bench, cal]() -> Result<std::shared_ptr<const analysis::PointAnalysis>> {
+    return std::make_shared<const analysis::PointAnalysis>(analysis::analyse(rec, sw, bench, cal ? &*cal : nullptr));
   };
   auto analysed = co_await offload(workers_, std::move(job));
   if (!analysed) {
@@ -420,6 +437,24 @@ asio::awaitable<bool> SweepRunner::run_position(Run& r, std::size_t i, std::size
   const double t_point = steady_now_s();
   if (const Status s = co_await run_point(r, p, rec); !s) co_return !co_await point_failed(r, p, s);
   co_return co_await point_done(r, p, rec, t_point);
+}
+
+// A bug that throws out of the sweep coroutine must not leave the run hanging with the motors on
+// (a detached coroutine's exception vanishes): motors off, motion stopped, the fault named, the
+// run ended as aborted (resumable).
+void SweepRunner::ended_by_exception(const std::shared_ptr<Run>& run, std::exception_ptr e) {
+  if (!e) return;
+  std::string what = "unknown exception";
+  try {
+    std::rethrow_exception(e);
+  } catch (const std::exception& x) {
+    what = x.what();
+  } catch (...) {
+  }
+  dev_.stop_motion();
+  bus_.emit("fault", {{"run", run->id}, {"error", "internal error in the sweep: " + what}});
+  run->exit_code = 2;
+  if (running_) finish(*run, "aborted");
 }
 
 asio::awaitable<void> SweepRunner::run_sweep(std::shared_ptr<Run> rp) {

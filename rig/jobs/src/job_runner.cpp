@@ -1,6 +1,7 @@
 #include "rig/jobs/job_runner.hpp"
 
 #include <algorithm>
+#include <set>
 
 #include <boost/asio/post.hpp>
 
@@ -61,6 +62,7 @@ std::vector<std::string> JobRunner::load(storage::Db& db, const fs::path& dir) {
   for (const auto& f : fs::directory_iterator(dir, ec))
     if (f.path().extension() == ".json") files.push_back(f.path());
   std::sort(files.begin(), files.end());
+  std::set<std::string> unreadable;  // their stored rows (state, open run) are kept for when they read again
   for (const auto& f : files) {
     try {
       Job job = load_job(f.string());
@@ -69,6 +71,7 @@ std::vector<std::string> JobRunner::load(storage::Db& db, const fs::path& dir) {
       add_entry(std::move(job), f.string());
     } catch (const std::exception& e) {
       problems.push_back(f.string() + ": " + e.what());
+      unreadable.insert(f.string());
     }
   }
   for (auto& [name, s] : std::map(stored)) {
@@ -77,9 +80,11 @@ std::vector<std::string> JobRunner::load(storage::Db& db, const fs::path& dir) {
       add_entry(job_from_json(s.spec, "stored job '" + name + "'"), "api");
     } catch (const std::exception& e) {
       problems.push_back(std::string("stored job '") + name + "': " + e.what());
+      unreadable.insert("api");
     }
   }
-  for (const auto& [name, s] : stored) {  // a file job whose file is gone, or a stored job that no longer reads
+  for (const auto& [name, s] : stored) {  // a file job whose file is gone
+    if (unreadable.count(s.source)) continue;
     writer_.post([name = name](storage::Db& d) { delete_job(d, name); });
     record({name, clock_(), std::nullopt, "removed", s.run, {{"why", "its job file " + s.source + " is gone"}}});
   }

@@ -20,6 +20,19 @@ Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
     return Error{Errc::kInvalidArgument,
                  "no unfinished run of sweep '" + sw.name + "' on bench '" + bench.id + "' to resume"};
   info.resumed = true;
+  // The calibration the run started with: a resumed run goes on applying it.
+  Statement c(db,
+              "SELECT c.record_json, c.id, c.hash FROM runs r JOIN calibrations c ON c.id = r.calibration_id "
+              "WHERE r.id = ?");
+  c.bind(1, info.id);
+  if (c.step()) {
+    auto rec = nlohmann::json::parse(c.text(0), nullptr, false);
+    if (rec.is_object()) {
+      rec["id"] = c.integer(1);
+      rec["hash"] = c.text(2);
+      info.calibration = std::move(rec);
+    }
+  }
   Statement(db, "UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = ?").bind(1, info.id).run();
   // Rows of a point that was open when rigd died were rolled back with its transaction.
   Statement d(db,
@@ -37,18 +50,31 @@ Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
 Result<RunInfo> create_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& bench, const nlohmann::json& prov) {
   const nlohmann::json cfg = {{"origin", bench.origin}, {"id", bench.id}, {"simulated", bench.simulated}};
   Statement(db,
-            "INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
-            "VALUES (?,?,?,?,?,?,'running')")
+            "INSERT INTO runs(created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status, "
+            "calibration_id) VALUES (?,?,?,?,?,?,'running',?)")
       .bind(1, iso_utc_now())
       .bind(2, sw.name)
       .bind(3, sw.source.dump())
       .bind(4, bench.id)
       .bind(5, cfg.dump())
       .bind(6, prov.dump())
+      .bind(7, prov.contains("calibration") && prov["calibration"].is_object()
+                   ? SqlValue(prov["calibration"].value("id", int64_t{0}))
+                   : SqlValue())
       .run();
   RunInfo info;
   info.id = db.last_insert_id();
   return info;
+}
+
+// The point's zero-velocity offsets and, when one was applied, the calibration (points.calib_json).
+nlohmann::json calib_json(const analysis::PointAnalysis& a) {
+  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
+  nlohmann::json j = {{"phi0_batrig_rad", opt(a.phi0_batrig)},
+                      {"phi0_paper_rad", opt(a.phi0_paper)},
+                      {"source", a.calibration ? "calibration" : "static_lead"}};
+  if (a.calibration) j["applied"] = a.calibration->to_json();
+  return j;
 }
 
 void insert_estimates(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
@@ -252,14 +278,15 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
     if (o->point == 0) o->open(db, run, p);  // no recording (failed before it started): open it now
     o->row([&] {
       Statement(db,
-                "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ? "
-                "WHERE id = ?")
+                "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ?, "
+                "calib_json = ? WHERE id = ?")
           .bind(1, status)
           .bind(2, a && status == "done" ? sweep::to_string(a->verdict) : "")  // invalid: not graded
           .bind(3, reason)
           .bind(4, iso_utc_now())
           .bind(5, a ? SqlValue(a->host.to_json().dump()) : SqlValue())
-          .bind(6, o->point)
+          .bind(6, a ? SqlValue(calib_json(*a).dump()) : SqlValue())
+          .bind(7, o->point)
           .run();
       if (a) {
         insert_estimates(db, o->point, *a);

@@ -149,8 +149,31 @@ CREATE TABLE job_history (
 CREATE INDEX job_history_job ON job_history(job, id);
 )SQL";
 
+// Version 5: calibration records (rig/calibration), versioned per bench with a content hash, one
+// active per bench; which one each run applied, and per point the zero-velocity offsets it
+// measured on its static lead or was given.
+const char* kV5 = R"SQL(
+CREATE TABLE calibrations (
+  id INTEGER PRIMARY KEY,          -- the version: increases with every record, on every bench
+  bench_id TEXT NOT NULL,
+  created_at TEXT NOT NULL,
+  source_run INTEGER REFERENCES runs(id),
+  record_json TEXT NOT NULL,       -- the record (values with uncertainties and their points)
+  hash TEXT NOT NULL,              -- sha256 of the record's canonical JSON without id and hash
+  active INTEGER NOT NULL DEFAULT 0,
+  activated_at TEXT, activated_by TEXT
+);
+CREATE INDEX calibrations_bench ON calibrations(bench_id, id);
+CREATE TABLE calibration_log (     -- every activation and roll-back
+  id INTEGER PRIMARY KEY,
+  bench_id TEXT NOT NULL, calibration_id INTEGER NOT NULL, at TEXT NOT NULL, who TEXT NOT NULL, why TEXT
+);
+ALTER TABLE runs ADD COLUMN calibration_id INTEGER;   -- the calibration the run applied (NULL: none)
+ALTER TABLE points ADD COLUMN calib_json TEXT;        -- offsets measured or applied (docs/calibration.md)
+)SQL";
+
 // Migration steps in order: step k takes the schema from version k to k + 1.
-const char* const kSteps[] = {kV1, kV2, kV3, kV4};
+const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5};
 static_assert(std::size(kSteps) == kSchemaVersion);
 
 }  // namespace

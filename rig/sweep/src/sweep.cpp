@@ -135,7 +135,7 @@ void read_limits(JsonReader& r, const std::string& origin, Sweep& s) {
 Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
   JsonReader r(j, origin);
   r.only({"name", "description", "axes", "points", "profile", "pulses", "estimator", "limits", "on_fault",
-          "changeover_estimate_s"});
+          "changeover_estimate_s", "kind"});
   Sweep s;
   s.origin = origin;
   s.source = j;
@@ -156,6 +156,8 @@ Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin) {
   if (pol != "pause" && pol != "skip" && pol != "abort") r.fail("on_fault", "must be pause, skip or abort");
   s.on_fault = pol == "pause" ? FaultPolicy::kPause : pol == "skip" ? FaultPolicy::kSkip : FaultPolicy::kAbort;
   s.changeover_estimate_s = r.number("changeover_estimate_s", s.changeover_estimate_s, 0, 3600);
+  s.kind = r.string("kind", "test");
+  if (s.kind != "test" && s.kind != "calibration") r.fail("kind", "must be test or calibration");
   return s;
 }
 

@@ -5,6 +5,7 @@
 // computation on the recorded data; rigd runs it on a worker thread after the point.
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,17 @@ struct PointRecording {
   HostTiming host;
 };
 
+/// A calibration applied to a point (docs/calibration.md), as chosen for its height and motors
+/// from the active calibration record: fixed zero-velocity phase offsets instead of those of the
+/// point's own static lead, and the phase sign and effective baseline instead of the bench's.
+/// The paper's method takes phi0_paper; batrig and batrig_raw take the rest; flow and onboard
+/// take nothing. An empty optional keeps the uncalibrated behaviour for that value.
+struct AppliedCalibration {
+  int64_t id = 0;
+  std::optional<double> phi0_batrig_rad, phi0_paper_rad, phase_sign, baseline_m;
+  nlohmann::json to_json() const;
+};
+
 struct MethodResult {
   Score score;  ///< reported through headline(score): console, stored rows, API and page alike
   sweep::Verdict verdict = sweep::Verdict::kPass;
@@ -78,9 +90,13 @@ struct PointAnalysis {
   /// Why this point's data cannot be graded (e.g. "alignment poor: evalkit residual 15.5 ms RMS");
   /// rigd stores such a point as "invalid": kept for inspection, never graded or summarised.
   std::vector<std::string> invalid;
+  /// The zero-velocity offsets the estimator used [rad]: measured on the static lead, or given.
+  std::optional<double> phi0_batrig, phi0_paper;
+  std::optional<AppliedCalibration> calibration;  ///< what was applied, if anything
 };
 
 /// Pure: the same recording gives the same analysis. Any thread (rigd runs it on a worker).
-PointAnalysis analyse(const PointRecording& rec, const sweep::Sweep& sw, const sweep::Bench& bench);
+PointAnalysis analyse(const PointRecording& rec, const sweep::Sweep& sw, const sweep::Bench& bench,
+                      const AppliedCalibration* calibration = nullptr);
 
 }  // namespace rig::analysis

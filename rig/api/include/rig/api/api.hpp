@@ -18,6 +18,7 @@
 #include "rig/daemon/daemon.hpp"
 #include "rig/http/router.hpp"
 #include "rig/http/server.hpp"
+#include "rig/calibration/service.hpp"
 #include "rig/jobs/job_runner.hpp"
 #include "rig/storage/reader_pool.hpp"
 
@@ -42,6 +43,8 @@ struct ApiContext {
   /// The nightly jobs (null when rigd serves no API beyond a --run); set_job_clock moves their
   /// clock (POST /api/v1/debug/clock under --debug-hooks).
   jobs::JobRunner* jobs = nullptr;
+  /// Calibration records (GET/compare/activate); null in tests that build routes without one.
+  calibration::CalibrationService* calibration = nullptr;
   std::function<void(jobs::Instant)> set_job_clock;
 };
 

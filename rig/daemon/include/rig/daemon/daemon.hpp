@@ -63,6 +63,8 @@ class Daemon {
   }
 
   nlohmann::json status() const;
+  /// The calibration record later runs apply (see SweepRunner::set_calibration).
+  void set_calibration(std::optional<nlohmann::json> record) { runner_.set_calibration(std::move(record)); }
   /// What the I/O thread got from elevate_this_thread (shown in status).
   void set_scheduling(std::string summary) { scheduling_ = std::move(summary); }
   bool busy() const { return runner_.running(); }

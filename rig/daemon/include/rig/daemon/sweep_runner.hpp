@@ -11,6 +11,7 @@
 // Errors: commands return kRejected ("not now", HTTP 409) or kInvalidArgument (400); a point's
 // failure is stored with its reason and reported as events, never thrown.
 
+#include <exception>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -66,6 +67,10 @@ class SweepRunner {
   void stop();
 
   bool running() const { return running_; }
+  /// The calibration record later runs apply (docs/calibration.md); nullopt: none. A running
+  /// run keeps the one it started with; a calibration sweep applies none.
+  void set_calibration(std::optional<nlohmann::json> record) { calibration_ = std::move(record); }
+  const std::optional<nlohmann::json>& calibration() const { return calibration_; }
   /// {"state", "surface", "height_m", "run": {id, sweep, points, current, done, failed, invalid, prompt, …}}
   nlohmann::json status() const;
 
@@ -77,6 +82,7 @@ class SweepRunner {
   struct Run;
   struct Recorded;
   boost::asio::awaitable<void> run_sweep(std::shared_ptr<Run> run);
+  void ended_by_exception(const std::shared_ptr<Run>& run, std::exception_ptr e);
   boost::asio::awaitable<bool> start_run(Run& r);
   boost::asio::awaitable<bool> run_position(Run& r, std::size_t i, std::size_t& next_changeover);
   boost::asio::awaitable<Status> changeover(Run& run, const sweep::Changeover& c, const sweep::PointSpec& p);
@@ -115,6 +121,7 @@ class SweepRunner {
   std::optional<std::string> confirmed_by_;
   double waited_s_ = 0;  ///< motion and settling of the current point (not daemon overhead)
   std::unique_ptr<boost::asio::steady_timer> wake_;
+  std::optional<nlohmann::json> calibration_;
 };
 
 }  // namespace rig::daemon

@@ -25,7 +25,7 @@
 namespace rig::log {
 
 /// Every logger rigd has; a level spec may name only these.
-inline constexpr const char* kLoggers[] = {"rigd", "access", "stand", "kit", "mocap", "crazyflie", "sim"};
+inline constexpr const char* kLoggers[] = {"rigd", "access", "stand", "kit", "mocap", "crazyflie", "sim", "jobs", "calibration"};
 
 enum class Target { kAuto, kStderr, kJournal };
 

@@ -15,6 +15,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,7 @@ struct RunInfo {
   bool resumed = false;
   std::vector<int> done;                ///< point indices already committed
   std::size_t failed = 0, invalid = 0;  ///< of those, failed and invalid ones (a resumed run's exit code)
+  std::optional<nlohmann::json> calibration;  ///< resumed: the calibration record the run applies
 };
 
 /// The paper-style table of a run: summary[method][surface] = mean headline MSE over its done

@@ -58,6 +58,10 @@ struct Sweep {
   std::map<std::string, MethodLimits> limits;  ///< "paper", "batrig", "flow", "onboard"
   FaultPolicy on_fault = FaultPolicy::kPause;
   double changeover_estimate_s = 120;  ///< operator time per manual changeover (for the estimate)
+  /// "test" (results graded, the active calibration applied) or "calibration" (analysed from each
+  /// point's own static lead, then a calibration record is derived from the run: docs/calibration.md).
+  std::string kind = "test";
+  bool is_calibration() const { return kind == "calibration"; }
   nlohmann::json source;               ///< the file as read (stored with the run)
 };
 
