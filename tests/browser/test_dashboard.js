@@ -31,6 +31,9 @@ function startRigd() {
   const benchFile = path.join(dir, "bench.json");
   fs.writeFileSync(benchFile, JSON.stringify(bench));
   fs.symlinkSync(path.join(srcDir, "fixtures", "sweeps"), path.join(dir, "sweeps"));
+  fs.mkdirSync(path.join(dir, "jobs"));
+  fs.writeFileSync(path.join(dir, "jobs", "nightly.json"), JSON.stringify(
+    { name: "nightly", sweep: "demo.json", when: "0 2 * * *", time_zone: "Europe/Zurich", window_h: 6 }));
   const p = spawn(path.join(binDir, "rigd"), ["--bench", benchFile, "--serve",
     "--http", "127.0.0.1:0", "--db", path.join(dir, "b.sqlite")], { stdio: ["ignore", "pipe", "pipe"] });
   let out = "";
@@ -132,8 +135,25 @@ function startRigd() {
     if (check.drawnPhases < 5000) fail(`the phase chart canvas is nearly blank (${check.drawnPhases} pixels drawn)`);
     if (check.summary.filter((s) => /^\d/.test(s)).length < 8) fail(`the MSE table lacks numbers: ${check.summary}`);
     await page.screenshot({ path: path.join(rigd.dir, "run.png"), fullPage: true });
+    // Jobs: the job file's job with its next due time; Disable is recorded in the history and the
+    // table follows (the "job" event refreshes it).
+    await page.goto(`${url}/#jobs`);
+    await page.waitForSelector('#jobs tr[data-job="nightly"]', { timeout: 30000 });
+    const due = await page.textContent('#jobs tr[data-job="nightly"] td:nth-child(5)');
+    if (!/^\d{4}-\d\d-\d\dT0[01]:00:00Z$/.test(due)) fail(`the job's next due time is '${due}', not 02:00 in Zurich`);
+    await page.click('#jobs tr[data-job="nightly"] .job-toggle');
+    await page.waitForFunction(() => {
+      const row = document.querySelector('#jobs tr[data-job="nightly"]');
+      return row && row.children[5].textContent === "no" &&
+             [...document.querySelectorAll("#job-history td")].some((td) => td.textContent === "disabled");
+    }, null, { timeout: 30000 });
+    // Calibrations: the view loads (this rig has none yet) without an error.
+    await page.goto(`${url}/#calibrations`);
+    await page.waitForFunction(() => document.querySelectorAll("#calibrations th").length === 9, null, { timeout: 30000 });
+    const calMsg = await page.textContent("#cal-msg");
+    if (calMsg) fail(`the calibrations view says: ${calMsg}`);
     if (errors.length) fail("page errors: " + errors.join("; "));
-    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), screenshot ${rigd.dir}/run.png`);
+    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), jobs view disabled a job, calibrations view loaded, screenshot ${rigd.dir}/run.png`);
   } catch (e) {
     if (!process.exitCode) console.error("FAIL: " + e.message + "\nrigd said:\n" + rigd.log());
     process.exitCode = 1;

@@ -1,9 +1,10 @@
 // batrig's web page: the dashboard (devices, the running sweep, operator prompts, e-stop), run
-// history with filters, a run's plots and tables, and run comparison. Plain browser JavaScript
+// history with filters, a run's plots and tables, and run comparison (lab.js: jobs, calibrations). Plain browser JavaScript
 // over rigd's REST API (/api/v1) and its event stream; charts by uPlot. No build step.
 "use strict";
 
-const batrig = (window.batrig = { plots: {}, status: null, events: [] });
+const batrig = (window.batrig = { plots: {}, status: null, events: [], views: {}, onEvent: {} });
+const VIEWS = ["dashboard", "runs", "compare", "jobs", "calibrations"];
 const $ = (id) => document.getElementById(id);
 const METHODS = ["paper", "batrig", "flow", "onboard"];
 const COLORS = { truth: "#000000", paper: "#d1495b", batrig: "#00798c", batrig_raw: "#8fc1c8", flow: "#edae49", onboard: "#66a182",
@@ -126,6 +127,14 @@ async function connectEvents() {
   }
   const es = (eventSource = new EventSource("/api/v1/events?" + query));
   es.addEventListener("status", (m) => renderStatus(JSON.parse(m.data)));
+  for (const kind of ["job", "calibration"]) {  // lab.js's views follow these
+    es.addEventListener(kind, (m) => {
+      if (m.lastEventId) lastEventId = Number(m.lastEventId);
+      const e = JSON.parse(m.data);
+      logEvent(kind, e);
+      if (batrig.onEvent[kind]) batrig.onEvent[kind](e);
+    });
+  }
   for (const kind of ["state", "progress", "point", "prompt", "operator", "fault", "command"]) {
     es.addEventListener(kind, (m) => {
       if (m.lastEventId) lastEventId = Number(m.lastEventId);
@@ -268,12 +277,13 @@ async function compare(a, b) {
 
 function route() {
   const [view, id] = (location.hash.slice(1) || "dashboard").split("/");
-  for (const v of ["dashboard", "runs", "compare"]) $("view-" + v).hidden = v !== view;
+  for (const v of VIEWS) $("view-" + v).hidden = v !== view;
   document.querySelectorAll("nav a").forEach((a) => a.classList.toggle("active", a.dataset.view === view));
   if (view === "runs") {
     if (!$("runs").tBodies[0].children.length) loadRuns(true);
     if (id) showRun(id).catch((e) => alert(e.message)); else $("run-view").hidden = true;
   }
+  if (batrig.views[view]) batrig.views[view](id);  // lab.js: jobs, calibrations
 }
 
 $("token").value = token();
