@@ -654,8 +654,9 @@ class Cli {
     given_.back().first->excludes(cursor);
     command("run", "points and the paper's MSE table", "ID", "a run id");
     CLI::App* ex = command("export", "a run's data, streamed", "ID", "a run id");
-    valued(ex, "--format", "csv|json|rslog|junit", "csv (default), json, rslog or junit (a CI server's report)");
-    given_.back().first->check(CLI::IsMember({"csv", "json", "rslog", "junit"}));
+    valued(ex, "--format", "csv|json|rslog|junit|html",
+           "csv (default), json, rslog, junit (a CI server's report) or html (one page with the plots)");
+    given_.back().first->check(CLI::IsMember({"csv", "json", "rslog", "junit", "html"}));
     valued(ex, "-o", "FILE", "write FILE (through FILE.part, renamed when whole) instead of stdout");
     command("jobs", "the nightly jobs: schedule, next due time, state");
     CLI::App* job = app_.add_subcommand("job", "one job: show, run now, enable, disable, history, create, remove");

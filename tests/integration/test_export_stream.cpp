@@ -237,6 +237,15 @@ TEST_CASE("a run as JUnit XML: a suite per surface and height and failures error
       rig::test::sh("xmllint --noout --schema " RIG_SOURCE_DIR "/protocols/junit.xsd " + file);
   INFO(lint_out);
   CHECK(lint == 0);
+  // The same run as one static HTML page: its table, a section per point; polyglot markup, so an
+  // XML parser checks that every element is closed and every entity escaped.
+  rig::api::StringSink page;
+  rig::api::export_run(**db, 1, "html", page);
+  CHECK_THAT(page.text, Catch::StartsWith("<!DOCTYPE html>") && Catch::Contains("<h1>Run 1: big on sim</h1>"));
+  CHECK_THAT(page.text, Catch::Contains("simulator fell behind &lt;0.3 s&gt;"));
+  const std::string html = fs::path(db_path).parent_path() / "run.html";
+  std::ofstream(html) << page.text;
+  CHECK(rig::test::sh("xmllint --noout " + html).first == 0);
   // The schema is strict where CI servers are: properties inside a testcase are refused.
   std::ofstream(file) << "<testsuites><testsuite tests=\"1\"><testcase name=\"x\"><properties/></testcase>"
                          "</testsuite></testsuites>";

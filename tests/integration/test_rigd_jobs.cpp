@@ -81,6 +81,15 @@ TEST_CASE("a cron job fires on the job clock and its JUnit report and webhook fo
   const std::string junit = report["detail"]["reports"]["junit"];
   CHECK(fs::path(junit) == d.dir / "reports" / ("run-" + std::to_string(run)) / "junit.xml");
   CHECK(rig::test::sh("xmllint --noout --schema " RIG_SOURCE_DIR "/protocols/junit.xsd " + junit).first == 0);
+  // Beside it, the one-page report: a plot per point, polyglot markup an XML parser accepts.
+  const std::string html = report["detail"]["reports"]["html"];
+  CHECK(fs::path(html) == fs::path(junit).parent_path() / "report.html");
+  std::ifstream hf(html);
+  const std::string page((std::istreambuf_iterator<char>(hf)), std::istreambuf_iterator<char>());
+  std::size_t svgs = 0;
+  for (auto i = page.find("<svg"); i != std::string::npos; i = page.find("<svg", i + 1)) ++svgs;
+  CHECK(svgs == 4);
+  CHECK(rig::test::sh("xmllint --noout " + html).first == 0);
   REQUIRE(hook.wait_for(1, 60));
   const auto body = nlohmann::json::parse(rig::test::Receiver::body(hook.requests()[0]));
   CHECK(body["job"] == "nightly");
@@ -89,6 +98,7 @@ TEST_CASE("a cron job fires on the job clock and its JUnit report and webhook fo
   CHECK(body["exit_code"] == 0);
   CHECK(body["counts"]["done"] == 4);
   CHECK(body["reports"]["junit"] == junit);
+  CHECK(body["reports"]["html"] == html);
   CHECK(body["tags"] == nlohmann::json{"nightly"});
   CHECK(body["summary"]["batrig"]["table"]["points"] == 2);
   REQUIRE(job_event(r, "nightly", "notified"));

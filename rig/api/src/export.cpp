@@ -4,6 +4,7 @@
 #include <cstring>
 #include <map>
 
+#include "html_report.hpp"
 #include "junit.hpp"
 #include "protocols/redswallow.hpp"
 #include "query_params.hpp"
@@ -148,9 +149,10 @@ void export_rslog(storage::Db& db, int64_t run, ExportSink& sink) {
 std::string export_content_type(const std::string& format) {
   if (format == "json") return "application/json";
   if (format == "junit") return "application/xml";
+  if (format == "html") return "text/html; charset=utf-8";
   if (format == "csv") return "text/csv; charset=utf-8";
   if (format == "rslog") return "text/plain; charset=utf-8";
-  throw ApiError(400, "'format' must be csv, json, rslog or junit", "format");
+  throw ApiError(400, "'format' must be csv, json, rslog, junit or html", "format");
 }
 
 void export_run(storage::Db& db, int64_t run, const std::string& format, ExportSink& out) {
@@ -159,6 +161,7 @@ void export_run(storage::Db& db, int64_t run, const std::string& format, ExportS
   if (format == "csv") export_csv(db, run, out);
   if (format == "rslog") export_rslog(db, run, out);
   if (format == "junit") out.write(junit_report(get_run(db, run)));  // a case per point × method: small
+  if (format == "html") out.write(html_report(db, run));             // 400 samples per point at most
   out.finish();
 }
 

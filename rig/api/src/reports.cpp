@@ -4,6 +4,7 @@
 
 #include <boost/asio/post.hpp>
 
+#include "html_report.hpp"
 #include "junit.hpp"
 #include "rig/api/queries.hpp"
 
@@ -41,11 +42,12 @@ nlohmann::json write_run_reports(storage::Db& db, int64_t run, const fs::path& d
     const fs::path out = dir / ("run-" + std::to_string(run));
     fs::create_directories(out);
     write_file(out / "junit.xml", junit_report(r));
+    write_file(out / "report.html", html_report(db, run));
     return {{"outcome", r.value("outcome", nlohmann::json())},
             {"status", r.value("status", "")},
             {"counts", counts(r)},
             {"summary", r.value("summary", nlohmann::json::object())},
-            {"reports", {{"junit", (out / "junit.xml").string()}}}};
+            {"reports", {{"junit", (out / "junit.xml").string()}, {"html", (out / "report.html").string()}}}};
   } catch (const std::exception& e) {
     return {{"error", "reports of run " + std::to_string(run) + " in " + dir.string() + ": " + e.what()}};
   }

@@ -43,7 +43,7 @@ nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q);
 nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq);
 /// Export formats: "csv" (one row per estimate, with the point's parameters), "json" (run,
 /// points, metrics and estimates), "rslog" (every raw record as a Red Swallow log) or "junit"
-/// (a JUnit XML report for a CI server, junit.hpp). Their content types; ApiError 400 for another.
+/// (a JUnit XML report for a CI server, junit.hpp) or "html" (one static page with the plots). Their content types; ApiError 400 for another.
 std::string export_content_type(const std::string& format);
 /// Writes the run in `format` to `out` row by row as SQLite returns them (memory: one chunk and
 /// one point's metadata, whatever the run's size). ApiError 404 for an unknown run, before

@@ -1,12 +1,12 @@
 #pragma once
 // The files written next to a run when a job's run ends, for a CI server or a technician:
 // DIR/run-ID/junit.xml (api/src/junit.hpp: a suite per surface and height, a case per point ×
-// method). Each file is written as NAME.part and renamed, so a reader never sees half of one.
+// method) and DIR/run-ID/report.html (api/src/html_report.hpp: one static page with the plots). Each file is written as NAME.part and renamed, so a reader never sees half of one.
 //
 // Threading: write_run_reports() queues the work on a reader thread (the run's rows and the file
 // writes stay off the I/O thread) and calls `done` on the I/O thread with
 //   {"outcome", "status", "counts": {"points", "done", "failed", "invalid"}, "summary",
-//    "reports": {"junit": PATH}}
+//    "reports": {"junit": PATH, "html": PATH}}
 // or {"error": TEXT} when the run cannot be read or a file cannot be written (the directory is
 // named). Blocking: never on the caller's thread.
 
