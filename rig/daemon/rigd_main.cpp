@@ -328,6 +328,17 @@ std::unique_ptr<http::Server> start_api(const Setup& s, asio::io_context& io, ht
   return server;
 }
 
+/// rigd's URL as another machine (a webhook's receiver) can use it: a wildcard listen address
+/// (0.0.0.0, ::) becomes this host's name.
+std::string reachable_url(const std::string& url) {
+  auto u = http::parse_url(url);
+  if (!u || (u->host != "0.0.0.0" && u->host != "::")) return url;
+  char name[256] = {};
+  if (::gethostname(name, sizeof name - 1) != 0) return url;
+  u->host = name;
+  return u->origin() + "/";
+}
+
 /// The nightly jobs (serving only): loaded from the jobs directory and the database, started on
 /// the job clock (the system clock, which --debug-hooks lets a test move).
 std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io, daemon::Daemon& rigd,
@@ -371,7 +382,7 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io
   host.report = [&io, &readers = *s.readers, reports](int64_t run, std::function<void(nlohmann::json)> done) {
     api::write_run_reports(io, readers, run, reports, std::move(done));
   };
-  host.origin = {{"bench", s.bench.id}, {"url", url}};
+  host.origin = {{"bench", s.bench.id}, {"url", reachable_url(url)}};
   host.on_record = [&rigd](const jobs::HistoryEntry& h) {
     nlohmann::json d = {{"job", h.job}, {"kind", h.kind}, {"at", iso_utc(h.at)}, {"detail", h.detail}};
     d["due"] = h.due ? nlohmann::json(iso_utc(*h.due)) : nlohmann::json();

@@ -267,11 +267,13 @@ Status JobRunner::run_now(const std::string& name, const std::string& who) {
     return Error{Errc::kRejected, "job '" + name + "' is disabled (rigctl job enable " + name + ")"};
   if (active_ == name) return Error{Errc::kRejected, "job '" + name + "' is already running"};
   const Instant now = clock_();
+  nlohmann::json detail = {{"who", who}};
+  if (e->row.state.pending) detail["replaces_due"] = iso_utc(*e->row.state.pending);  // one run serves both
   if (!e->row.state.seen_until) e->row.state.seen_until = now;
   e->row.state.pending = now;
   e->row.state.deferral_recorded = false;
   save(*e);
-  record({name, now, now, "asked", std::nullopt, {{"who", who}}});
+  record({name, now, now, "asked", std::nullopt, detail});
   poke();
   return ok_status();
 }
