@@ -13,6 +13,8 @@ pid=
 cleanup() { [ -n "$pid" ] && kill "$pid" 2>/dev/null; rm -rf "$tmp"; }
 trap cleanup EXIT
 fail() { echo "FAIL: $*"; [ -f "$tmp/rigd.log" ] && tail -20 "$tmp/rigd.log"; exit 1; }
+# A command that fails under set -e names itself instead of ending the test without a word.
+trap 'echo "FAIL: line $LINENO: \"$BASH_COMMAND\" exited $?" >&2' ERR
 
 (cd "$build" && cpack -G DEB -B "$tmp/pkg" >"$tmp/cpack.log" 2>&1) || { cat "$tmp/cpack.log"; fail "cpack"; }
 deb=$(ls "$tmp"/pkg/batrig_*.deb)
@@ -26,9 +28,12 @@ dpkg-deb -x "$deb" "$tmp/root"
 depends=$(sed -n 's/^ Depends: //p' "$tmp/info")
 for bin in "$tmp"/root/usr/bin/*; do
   for lib in $(readelf -d "$bin" | sed -n 's/.*Shared library: \[\(.*\)\]/\1/p'); do
-    path=$(ldconfig -p | awk -v l="$lib" '$1 == l { print $NF; exit }')
-    [ -n "$path" ] || fail "$(basename "$bin") needs $lib, which this machine does not have"
-    real=$(readlink -f "$path")  # dpkg knows a file by the name its package ships (merged /usr: either)
+    # awk reads to the end (an early exit could SIGPIPE ldconfig under pipefail); each lookup that
+    # finds nothing is a named failure below, never a silent set -e exit.
+    path=$(ldconfig -p 2>/dev/null | awk -v l="$lib" '$1 == l && !found { print $NF; found = 1 }' || true)
+    [ -n "$path" ] || fail "$(basename "$bin") needs $lib, which ldconfig -p does not list"
+    real=$(readlink -f "$path" || true)  # dpkg knows a file by the name its package ships (merged /usr: either)
+    [ -n "$real" ] || fail "$(basename "$bin") needs $lib: ldconfig lists $path, which does not exist"
     pkg=$( { dpkg -S "$real" || dpkg -S "${real#/usr}" || dpkg -S "$path"; } 2>/dev/null | head -1 | cut -d: -f1 || true)
     [ -n "$pkg" ] || fail "$(basename "$bin") needs $lib from no package"
     case ", $depends," in *", $pkg"[\ ,]*) ;; *) fail "$(basename "$bin") needs $lib from $pkg, not in Depends: $depends" ;; esac
