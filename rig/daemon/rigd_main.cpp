@@ -341,7 +341,7 @@ std::string reachable_url(const std::string& url) {
 
 /// The nightly jobs (serving only): loaded from the jobs directory and the database, started on
 /// the job clock (the system clock, which --debug-hooks lets a test move).
-std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io, daemon::Daemon& rigd,
+std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, storage::Db& db, asio::io_context& io, daemon::Daemon& rigd,
                                             api::ApiContext& api, const std::string& url) {
   auto offset = std::make_shared<std::chrono::seconds>(0);
   auto clock = [offset] {
@@ -391,9 +391,7 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io
   };
   auto runner = std::make_unique<jobs::JobRunner>(io, *s.writer, std::move(host), clock);
   const fs::path dir = !s.args.jobs_dir.empty() ? fs::path(s.args.jobs_dir) : s.bench_dir / "jobs";
-  auto db = storage::Db::open(s.db_path, true);
-  if (!db) throw std::runtime_error(db.error().message);
-  for (const auto& p : runner->load(*db.value(), dir)) log::get("jobs")->error("job file not loaded: {}", p);
+  for (const auto& p : runner->load(db, dir)) log::get("jobs")->error("job file not loaded: {}", p);
   api.jobs = runner.get();
   api.set_job_clock = [offset, r = runner.get()](jobs::Instant t) {
     *offset = t - std::chrono::floor<std::chrono::seconds>(std::chrono::system_clock::now());
@@ -404,14 +402,13 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, asio::io_context& io
 }
 
 /// Calibration records: the bench's active one loaded, later records derived from calibration runs.
-std::unique_ptr<calibration::CalibrationService> start_calibration(const Setup& s, asio::io_context& io,
-                                                                   daemon::Daemon& rigd, api::ApiContext& api) {
+std::unique_ptr<calibration::CalibrationService> start_calibration(const Setup& s, storage::Db& db,
+                                                                   asio::io_context& io, daemon::Daemon& rigd,
+                                                                   api::ApiContext& api) {
   auto svc = std::make_unique<calibration::CalibrationService>(
       io, *s.writer, *s.readers, s.bench.id, [&rigd](const nlohmann::json& r) { rigd.set_calibration(r); },
       [&rigd](const nlohmann::json& d, const std::string& who) { rigd.emit("calibration", d, who); });
-  auto db = storage::Db::open(s.db_path, true);
-  if (!db) throw std::runtime_error(db.error().message);
-  svc->load(*db.value());
+  svc->load(db);
   api.calibration = svc.get();
   return svc;
 }
@@ -451,8 +448,11 @@ int serve(Setup& s) {
   std::unique_ptr<jobs::JobRunner> job_runner;
   std::unique_ptr<calibration::CalibrationService> calibrations;
   try {
-    calibrations = start_calibration(s, io, rigd, api);
-    if (serving && server) job_runner = start_jobs(s, io, rigd, api, url);
+    // One read of the stored state at start-up: the active calibration, the jobs and their state.
+    auto db = storage::Db::open(s.db_path, true);
+    if (!db) throw std::runtime_error(db.error().message);
+    calibrations = start_calibration(s, *db.value(), io, rigd, api);
+    if (serving && server) job_runner = start_jobs(s, *db.value(), io, rigd, api, url);
   } catch (const std::exception& e) {
     return fail(std::string("the jobs: ") + e.what());
   }

@@ -56,6 +56,7 @@ TEST_CASE("a calibration sweep yields the active record and the next run applies
   CHECK(got.body["calibration_id"] == id);
   CHECK(got.body["provenance"]["calibration"]["hash"] == created["hash"]);
   CHECK(got.body["provenance"]["calibration"]["applies"]["flow"].empty());
+  std::size_t matched = 0;
   for (const auto& p : got.body["points"]) {
     INFO(p.dump());
     CHECK(p["calibration"]["source"] == "calibration");
@@ -63,10 +64,12 @@ TEST_CASE("a calibration sweep yields the active record and the next run applies
     // The demo's heights are the calibration's: the applied offset is the record's, motors on.
     const double h = p["params"]["height_m"];
     for (const auto& e : v["phi0"]) {
-      if (e["motors"] == "on" && std::abs(e["height_m"].get<double>() - h) < 1e-6)
-        CHECK(p["calibration"]["phi0_batrig_rad"].get<double>() == Approx(e["batrig_rad"]["value"].get<double>()));
+      if (e["motors"] != "on" || std::abs(e["height_m"].get<double>() - h) > 1e-6) continue;
+      CHECK(p["calibration"]["phi0_batrig_rad"].get<double>() == Approx(e["batrig_rad"]["value"].get<double>()));
+      ++matched;
     }
   }
+  CHECK(matched == got.body["points"].size());  // every point's height was calibrated
   // The calibration run itself applied none: its points measured their own offsets.
   const auto own = r.api("GET", "/api/v1/runs/" + std::to_string(cal_run));
   CHECK(own.body["calibration_id"].is_null());

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "markup.hpp"
 #include "rig/api/queries.hpp"
 
 namespace rig::api {
@@ -16,32 +17,15 @@ const std::vector<std::pair<std::string, std::string>> kMethods = {
     {"truth", "#000000"}, {"paper", "#d1495b"}, {"batrig", "#00798c"}, {"flow", "#edae49"}, {"onboard", "#66a182"}};
 
 std::string esc(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    if (c == '&')
-      o += "&amp;";
-    else if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '"')
-      o += "&quot;";
-    else
-      o += c;
-  }
-  return o;
+  return xml_escape(s);
 }
 
 std::string text(const json& j, const char* k) {
-  if (!j.is_object() || !j.contains(k) || j[k].is_null()) return "—";
-  return j[k].is_string() ? j[k].get<std::string>() : j[k].dump();
+  return field_text(j, k, "—");
 }
 
 std::string num(double v, const char* f = "%.4f") {
-  if (!std::isfinite(v)) return "—";
-  char b[32];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
+  return number_text(v, f, "—");
 }
 
 std::string number_of(const json& j, const char* k, const char* f = "%.4f") {

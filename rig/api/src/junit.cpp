@@ -1,5 +1,7 @@
 #include "junit.hpp"
 
+#include "markup.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -11,43 +13,12 @@ namespace {
 
 using nlohmann::json;
 
-std::string xml_escape(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    switch (c) {
-      case '&':
-        o += "&amp;";
-        break;
-      case '<':
-        o += "&lt;";
-        break;
-      case '>':
-        o += "&gt;";
-        break;
-      case '"':
-        o += "&quot;";
-        break;
-      case '\'':
-        o += "&apos;";
-        break;
-      default:
-        // XML 1.0 allows no control characters but tab, newline and carriage return.
-        if (static_cast<unsigned char>(c) >= 0x20 || c == '\t' || c == '\n' || c == '\r') o += c;
-    }
-  }
-  return o;
-}
-
 std::string num(double v, const char* fmt = "%.6g") {
-  if (!std::isfinite(v)) return "nan";
-  char b[48];
-  std::snprintf(b, sizeof b, fmt, v);
-  return b;
+  return number_text(v, fmt, "nan");
 }
 
 std::string text(const json& j, const char* k) {
-  if (!j.is_object() || !j.contains(k) || j[k].is_null()) return "";
-  return j[k].is_string() ? j[k].get<std::string>() : j[k].dump();
+  return field_text(j, k, "");
 }
 
 /// Seconds between two stored ISO 8601 UTC stamps ("2026-12-18T10:00:00Z"); 0 when unknown.

@@ -8,18 +8,15 @@
 #include <map>
 #include <stdexcept>
 
+#include "rig/analysis/velocity_formulas.hpp"
 #include "rig/core/time.hpp"
 #include "rig/storage/statement.hpp"
 
 namespace rig::calibration {
 namespace {
 
+using analysis::wrap_pi;
 using nlohmann::json;
-constexpr double kPi = 3.14159265358979323846;
-
-double wrap_pi(double x) {
-  return std::remainder(x, 2 * kPi);
-}
 
 /// Mean and standard error of the mean over per-point values (null uncertainty for one point).
 json mean_value(const std::vector<double>& xs, const std::vector<int64_t>& points) {

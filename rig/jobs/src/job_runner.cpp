@@ -109,6 +109,12 @@ void JobRunner::stop() {
   timer_->cancel();
 }
 
+std::map<std::string, JobState> JobRunner::states() const {
+  std::map<std::string, JobState> out;
+  for (const auto& [name, e] : jobs_) out[name] = e.row.state;
+  return out;
+}
+
 std::vector<JobSpec> JobRunner::specs() const {
   std::vector<JobSpec> out;
   for (const auto& [name, e] : jobs_) out.push_back(e.job.spec);
@@ -140,15 +146,12 @@ void JobRunner::tick() {
       }
     }
   }
-  std::map<std::string, JobState> states;
-  for (const auto& [name, e] : jobs_) states[name] = e.row.state;
-  const auto actions = plan(specs(), states, now, !busy, busy.value_or(""));
+  auto st = states();
+  const auto actions = plan(specs(), st, now, !busy, busy.value_or(""));
   for (auto& [name, e] : jobs_) {
-    const JobState& st = states[name];
-    const bool changed = st.seen_until != e.row.state.seen_until || st.pending != e.row.state.pending ||
-                         st.deferral_recorded != e.row.state.deferral_recorded;
-    e.row.state = st;
-    if (changed) save(e);
+    if (st[name] == e.row.state) continue;
+    e.row.state = st[name];
+    save(e);
   }
   for (const auto& a : actions) act(a);
   arm();
@@ -156,11 +159,9 @@ void JobRunner::tick() {
 
 void JobRunner::arm() {
   if (stopped_) return;
-  std::map<std::string, JobState> states;
-  for (const auto& [name, e] : jobs_) states[name] = e.row.state;
   const Instant now = clock_();
   seconds delay = kMaxSleep;
-  if (const auto wake = next_wake(specs(), states)) delay = std::clamp(*wake - now, seconds(0), kMaxSleep);
+  if (const auto wake = next_wake(specs(), states())) delay = std::clamp(*wake - now, seconds(0), kMaxSleep);
   timer_->expires_after(delay);
   timer_->async_wait([this](boost::system::error_code ec) {
     if (!ec) tick();

@@ -111,6 +111,7 @@ class JobRunner {
   void save(const Entry& e);
   nlohmann::json describe(const Entry& e) const;
   std::vector<JobSpec> specs() const;
+  std::map<std::string, JobState> states() const;
   Entry* find(const std::string& name);
   const Entry* find(const std::string& name) const;
 

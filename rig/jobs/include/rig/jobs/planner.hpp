@@ -37,6 +37,7 @@ struct JobState {
   std::optional<Instant> seen_until;  ///< due times up to here are handled (started, missed, pending)
   std::optional<Instant> pending;     ///< a due time waiting for the rig
   bool deferral_recorded = false;     ///< the wait for `pending` was reported
+  bool operator==(const JobState&) const = default;
 };
 
 struct Action {
