@@ -46,6 +46,7 @@ rig_add_test(test_planner SOURCES unit/test_planner.cpp LIBS rig::jobs)
 rig_add_test(test_webhook SOURCES unit/test_webhook.cpp LIBS rig::jobs)
 rig_add_test(test_job_runner SOURCES unit/test_job_runner.cpp LIBS rig::jobs)
 rig_add_test(test_calibration SOURCES unit/test_calibration.cpp LIBS rig::calibration)
+rig_add_test(test_recording_context SOURCES unit/test_recording_context.cpp LIBS rig::analysis)
 # The stand and kit drivers against scripted transcripts: no rig-sim.
 rig_add_test(test_driver_transcripts SOURCES unit/test_driver_transcripts.cpp support/scripted_stream.cpp
              LIBS rig::devices)

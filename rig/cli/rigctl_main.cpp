@@ -515,6 +515,66 @@ int calibration(const Ctx& c, const Args& a, const std::string& action, const st
   return kOk;
 }
 
+// rigctl rescore RUN --calibration N|none: the new version, point by point beside the original.
+int rescore(const Ctx& c, const Args& a, const std::string& run) {
+  if (!a.flags.count("--calibration"))
+    throw std::invalid_argument("rescore needs --calibration ID (or none: each point's static lead)");
+  const std::string& cal = a.flags.at("--calibration");
+  json body = {{"calibration", nullptr}};
+  if (cal != "none") {
+    std::size_t end = 0;
+    long long id = -1;
+    try {
+      id = std::stoll(cal, &end);
+    } catch (const std::exception&) {
+    }
+    if (id < 1 || end != cal.size())
+      throw std::invalid_argument("--calibration: an id >= 1 or none, not '" + cal + "'");
+    body["calibration"] = id;
+  }
+  auto r = call(c, "POST", "/api/v1/runs/" + esc(run) + "/rescore", body);
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  const std::string version = (*r)["version"].dump();
+  auto orig = call(c, "GET", "/api/v1/runs/" + esc(run) + "/analyses/1");
+  auto now = call(c, "GET", "/api/v1/runs/" + esc(run) + "/analyses/" + version);
+  if (!orig || !now) return c.failure;
+  std::printf("run %s: analysis version %s with calibration %s (version 1: calibration %s)\n", run.c_str(),
+              version.c_str(), cal.c_str(), (*orig)["calibration_id"].dump().c_str());
+  std::printf("%6s  %-10s %-11s %12s %12s %9s\n", "point", "surface", "method", "MSE v1", "MSE new", "verdict");
+  std::map<int64_t, const json*> before;
+  for (const auto& p : (*orig)["points"]) before[p.value("point_id", int64_t{0})] = &p;
+  for (const auto& p : (*now)["points"]) {
+    const json* b = before.count(p.value("point_id", int64_t{0})) ? before[p.value("point_id", int64_t{0})] : nullptr;
+    for (const auto& [m, x] : p["metrics"].items()) {
+      const json old = b ? (*b)["metrics"].value(m, json::object()) : json::object();
+      std::printf("%6s  %-10s %-11s %12s %12s %9s\n", p["index"].dump().c_str(), str_or(p, "surface").c_str(),
+                  m.c_str(), num_or(old, "mse", "%.6f").c_str(), num_or(x, "mse", "%.6f").c_str(),
+                  str_or(x, "verdict").c_str());
+    }
+  }
+  for (const auto& sk : (*r)["skipped"])
+    std::printf("skipped point %s: %s\n", sk["point"].dump().c_str(), str_or(sk, "reason").c_str());
+  return kOk;
+}
+
+// rigctl analyses RUN: the run's analysis versions (1: its own; later: rescores).
+int analyses(const Ctx& c, const std::string& run) {
+  auto r = call(c, "GET", "/api/v1/runs/" + esc(run) + "/analyses");
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("%7s  %-12s %-20s %-16s %s\n", "version", "calibration", "created (UTC)", "by", "batrig MSE by surface");
+  for (const auto& v : *r) {
+    std::string mse;
+    for (const auto& [surface, x] : v["summary"].value("batrig", json::object()).items())
+      mse += surface + " " + num_or(x, "mse", "%.6f") + "  ";
+    std::printf("%7s  %-12s %-20s %-16s %s\n", v["version"].dump().c_str(),
+                v["calibration_id"].is_null() ? "none" : v["calibration_id"].dump().c_str(),
+                str_or(v, "created_at").c_str(), str_or(v, "created_by").c_str(), mse.c_str());
+  }
+  return kOk;
+}
+
 // A POST whose only answer is its status: 0, or why not.
 int post(const Ctx& c, const std::string& target, const json& body) {
   auto r = call(c, "POST", target, body);
@@ -551,6 +611,8 @@ int dispatch(const Ctx& c, const Args& a) {
   if (cmd == "runs") return runs(c, a);
   if (cmd == "run") return need("a run id"), show_run(c, a.words[1]);
   if (cmd == "export") return need("a run id"), export_run(c, a);
+  if (cmd == "rescore") return need("a run id"), rescore(c, a, a.words[1]);
+  if (cmd == "analyses") return need("a run id"), analyses(c, a.words[1]);
   if (cmd == "jobs") return list_jobs(c);
   if (cmd == "calibrations") return list_calibrations(c);
   if (cmd == "calibration") return calibration(c, a, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
@@ -658,6 +720,10 @@ class Cli {
            "csv (default), json, rslog, junit (a CI server's report) or html (one page with the plots)");
     given_.back().first->check(CLI::IsMember({"csv", "json", "rslog", "junit", "html"}));
     valued(ex, "-o", "FILE", "write FILE (through FILE.part, renamed when whole) instead of stdout");
+    CLI::App* rs = command("rescore", "analyse a stored run again with another calibration (a new analysis version)",
+                           "RUN", "a run id");
+    valued(rs, "--calibration", "ID|none", "the calibration to apply (none: each point's static lead)");
+    command("analyses", "a run's analysis versions: 1 its own, later ones rescored", "RUN", "a run id");
     command("jobs", "the nightly jobs: schedule, next due time, state");
     CLI::App* job = app_.add_subcommand("job", "one job: show, run now, enable, disable, history, create, remove");
     job->footer(kExitStatus);

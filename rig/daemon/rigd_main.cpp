@@ -41,6 +41,7 @@
 #include "rig/http/server.hpp"
 #include "rig/jobs/job_runner.hpp"
 #include "rig/log/log.hpp"
+#include "rig/rescore/service.hpp"
 #include "rig/storage/reader_pool.hpp"
 #include "rig/version.hpp"
 
@@ -447,6 +448,10 @@ int serve(Setup& s) {
 
   std::unique_ptr<jobs::JobRunner> job_runner;
   std::unique_ptr<calibration::CalibrationService> calibrations;
+  rescore::RescoreService rescorer(io, *s.writer, *s.readers, [&rigd](const nlohmann::json& d, const std::string& who) {
+    rigd.emit("analysis", d, who);
+  });
+  api.rescore = &rescorer;
   try {
     // One read of the stored state at start-up: the active calibration, the jobs and their state.
     auto db = storage::Db::open(s.db_path, true);

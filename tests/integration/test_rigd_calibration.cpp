@@ -91,4 +91,59 @@ TEST_CASE("a calibration sweep yields the active record and the next run applies
   CHECK(r.api("POST", "/api/v1/calibrations/999/activate", nlohmann::json::object()).status == 404);
   CHECK(r.api("POST", "/api/v1/calibrations/1/activate", nlohmann::json::object(), false).status == 401);
   CHECK(r.api("GET", "/api/v1/calibrations/x").status == 400);
+
+  // Rescoring: with the calibration the run applied, the rebuilt recording gives the original
+  // analysis figure for figure (the stored rows are the whole input); without one, each point's
+  // static lead again. Both are new versions; version 1 stays the run's own.
+  const std::string runs = "/api/v1/runs/" + std::to_string(run);
+  const auto same = r.api("POST", runs + "/rescore", {{"calibration", id}, {"who", "ana"}});
+  REQUIRE(same.status == 201);
+  CHECK(same.body["version"] == 2);
+  CHECK(same.body["skipped"].empty());
+  const auto v1 = r.api("GET", runs + "/analyses/1"), v2 = r.api("GET", runs + "/analyses/2");
+  REQUIRE(v1.status == 200);
+  REQUIRE(v2.status == 200);
+  REQUIRE(v2.body["points"].size() == v1.body["points"].size());
+  for (std::size_t i = 0; i < v1.body["points"].size(); ++i) {
+    const auto &a = v1.body["points"][i], &b = v2.body["points"][i];
+    INFO(a.dump() << "\n" << b.dump());
+    CHECK(a["outcome"] == b["outcome"]);
+    CHECK(a["calibration"] == b["calibration"]);
+    for (const auto& [m, x] : a["metrics"].items()) {
+      CHECK(b["metrics"][m]["n"] == x["n"]);
+      if (x["mse"].is_number())
+        CHECK(b["metrics"][m]["mse"].get<double>() == Approx(x["mse"].get<double>()).epsilon(1e-12));
+    }
+  }
+  nlohmann::json event;
+  CHECK(r.wait_event("analysis", [&](const nlohmann::json& d) {
+    event = d;
+    return d.value("version", 0) == 2;
+  }));
+  CHECK(event["calibration_id"] == id);
+  auto [rcode, rout] = r.rigctl("rescore " + std::to_string(run) + " --calibration none");
+  CHECK(rcode == 0);
+  CHECK_THAT(rout, Catch::Contains("analysis version 3") && Catch::Contains("batrig"));
+  const auto v3 = r.api("GET", runs + "/analyses/3");
+  REQUIRE(v3.status == 200);
+  CHECK(v3.body["calibration_id"].is_null());
+  bool moved = false;
+  for (std::size_t i = 0; i < v3.body["points"].size(); ++i) {
+    CHECK(v3.body["points"][i]["calibration"]["source"] == "static_lead");
+    moved |= v3.body["points"][i]["metrics"]["batrig"]["mse"] != v1.body["points"][i]["metrics"]["batrig"]["mse"];
+  }
+  CHECK(moved);  // another zero-velocity offset: other figures
+  const auto versions = r.api("GET", runs + "/analyses");
+  REQUIRE(versions.body.size() == 3);
+  CHECK(versions.body[0]["original"] == true);
+  CHECK(versions.body[0]["calibration_id"] == id);
+  CHECK(versions.body[2]["created_by"] != "");
+  CHECK(r.api("GET", runs).body["calibration_id"] == id);  // the run's own provenance is untouched
+  CHECK(r.api("POST", runs + "/rescore", nlohmann::json::object()).status == 400);
+  CHECK(r.api("POST", runs + "/rescore", {{"calibration", 999}}).status == 404);
+  CHECK(r.api("POST", "/api/v1/runs/999/rescore", {{"calibration", nullptr}}).status == 404);
+  CHECK(r.api("GET", runs + "/analyses/9").status == 404);
+  auto [bcode, bout] = r.rigctl("rescore " + std::to_string(run));
+  CHECK(bcode == 2);
+  CHECK_THAT(bout, Catch::Contains("--calibration"));
 }

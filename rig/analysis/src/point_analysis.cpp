@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "rig/analysis/filter.hpp"
+#include "rig/analysis/recording_context.hpp"
 #include "rig/analysis/series.hpp"
 
 namespace rig::analysis {
@@ -178,6 +179,7 @@ PointAnalysis analyse(const PointRecording& r, const sweep::Sweep& sw, const swe
   a.mocap = r.mocap_clock;
   a.drone = r.drone_clock;
   a.host = r.host;
+  a.recording = recording_context(r, bench.kit);
   for (auto [name, f] :
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
     if (!f->poor) continue;

@@ -78,5 +78,6 @@ void add_control_routes(http::Router& r, ApiContext& ctx);  // sweeps, commands,
 void add_query_routes(http::Router& r, ApiContext& ctx);    // runs, points, exports
 void add_job_routes(http::Router& r, ApiContext& ctx);      // nightly jobs and their history
 void add_calibration_routes(http::Router& r, ApiContext& ctx);  // calibration records
+void add_analysis_routes(http::Router& r, ApiContext& ctx);     // analysis versions, rescoring
 
 }  // namespace rig::api

@@ -67,16 +67,6 @@ Result<RunInfo> create_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
   return info;
 }
 
-// The point's zero-velocity offsets and, when one was applied, the calibration (points.calib_json).
-nlohmann::json calib_json(const analysis::PointAnalysis& a) {
-  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
-  nlohmann::json j = {{"phi0_batrig_rad", opt(a.phi0_batrig)},
-                      {"phi0_paper_rad", opt(a.phi0_paper)},
-                      {"source", a.calibration ? "calibration" : "static_lead"}};
-  if (a.calibration) j["applied"] = a.calibration->to_json();
-  return j;
-}
-
 void insert_estimates(Db& db, int64_t pid, const analysis::PointAnalysis& a) {
   Statement e(db,
               "INSERT INTO estimates(point_id, seq, t, v_paper, v_raw, v, coherence, snr_db, height_m, reject, "
@@ -110,22 +100,7 @@ void insert_metrics(Db& db, int64_t pid, const analysis::PointAnalysis& a, bool 
   Statement m(db,
               "INSERT INTO metrics(point_id, method, n, rejected, mse, rmse, bias, std, mse_all, shift_s, verdict, "
               "mse_zero_shift) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)");
-  for (const auto& [name, r] : a.methods) {
-    const analysis::Headline h = analysis::headline(r.score);
-    m.bind(1, pid)
-        .bind(2, name)
-        .bind(3, static_cast<int64_t>(h.best.n))
-        .bind(4, static_cast<int64_t>(h.rejected))
-        .bind(5, h.best.mse)
-        .bind(6, h.best.rmse)
-        .bind(7, h.best.bias)
-        .bind(8, h.best.std)
-        .bind(9, r.score.all_best.mse)
-        .bind(10, h.shift_s)
-        .bind(11, graded && r.graded ? sweep::to_string(r.verdict) : "")
-        .bind(12, h.mse_zero_shift)
-        .run();
-  }
+  for (const auto& [name, r] : a.methods) bind_method_metrics(m.bind(1, pid).bind(2, name), 3, r, graded).run();
   Statement al(db, "INSERT INTO alignment VALUES (?,?,?,?,?,?,?)");
   for (auto [dev, f] :
        {std::pair{"evalkit", &a.kit}, std::pair{"natnet", &a.mocap}, std::pair{"crazyflie", &a.drone}}) {
@@ -152,6 +127,16 @@ int64_t insert_point_row(Db& db, int64_t run, const sweep::PointSpec& p) {
 }
 
 }  // namespace
+
+// The point's zero-velocity offsets and, when one was applied, the calibration (points.calib_json).
+nlohmann::json point_calib_json(const analysis::PointAnalysis& a) {
+  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); };
+  nlohmann::json j = {{"phi0_batrig_rad", opt(a.phi0_batrig)},
+                      {"phi0_paper_rad", opt(a.phi0_paper)},
+                      {"source", a.calibration ? "calibration" : "static_lead"}};
+  if (a.calibration) j["applied"] = a.calibration->to_json();
+  return j;
+}
 
 // Writer-thread state of the open point. The streamed rows reuse prepared statements.
 struct RunWriter::Open {
@@ -279,14 +264,15 @@ void RunWriter::commit_point(int64_t run, const sweep::PointSpec& p, const std::
     o->row([&] {
       Statement(db,
                 "UPDATE points SET status = ?, outcome = ?, reason = ?, finished_at = ?, host_timing_json = ?, "
-                "calib_json = ? WHERE id = ?")
+                "calib_json = ?, recording_json = ? WHERE id = ?")
           .bind(1, status)
           .bind(2, a && status == "done" ? sweep::to_string(a->verdict) : "")  // invalid: not graded
           .bind(3, reason)
           .bind(4, iso_utc_now())
           .bind(5, a ? SqlValue(a->host.to_json().dump()) : SqlValue())
-          .bind(6, a ? SqlValue(calib_json(*a).dump()) : SqlValue())
-          .bind(7, o->point)
+          .bind(6, a ? SqlValue(point_calib_json(*a).dump()) : SqlValue())
+          .bind(7, a && !a->recording.is_null() ? SqlValue(a->recording.dump()) : SqlValue())
+          .bind(8, o->point)
           .run();
       if (a) {
         insert_estimates(db, o->point, *a);
@@ -316,6 +302,20 @@ void RunWriter::finish_run(int64_t run, const std::string& status, const std::st
         .bind(4, run)
         .run();
   });
+}
+
+Statement& bind_method_metrics(Statement& m, int col, const analysis::MethodResult& r, bool graded) {
+  const analysis::Headline h = analysis::headline(r.score);
+  return m.bind(col, static_cast<int64_t>(h.best.n))
+      .bind(col + 1, static_cast<int64_t>(h.rejected))
+      .bind(col + 2, h.best.mse)
+      .bind(col + 3, h.best.rmse)
+      .bind(col + 4, h.best.bias)
+      .bind(col + 5, h.best.std)
+      .bind(col + 6, r.score.all_best.mse)
+      .bind(col + 7, h.shift_s)
+      .bind(col + 8, graded && r.graded ? sweep::to_string(r.verdict) : "")
+      .bind(col + 9, h.mse_zero_shift);
 }
 
 nlohmann::json run_summary(Db& db, int64_t run) {

@@ -172,8 +172,40 @@ ALTER TABLE runs ADD COLUMN calibration_id INTEGER;   -- the calibration the run
 ALTER TABLE points ADD COLUMN calib_json TEXT;        -- offsets measured or applied (docs/calibration.md)
 )SQL";
 
+// Version 6: what a re-analysis needs besides the rows (analysis::recording_context), and the
+// analysis versions a rescore writes (rig/rescore): version 1 is the run's own analysis (points,
+// metrics), never overwritten; every rescore adds the next version with its calibration.
+const char* kV6 = R"SQL(
+ALTER TABLE points ADD COLUMN recording_json TEXT;    -- NULL: recorded before v6, cannot be rescored
+CREATE TABLE analyses (
+  id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(id),
+  version INTEGER NOT NULL,        -- 2, 3, ...: 1 is the run's own
+  calibration_id INTEGER,          -- the calibration applied (NULL: each point's static lead)
+  created_at TEXT NOT NULL,
+  created_by TEXT NOT NULL,
+  summary_json TEXT NOT NULL,      -- per method and surface, as the run's summary
+  UNIQUE (run_id, version)
+);
+CREATE TABLE analysis_points (
+  analysis_id INTEGER NOT NULL REFERENCES analyses(id),
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  outcome TEXT, invalid TEXT, calib_json TEXT,
+  PRIMARY KEY (analysis_id, point_id)
+);
+CREATE TABLE analysis_metrics (
+  analysis_id INTEGER NOT NULL REFERENCES analyses(id),
+  point_id INTEGER NOT NULL REFERENCES points(id),
+  method TEXT NOT NULL,
+  n INTEGER, rejected INTEGER,
+  mse REAL, rmse REAL, bias REAL, std REAL, mse_all REAL, shift_s REAL, mse_zero_shift REAL,
+  verdict TEXT,
+  PRIMARY KEY (analysis_id, point_id, method)
+);
+)SQL";
+
 // Migration steps in order: step k takes the schema from version k to k + 1.
-const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5};
+const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5, kV6};
 static_assert(std::size(kSteps) == kSchemaVersion);
 
 }  // namespace

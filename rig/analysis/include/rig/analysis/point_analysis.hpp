@@ -39,6 +39,7 @@ struct HostTiming {
     if (sim_status_unknown) j["sim_status"] = "unknown";
     if (!sim_lag.is_null()) {
       j["sim_behind"] = sim_behind;
+      j["sim_behind_limit_ms"] = sim_behind_limit_ms;
       j["sim_lag"] = sim_lag;
     }
     return j;
@@ -93,6 +94,8 @@ struct PointAnalysis {
   /// The zero-velocity offsets the estimator used [rad]: measured on the static lead, or given.
   std::optional<double> phi0_batrig, phi0_paper;
   std::optional<AppliedCalibration> calibration;  ///< what was applied, if anything
+  /// The recording's context (recording_context.hpp), stored so the point can be analysed again.
+  nlohmann::json recording;
 };
 
 /// Pure: the same recording gives the same analysis. Any thread (rigd runs it on a worker).

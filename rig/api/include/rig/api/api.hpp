@@ -20,6 +20,7 @@
 #include "rig/http/server.hpp"
 #include "rig/calibration/service.hpp"
 #include "rig/jobs/job_runner.hpp"
+#include "rig/rescore/service.hpp"
 #include "rig/storage/reader_pool.hpp"
 
 namespace rig::api {
@@ -45,6 +46,8 @@ struct ApiContext {
   jobs::JobRunner* jobs = nullptr;
   /// Calibration records (GET/compare/activate); null in tests that build routes without one.
   calibration::CalibrationService* calibration = nullptr;
+  /// Rescoring runs with another calibration; null in tests that build routes without one.
+  rescore::RescoreService* rescore = nullptr;
   std::function<void(jobs::Instant)> set_job_clock;
 };
 

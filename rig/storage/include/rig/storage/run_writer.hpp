@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rig/analysis/point_analysis.hpp"
+#include "rig/storage/statement.hpp"
 #include "rig/storage/store.hpp"
 #include "rig/sweep/bench.hpp"
 #include "rig/sweep/sweep.hpp"
@@ -31,8 +32,8 @@ namespace rig::storage {
 struct RunInfo {
   int64_t id = 0;
   bool resumed = false;
-  std::vector<int> done;                ///< point indices already committed
-  std::size_t failed = 0, invalid = 0;  ///< of those, failed and invalid ones (a resumed run's exit code)
+  std::vector<int> done;                      ///< point indices already committed
+  std::size_t failed = 0, invalid = 0;        ///< of those, failed and invalid ones (a resumed run's exit code)
   std::optional<nlohmann::json> calibration;  ///< resumed: the calibration record the run applies
 };
 
@@ -40,6 +41,14 @@ struct RunInfo {
 /// points (analysis::headline, as stored in metrics.mse). The one definition of that table: rigd's
 /// console and its "finished" event, and the API's run view, all read it from here.
 nlohmann::json run_summary(Db& db, int64_t run);
+
+/// A method's stored figures (the headline) bound to columns col..col+9 of `m`, in the order n,
+/// rejected, mse, rmse, bias, std, mse_all, shift_s, verdict, mse_zero_shift; `graded` false (an
+/// invalid point) stores no verdict. The one mapping of a result to rows: the run's own metrics
+/// and every rescored version's (rig/rescore).
+Statement& bind_method_metrics(Statement& m, int col, const analysis::MethodResult& r, bool graded);
+/// The point's zero-velocity offsets and the calibration it applied (points.calib_json).
+nlohmann::json point_calib_json(const analysis::PointAnalysis& a);
 
 class RunWriter {
  public:
