@@ -47,6 +47,7 @@ rig_add_test(test_webhook SOURCES unit/test_webhook.cpp LIBS rig::jobs)
 rig_add_test(test_job_runner SOURCES unit/test_job_runner.cpp LIBS rig::jobs)
 rig_add_test(test_calibration SOURCES unit/test_calibration.cpp LIBS rig::calibration)
 rig_add_test(test_recording_context SOURCES unit/test_recording_context.cpp LIBS rig::analysis)
+rig_add_test(test_health SOURCES unit/test_health.cpp LIBS rig::health)
 # The stand and kit drivers against scripted transcripts: no rig-sim.
 rig_add_test(test_driver_transcripts SOURCES unit/test_driver_transcripts.cpp support/scripted_stream.cpp
              LIBS rig::devices)
@@ -82,6 +83,8 @@ rig_add_integration_test(test_rigd_jobs SOURCES integration/test_rigd_jobs.cpp L
 add_dependencies(test_rigd_jobs rigd rigctl)
 rig_add_integration_test(test_rigd_calibration SOURCES integration/test_rigd_calibration.cpp TIMEOUT 400)
 add_dependencies(test_rigd_calibration rigd rigctl)
+rig_add_integration_test(test_rigd_health SOURCES integration/test_rigd_health.cpp TIMEOUT 900)
+add_dependencies(test_rigd_health rigd rigctl)
 rig_add_integration_test(test_rigd_service SOURCES integration/test_rigd_service.cpp LIBS rig::http rig::protocols)
 add_dependencies(test_rigd_service rigd rigctl)
 # A million rows through rigd and parsed back: about 14 s here, several times that beside busy

@@ -575,6 +575,38 @@ int analyses(const Ctx& c, const std::string& run) {
   return kOk;
 }
 
+// rigctl health [history|clear]: the rig's health, its judgements, a technician's clearing.
+int health(const Ctx& c, const Args& a, const std::string& action) {
+  if (action == "clear") {
+    if (!a.flags.count("--why")) throw std::invalid_argument("health clear needs --why TEXT (recorded)");
+    auto r = call(c, "POST", "/api/v1/health/clear", {{"why", a.flags.at("--why")}});
+    if (!r) return c.failure;
+    if (c.as_json) return print(*r);
+    std::printf("rig health: good (cleared: %s)\n", str_or(*r, "why").c_str());
+    return kOk;
+  }
+  if (action == "history") {
+    auto r = call(c, "GET",
+                  "/api/v1/health/history?limit=" + (a.flags.count("--limit") ? esc(a.flags.at("--limit")) : "20"));
+    if (!r) return c.failure;
+    if (c.as_json) return print(*r);
+    std::printf("%-20s %-9s %-12s %-6s %-9s %-11s %s\n", "at (UTC)", "event", "state", "run", "baseline", "level",
+                "why");
+    for (const auto& h : (*r)["history"])
+      std::printf("%-20s %-9s %-12s %-6s %-9s %-11s %s\n", str_or(h, "at").c_str(), str_or(h, "event").c_str(),
+                  str_or(h, "state").c_str(), h["run_id"].is_number() ? h["run_id"].dump().c_str() : "-",
+                  h["baseline_run"].is_number() ? h["baseline_run"].dump().c_str() : "-",
+                  h["detail"].is_object() ? h["detail"].value("level", "-").c_str() : "-", str_or(h, "why").c_str());
+    return kOk;
+  }
+  auto r = call(c, "GET", "/api/v1/health");
+  if (!r) return c.failure;
+  if (c.as_json) return print(*r);
+  std::printf("rig health: %s%s%s\n%s\n", str_or(*r, "state").c_str(), (*r)["since"].is_string() ? " since " : "",
+              (*r)["since"].is_string() ? (*r)["since"].get<std::string>().c_str() : "", str_or(*r, "why").c_str());
+  return str_or(*r, "state") == "good" ? kOk : kMissedLimits;
+}
+
 // A POST whose only answer is its status: 0, or why not.
 int post(const Ctx& c, const std::string& target, const json& body) {
   auto r = call(c, "POST", target, body);
@@ -614,6 +646,7 @@ int dispatch(const Ctx& c, const Args& a) {
   if (cmd == "rescore") return need("a run id"), rescore(c, a, a.words[1]);
   if (cmd == "analyses") return need("a run id"), analyses(c, a.words[1]);
   if (cmd == "jobs") return list_jobs(c);
+  if (cmd == "health") return health(c, a, a.words.size() > 1 ? a.words[1] : "");
   if (cmd == "calibrations") return list_calibrations(c);
   if (cmd == "calibration") return calibration(c, a, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
   if (cmd == "job") return job(c, a.words.at(1), a.words.size() > 2 ? a.words[2] : "");
@@ -725,6 +758,12 @@ class Cli {
     valued(rs, "--calibration", "ID|none", "the calibration to apply (none: each point's static lead)");
     command("analyses", "a run's analysis versions: 1 its own, later ones rescored", "RUN", "a run id");
     command("jobs", "the nightly jobs: schedule, next due time, state");
+    CLI::App* hl =
+        app_.add_subcommand("health", "rig health (exit 1 unless good); history; clear --why (a technician)");
+    hl->footer(kExitStatus);
+    hl->add_option("ACTION", action_, "history|clear")->check(CLI::IsMember({"history", "clear"}));
+    valued(hl, "--why", "TEXT", "clear: the reason (recorded with who)");
+    valued(hl, "--limit", "N", "history: rows (default 20)");
     CLI::App* job = app_.add_subcommand("job", "one job: show, run now, enable, disable, history, create, remove");
     job->footer(kExitStatus);
     job->add_option("ACTION", action_, "show|run|enable|disable|history|remove NAME, or create FILE")

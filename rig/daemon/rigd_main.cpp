@@ -37,6 +37,7 @@
 #include "rig/daemon/event_log.hpp"
 #include "rig/daemon/service_notify.hpp"
 #include "rig/daemon/sim_launcher.hpp"
+#include "rig/health/service.hpp"
 #include "rig/http/client.hpp"
 #include "rig/http/server.hpp"
 #include "rig/jobs/job_runner.hpp"
@@ -343,7 +344,8 @@ std::string reachable_url(const std::string& url) {
 /// The nightly jobs (serving only): loaded from the jobs directory and the database, started on
 /// the job clock (the system clock, which --debug-hooks lets a test move).
 std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, storage::Db& db, asio::io_context& io, daemon::Daemon& rigd,
-                                            api::ApiContext& api, const std::string& url) {
+                                            api::ApiContext& api, health::HealthService& health,
+                                            const std::string& url) {
   auto offset = std::make_shared<std::chrono::seconds>(0);
   auto clock = [offset] {
     return std::chrono::floor<std::chrono::seconds>(std::chrono::system_clock::now()) + *offset;
@@ -364,14 +366,17 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, storage::Db& db, asi
     }
     return ok_status();
   };
-  host.start = [&rigd, sweeps](const jobs::Job& j, std::optional<int64_t> resume,
-                               std::function<void(Result<int64_t>)> done) {
+  host.start = [&rigd, &health, sweeps](const jobs::Job& j, std::optional<int64_t> resume,
+                                        std::function<void(Result<int64_t>)> done) {
     sweep::Sweep sw;
     try {
       sw = sweep::load_sweep((sweeps / j.sweep).string());
     } catch (const std::exception& e) {
       return done(Error{Errc::kInvalidArgument, e.what()});
     }
+    // A quarantined rig runs calibration sweeps only (an interrupted run is resumed regardless:
+    // it started before the quarantine).
+    if (auto why = health.refuses(sw.is_calibration()); why && !resume) return done(Error{Errc::kRejected, *why});
     daemon::SubmitOptions so;
     so.resume = resume.has_value();
     so.who = "job " + j.spec.name;
@@ -382,6 +387,9 @@ std::unique_ptr<jobs::JobRunner> start_jobs(const Setup& s, storage::Db& db, asi
   };
   host.report = [&io, &readers = *s.readers, reports](int64_t run, std::function<void(nlohmann::json)> done) {
     api::write_run_reports(io, readers, run, reports, std::move(done));
+  };
+  host.judge = [&health](const jobs::Job& j, int64_t run, std::function<void(nlohmann::json)> done) {
+    health.judge(j.spec.name, run, {j.baseline_run, j.baseline_first}, std::move(done));
   };
   host.origin = {{"bench", s.bench.id}, {"url", reachable_url(url)}};
   host.on_record = [&rigd](const jobs::HistoryEntry& h) {
@@ -452,12 +460,17 @@ int serve(Setup& s) {
     rigd.emit("analysis", d, who);
   });
   api.rescore = &rescorer;
+  health::HealthService health(
+      io, *s.writer, *s.readers, s.bench.id,
+      [&rigd](const nlohmann::json& d, const std::string& who) { rigd.emit("health", d, who); });
+  api.health = &health;
   try {
     // One read of the stored state at start-up: the active calibration, the jobs and their state.
     auto db = storage::Db::open(s.db_path, true);
     if (!db) throw std::runtime_error(db.error().message);
     calibrations = start_calibration(s, *db.value(), io, rigd, api);
-    if (serving && server) job_runner = start_jobs(s, *db.value(), io, rigd, api, url);
+    health.load(*db.value());
+    if (serving && server) job_runner = start_jobs(s, *db.value(), io, rigd, api, health, url);
   } catch (const std::exception& e) {
     return fail(std::string("the jobs: ") + e.what());
   }

@@ -123,6 +123,12 @@ TEST_CASE("job files: the fixture loads and bad fields are named") {
 
   const nlohmann::json good = {{"name", "n"}, {"sweep", "demo.json"}, {"when", "now"}};
   CHECK_FALSE(job_from_json(good, "x").spec.when);  // runs when asked only
+  CHECK_FALSE(job_from_json(good, "x").judged());
+  nlohmann::json first = good;
+  first["baseline"] = {{"first", true}};
+  CHECK(job_from_json(first, "x").baseline_first);
+  CHECK(job_from_json(first, "x").judged());
+  CHECK(job_from_json(job_from_json(first, "x").to_json(), "x").baseline_first);
   struct Bad {
     nlohmann::json patch;
     const char* says;
@@ -134,8 +140,10 @@ TEST_CASE("job files: the fixture loads and bad fields are named") {
         Bad{{{"name", "a b"}}, "field 'name' must be 1 to 64 letters"},
         Bad{{{"sweep", "../x.json"}}, "field 'sweep' must name a file in the bench's sweeps/"},
         Bad{{{"notify", {{{"webhook", "ftp://x"}}}}}, "field 'notify[0].webhook' must be an http(s) URL"},
-        Bad{{{"window_h", 500}}, "field 'window_h' = 500"},
-        Bad{{{"baseline", {{"run", 0}}}}, "field 'baseline.run'"}}) {
+        Bad{{{"window_h", 500}}, "field 'window_h' = 500"}, Bad{{{"baseline", {{"run", 0}}}}, "field 'baseline.run'"},
+        Bad{{{"baseline", {{"run", 3}, {"first", true}}}},
+            "field 'baseline' must be {\"run\": ID} or {\"first\": true}"},
+        Bad{{{"baseline", {{"first", false}}}}, "\"first\" can only be true"}}) {
     nlohmann::json j2 = good;
     j2.update(b.patch);
     INFO(j2.dump());

@@ -4,7 +4,7 @@
 "use strict";
 
 const batrig = (window.batrig = { plots: {}, status: null, events: [], views: {}, onEvent: {} });
-const VIEWS = ["dashboard", "runs", "compare", "jobs", "calibrations"];
+const VIEWS = ["dashboard", "runs", "compare", "jobs", "calibrations", "health"];
 const $ = (id) => document.getElementById(id);
 const METHODS = ["paper", "batrig", "flow", "onboard"];
 const COLORS = { truth: "#000000", paper: "#d1495b", batrig: "#00798c", batrig_raw: "#8fc1c8", flow: "#edae49", onboard: "#66a182",
@@ -283,7 +283,7 @@ function route() {
     if (!$("runs").tBodies[0].children.length) loadRuns(true);
     if (id) showRun(id).catch((e) => alert(e.message)); else $("run-view").hidden = true;
   }
-  if (batrig.views[view]) batrig.views[view](id);  // lab.js: jobs, calibrations
+  if (batrig.views[view]) batrig.views[view](id);  // lab.js: jobs, calibrations, health
 }
 
 $("token").value = token();

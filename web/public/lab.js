@@ -1,7 +1,9 @@
 // batrig's web page, lab operations: the nightly jobs (schedule, next due time, state, history,
-// run now / enable / disable) and the calibration records (values, the active one, activation
-// and roll-back, a comparison of two). Uses app.js's helpers ($, api, el, fill, fmt); its views
-// register in batrig.views and refresh on the "job" and "calibration" events.
+// run now / enable / disable), the calibration records (values, the active one, activation and
+// roll-back, a comparison of two) and rig health (state, clearing, the last judgement, a trend
+// plot over the judged runs with the baseline band). Uses app.js's helpers ($, api, el, fill,
+// fmt); its views register in batrig.views and refresh on the "job", "calibration" and "health"
+// events.
 "use strict";
 
 const who = () => localStorage.getItem("batrig.who") || "web";
@@ -82,6 +84,73 @@ async function compareCalibrations(a, b) {
   } catch (e) { $("cal-msg").textContent = e.message; }
 }
 
+// ---------------------------------------------------------------------------------------------
+// Health
+
+let healthRows = [];
+
+async function loadHealth() {
+  let st, hist;
+  try {
+    [st, hist] = await Promise.all([api("GET", "/api/v1/health"), api("GET", "/api/v1/health/history?limit=200")]);
+  } catch (e) { $("health-msg").textContent = e.message; return; }
+  $("health-state").textContent = st.state;
+  $("health-state").className = "health-" + st.state;
+  $("health-why").textContent = (st.since ? `since ${st.since}: ` : "") + (st.why || "");
+  $("health-clear").hidden = st.state === "good";
+  healthRows = hist.history.slice().reverse();  // oldest first
+  const judged = healthRows.filter((h) => h.event === "judged" && h.detail && h.detail.metrics);
+  const last = judged[judged.length - 1];
+  $("health-last").textContent = last ? `run ${last.run_id} against run ${last.baseline_run}: ${last.detail.level}` : "none yet";
+  fill($("health-metrics"), ["metric", "of", "baseline", "this run", "ratio", "95 % interval", "level"],
+    (last ? last.detail.metrics : []).map((m) => el("tr", { class: m.level !== "ok" ? "moved" : "" },
+      el("td", {}, m.metric + (m.judged ? "" : " (not judged)")), el("td", {}, m.subject), el("td", { class: "num" }, fmt(m.baseline, 5)),
+      el("td", { class: "num" }, fmt(m.value, 5)), el("td", { class: "num" }, fmt(m.ratio, 2)),
+      el("td", { class: "num" }, `${fmt(m.lo, 2)} – ${fmt(m.hi, 2)}`), el("td", {}, m.level))));
+  fill($("health-history"), ["at (UTC)", "event", "state", "run", "baseline", "level", "why / who"],
+    hist.history.map((h) => el("tr", { class: "health-" + h.state },
+      el("td", {}, h.at), el("td", {}, h.event), el("td", {}, h.state),
+      el("td", {}, h.run_id !== null ? el("a", { href: `#runs/${h.run_id}` }, h.run_id) : ""),
+      el("td", {}, h.baseline_run !== null ? h.baseline_run : ""), el("td", {}, (h.detail && h.detail.level) || ""),
+      el("td", {}, (h.why || "") + (h.who ? ` (${h.who})` : "")))));
+  const keys = [...new Set(judged.flatMap((h) => h.detail.metrics.map((m) => `${m.metric} ${m.subject}`)))].sort();
+  const sel = $("health-metric"), keep = sel.value || "abs_bias batrig";
+  sel.replaceChildren(...keys.map((k) => el("option", { value: k }, k)));
+  sel.value = keys.includes(keep) ? keep : keys[0] || "";
+  plotHealth();
+}
+
+// The chosen metric per judged run (x: run id), its baseline and the degrade limit as a band.
+function plotHealth() {
+  const [metric, subject] = ($("health-metric").value || " ").split(" ");
+  const pts = healthRows.filter((h) => h.event === "judged" && h.detail && h.detail.metrics)
+    .map((h) => [h, h.detail.metrics.find((m) => m.metric === metric && m.subject === subject)]).filter(([, m]) => m);
+  const runs = pts.map(([h]) => h.run_id), value = pts.map(([, m]) => m.value), base = pts.map(([, m]) => m.baseline);
+  // The band: from the baseline to where the metric counts as degraded (the rule's ratio).
+  const limit = pts.map(([, m]) => m.degrade_limit);
+  if (batrig.plots.health) batrig.plots.health.destroy();
+  const target = $("plot-health");
+  const opts = { title: `${metric} of ${subject}: each judged run against its baseline`, width: Math.max(400, target.clientWidth || 900), height: 260,
+    series: [{ label: "run" }, { label: "this run", stroke: "#c0392b", width: 2, points: { show: true } },
+             { label: "baseline", stroke: "#2c7fb8" }, { label: "degraded beyond", stroke: "#999999", dash: [4, 4] }],
+    bands: [{ series: [3, 2], fill: "rgba(44, 127, 184, 0.15)" }],
+    axes: [{ label: "run" }, { label: metric }], scales: { x: { time: false } } };
+  batrig.plots.health = new uPlot(opts, [runs, value, base, limit], target);
+}
+
+async function clearHealth() {
+  const why = prompt("Clear the rig's health: why? (recorded with your name)");
+  if (why === null) return;
+  $("health-msg").textContent = "";
+  try { await api("POST", "/api/v1/health/clear", { who: who(), why }); }
+  catch (e) { $("health-msg").textContent = e.message; }
+  loadHealth();
+}
+
+batrig.views.health = loadHealth;
+batrig.onEvent.health = () => { if (!$("view-health").hidden) loadHealth(); };
+$("health-metric").addEventListener("change", plotHealth);
+$("health-clear").addEventListener("click", clearHealth);
 batrig.views.jobs = loadJobs;
 batrig.views.calibrations = loadCalibrations;
 batrig.onEvent.job = () => { if (!$("view-jobs").hidden) loadJobs(); };

@@ -1,5 +1,6 @@
 #include "sim/devices/evalkit_device.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -327,6 +328,15 @@ void EvalKitDevice::emit(std::size_t slot, const ek::Slot& s, double t_trig, Syn
       const double m = std::hypot(q.i, q.q);
       const double g = m > 0 ? 25000.0 / m : 0.0;
       q = {static_cast<int16_t>(q.q * g), static_cast<int16_t>(q.i * g)};
+    }
+  }
+  if (s.rx == faults_.drift_sensor) {
+    const double phi = faults_.drift_rad + faults_.drift_rad_per_s * (t_trig - faults_.drift_t0_s);
+    const double c = std::cos(phi), sn = std::sin(phi);
+    for (auto& q : rec.iq) {
+      const double i = q.i * c - q.q * sn, qq = q.i * sn + q.q * c;
+      q = {static_cast<int16_t>(std::clamp(std::lround(qq), -32768L, 32767L)),
+           static_cast<int16_t>(std::clamp(std::lround(i), -32768L, 32767L))};
     }
   }
   const int sent = count_ > 0 ? count_ : samples_ - first_;

@@ -17,6 +17,7 @@ void add_api_routes(http::Router& router, ApiContext& ctx) {
   add_job_routes(router, ctx);
   add_calibration_routes(router, ctx);
   add_analysis_routes(router, ctx);
+  add_health_routes(router, ctx);
 }
 
 }  // namespace rig::api

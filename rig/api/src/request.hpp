@@ -79,5 +79,6 @@ void add_query_routes(http::Router& r, ApiContext& ctx);    // runs, points, exp
 void add_job_routes(http::Router& r, ApiContext& ctx);      // nightly jobs and their history
 void add_calibration_routes(http::Router& r, ApiContext& ctx);  // calibration records
 void add_analysis_routes(http::Router& r, ApiContext& ctx);     // analysis versions, rescoring
+void add_health_routes(http::Router& r, ApiContext& ctx);       // rig health
 
 }  // namespace rig::api

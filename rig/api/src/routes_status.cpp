@@ -30,8 +30,11 @@ void add_status_routes(http::Router& r, ApiContext& ctx) {
     res.body = doc;
     ex->reply(std::move(res));
   });
-  r.add("GET", "/api/v1/status", Access::kRead,
-        [&d](Request&, std::shared_ptr<Exchange> ex) { ex->reply(Response::json(200, d.status())); });
+  r.add("GET", "/api/v1/status", Access::kRead, [&d, &ctx](Request&, std::shared_ptr<Exchange> ex) {
+    nlohmann::json st = d.status();
+    if (ctx.health) st["rig_health"] = ctx.health->state().to_json();  // docs/health.md
+    ex->reply(Response::json(200, st));
+  });
 }
 
 }  // namespace rig::api

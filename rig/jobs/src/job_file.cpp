@@ -52,8 +52,11 @@ Job job_from_json(const nlohmann::json& j, const std::string& origin) {
     }
   }
   if (auto b = r.object("baseline")) {
-    b->only({"run"});
-    job.baseline_run = static_cast<int64_t>(b->number("run", 1, 9.0e15));
+    b->only({"run", "first"});
+    if (b->has("run") == b->has("first")) r.fail("baseline", "must be {\"run\": ID} or {\"first\": true}");
+    if (b->has("run")) job.baseline_run = static_cast<int64_t>(b->number("run", 1, 9.0e15));
+    if (b->has("first") && !b->boolean("first", false)) r.fail("baseline", "\"first\" can only be true");
+    job.baseline_first = b->has("first");
   }
   return job;
 }
@@ -75,6 +78,7 @@ nlohmann::json Job::to_json() const {
                       {"notify", nlohmann::json::array()}};
   for (const auto& w : webhooks) j["notify"].push_back({{"webhook", w}});
   if (baseline_run) j["baseline"] = {{"run", *baseline_run}};
+  if (baseline_first) j["baseline"] = {{"first", true}};
   return j;
 }
 

@@ -226,9 +226,25 @@ void JobRunner::run_ended(int64_t run, int exit_code) {
       save(*e);
     }
     record({name, clock_(), std::nullopt, "finished", run, {{"exit_code", exit_code}}});
-    host_.report(run, [this, name, run, exit_code](nlohmann::json rep) { reported(name, run, exit_code, rep); });
+    judge_then_report(name, run, exit_code);
   }
   poke();
+}
+
+void JobRunner::judge_then_report(const std::string& name, int64_t run, int exit_code) {
+  auto report = [this, name, run, exit_code](nlohmann::json health) {
+    host_.report(run, [this, name, run, exit_code, health](nlohmann::json rep) {
+      if (!health.is_null()) rep["health"] = health;
+      reported(name, run, exit_code, rep);
+    });
+  };
+  const Entry* e = find(name);
+  if (!host_.judge || !e || !e->job.judged()) return report(nullptr);
+  host_.judge(e->job, run, [this, name, run, report, alive = std::weak_ptr<int>(alive_)](nlohmann::json h) {
+    if (alive.expired()) return;
+    record({name, clock_(), std::nullopt, "judged", run, h});
+    report(h);
+  });
 }
 
 void JobRunner::reported(const std::string& name, int64_t run, int exit_code, nlohmann::json report) {
@@ -241,7 +257,7 @@ void JobRunner::reported(const std::string& name, int64_t run, int exit_code, nl
                          {"tags", e->job.tags},
                          {"origin", host_.origin},
                          {"at", iso_utc(clock_())}};
-  for (const char* k : {"outcome", "summary", "reports", "counts", "error"})
+  for (const char* k : {"outcome", "summary", "reports", "counts", "error", "health"})
     if (report.contains(k)) body[k] = report[k];
   for (const auto& url : e->job.webhooks) webhooks_->post(url, body);
 }

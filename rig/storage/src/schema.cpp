@@ -204,8 +204,25 @@ CREATE TABLE analysis_metrics (
 );
 )SQL";
 
+// Version 7: rig health (rig/health): every judgement of a job's run against its baseline, every
+// technician's clearing; the bench's health is its newest row.
+const char* kV7 = R"SQL(
+CREATE TABLE health_log (
+  id INTEGER PRIMARY KEY,
+  bench_id TEXT NOT NULL,
+  at TEXT NOT NULL,
+  event TEXT NOT NULL,             -- judged, baseline (the run is its own reference), cleared
+  state TEXT NOT NULL,             -- good, degraded, quarantined: the health after this row
+  degraded_runs INTEGER NOT NULL,  -- judged runs degraded in a row
+  run_id INTEGER, job TEXT, baseline_run INTEGER,
+  detail_json TEXT NOT NULL,       -- the judgement (metrics with ratios and intervals)
+  who TEXT, why TEXT
+);
+CREATE INDEX health_log_bench ON health_log(bench_id, id);
+)SQL";
+
 // Migration steps in order: step k takes the schema from version k to k + 1.
-const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5, kV6};
+const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7};
 static_assert(std::size(kSteps) == kSchemaVersion);
 
 }  // namespace

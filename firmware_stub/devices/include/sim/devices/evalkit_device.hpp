@@ -44,6 +44,12 @@ struct EvalKitFaults {
   int saturate_sensor = -1;   ///< this receiver clips at full scale
   double lag_s = 0;           ///< records leave this much after they are due: a simulator behind real time
   uint64_t drop_records = 0;  ///< the next N records are lost (an overrun), as a host too slow to read loses them
+  /// A receiver whose phase response drifts (its PMUT's resonance moving with temperature or
+  /// ageing): every record it receives is rotated by drift_rad + drift_rad_per_s·(t − drift_t0_s),
+  /// t the trigger's world time. A fixed calibration's zero-velocity offset then biases the
+  /// velocity; a point's own static lead does not see it (docs/health.md §5).
+  int drift_sensor = -1;
+  double drift_rad = 0, drift_rad_per_s = 0, drift_t0_s = 0;
 };
 
 class EvalKitDevice {

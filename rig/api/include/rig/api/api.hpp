@@ -21,6 +21,7 @@
 #include "rig/calibration/service.hpp"
 #include "rig/jobs/job_runner.hpp"
 #include "rig/rescore/service.hpp"
+#include "rig/health/service.hpp"
 #include "rig/storage/reader_pool.hpp"
 
 namespace rig::api {
@@ -48,6 +49,8 @@ struct ApiContext {
   calibration::CalibrationService* calibration = nullptr;
   /// Rescoring runs with another calibration; null in tests that build routes without one.
   rescore::RescoreService* rescore = nullptr;
+  /// Rig health (GET /api/v1/health, clear); null in tests that build routes without one.
+  health::HealthService* health = nullptr;
   std::function<void(jobs::Instant)> set_job_clock;
 };
 

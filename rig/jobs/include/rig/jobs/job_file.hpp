@@ -28,7 +28,11 @@ struct Job {
   std::string description;
   std::vector<std::string> tags;
   std::vector<std::string> webhooks;  ///< http(s) URLs that get a JSON summary of each run
+  /// What rig health judges the job's runs against (docs/health.md): a run, or the job's own first
+  /// finished run; neither: its runs are not judged.
   std::optional<int64_t> baseline_run;
+  bool baseline_first = false;
+  bool judged() const { return baseline_run || baseline_first; }
   nlohmann::json to_json() const;
 };
 

@@ -1,7 +1,8 @@
 #pragma once
 // rigd's job runner: the jobs of the bench's jobs/ directory and those created over the API, the
 // planner (planner.hpp) on a timer of the io_context, their state and history in SQLite
-// (job_store.hpp), and what follows a job's run: its reports, then a webhook per target.
+// (job_store.hpp), and what follows a job's run: rig health's judgement (when the job names a
+// baseline), its reports, then a webhook per target.
 //
 // The clock is injected (rigd: the system clock, shifted by POST /api/v1/debug/clock under
 // --debug-hooks), so tests drive schedules without waiting for wall time. The timer wakes at the
@@ -54,6 +55,10 @@ struct JobHost {
   /// After a job's run ended: write its reports and return {"outcome", "summary", "reports": {…}}
   /// (or {"error"}) to `done` on the I/O thread.
   std::function<void(int64_t run, std::function<void(nlohmann::json)> done)> report;
+  /// After a judged job's run (Job::judged), before its reports: rig health's judgement of it
+  /// against the job's baseline, to `done` on the I/O thread (recorded as "judged", and in the
+  /// report and webhook as "health"); optional.
+  std::function<void(const Job& job, int64_t run, std::function<void(nlohmann::json)> done)> judge;
   /// Each history entry once it is committed (rigd: an event "job" on the event stream); optional.
   std::function<void(const HistoryEntry& entry)> on_record;
   /// Where this rig's job summaries say they come from ({"bench", "url"}).
@@ -106,6 +111,7 @@ class JobRunner {
   void act(const Action& a);
   void begin(Entry& e, Instant due, std::optional<int64_t> resume);
   void started(const std::string& name, Instant due, Result<int64_t> r);
+  void judge_then_report(const std::string& name, int64_t run, int exit_code);
   void reported(const std::string& name, int64_t run, int exit_code, nlohmann::json report);
   void record(HistoryEntry h);
   void save(const Entry& e);
