@@ -110,7 +110,7 @@ if(NODE_PROGRAM)
 else()
   add_test(NAME browser.dashboard COMMAND sh -c "echo 'node is not installed: run scripts/setup' >&2; exit 1")
 endif()
-set_tests_properties(browser.dashboard PROPERTIES TIMEOUT 300 LABELS "browser")
+set_tests_properties(browser.dashboard PROPERTIES TIMEOUT 500 LABELS "browser")
 
 add_subdirectory(bench)
 

@@ -1,7 +1,8 @@
 // Browser test of the web page in headless Chromium (Debian's chromium, driven by playwright-core
 // from web/node_modules): open the dashboard, start the demo sweep with operator prompts, answer
 // every prompt in the dialog, wait for the run to finish, open it and check that the paper's plots
-// rendered with data and the MSE table has numbers. The bench protects reads (api.protect_reads),
+// rendered with data and the MSE table has numbers; then the jobs, calibrations and health views
+// (two judged job runs fill the health history and its trend plot). The bench protects reads (api.protect_reads),
 // so the page's live events work only through a stream ticket (EventSource cannot send the
 // token); the run's "finished" event reaches the page only that way. Synchronises on page state,
 // never on sleeps.
@@ -34,6 +35,9 @@ function startRigd() {
   fs.mkdirSync(path.join(dir, "jobs"));
   fs.writeFileSync(path.join(dir, "jobs", "nightly.json"), JSON.stringify(
     { name: "nightly", sweep: "demo.json", when: "0 2 * * *", time_zone: "Europe/Zurich", window_h: 6 }));
+  // Judged against the page's own demo run (run 1): rig health's history and trend.
+  fs.writeFileSync(path.join(dir, "jobs", "judged.json"), JSON.stringify(
+    { name: "judged", sweep: "demo.json", when: "0 2 * * *", time_zone: "Europe/Zurich", window_h: 6, baseline: { run: 1 } }));
   const p = spawn(path.join(binDir, "rigd"), ["--bench", benchFile, "--serve",
     "--http", "127.0.0.1:0", "--db", path.join(dir, "b.sqlite")], { stdio: ["ignore", "pipe", "pipe"] });
   let out = "";
@@ -152,8 +156,40 @@ function startRigd() {
     await page.waitForFunction(() => document.querySelectorAll("#calibrations th").length === 9, null, { timeout: 30000 });
     const calMsg = await page.textContent("#cal-msg");
     if (calMsg) fail(`the calibrations view says: ${calMsg}`);
+    // Health: two judged runs of the "judged" job (Run now on the jobs view, then the API) fill
+    // the history; the view shows the state, the last judgement metric by metric and the trend
+    // plot with its baseline band, refreshed by the "health" events.
+    await page.goto(`${url}/#jobs`);
+    await page.waitForSelector('#jobs tr[data-job="judged"]', { timeout: 30000 });
+    await page.click('#jobs tr[data-job="judged"] .job-run');
+    await page.goto(`${url}/#health`);
+    const judgedRows = (n) => page.waitForFunction((k) =>
+      [...document.querySelectorAll("#health-history tr")].filter((tr) => tr.children[1] && tr.children[1].textContent === "judged").length >= k,
+      n, { timeout: 240000 });
+    await judgedRows(1);
+    const again = await fetch(`${url}/api/v1/jobs/judged/run`, { method: "POST", headers: { Authorization: `Bearer ${TOKEN}`, "Content-Type": "application/json" }, body: "{}" });
+    if (again.status !== 200) fail(`POST /api/v1/jobs/judged/run answered ${again.status}`);
+    await judgedRows(2);
+    await page.waitForFunction(() => window.batrig.plots.health && window.batrig.plots.health.data[0].length >= 2, null, { timeout: 30000 });
+    const health = await page.evaluate(() => {
+      const canvas = document.querySelector("#plot-health canvas");
+      const img = canvas.getContext("2d").getImageData(0, 0, canvas.width, canvas.height).data;
+      let drawn = 0;
+      for (let i = 3; i < img.length; i += 4) if (img[i] > 0) drawn++;
+      const h = window.batrig.plots.health;
+      return { state: document.querySelector("#health-state").textContent, metrics: document.querySelectorAll("#health-metrics tr").length,
+               options: [...document.querySelectorAll("#health-metric option")].map((o) => o.value), chosen: document.querySelector("#health-metric").value,
+               labels: h.series.slice(1).map((x) => x.label), baseline: h.data[2], value: h.data[1], drawn, msg: document.querySelector("#health-msg").textContent };
+    });
+    if (!["good", "degraded", "quarantined"].includes(health.state)) fail(`the health view shows state '${health.state}'`);
+    if (health.msg) fail(`the health view says: ${health.msg}`);
+    if (health.metrics < 15) fail(`the last judgement lists ${health.metrics - 1} metrics`);
+    if (!health.options.includes("abs_bias batrig") || health.chosen !== "abs_bias batrig") fail(`trend metrics: ${JSON.stringify(health)}`);
+    if (health.labels.join() !== "this run,baseline,degraded beyond") fail(`trend series: ${health.labels}`);
+    if (!health.value.every((v) => v > 0) || !health.baseline.every((v) => v > 0)) fail(`trend values: ${JSON.stringify(health)}`);
+    if (health.drawn < 3000) fail(`the trend chart canvas is nearly blank (${health.drawn} pixels drawn)`);
     if (errors.length) fail("page errors: " + errors.join("; "));
-    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), jobs view disabled a job, calibrations view loaded, screenshot ${rigd.dir}/run.png`);
+    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), jobs view disabled a job, calibrations view loaded, health view with ${health.value.length} judged runs (state ${health.state}), screenshot ${rigd.dir}/run.png`);
   } catch (e) {
     if (!process.exitCode) console.error("FAIL: " + e.message + "\nrigd said:\n" + rigd.log());
     process.exitCode = 1;

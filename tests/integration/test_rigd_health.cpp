@@ -136,6 +136,18 @@ TEST_CASE("a drifting receiver takes the rig from good to degraded to quarantine
   INFO(good.dump());
   CHECK(good["state"] == "good");
   CHECK(good["level"] == "ok");
+  // The trend the page plots: batrig's |bias| over the judged nights rises with the drift and
+  // falls back after the calibration.
+  std::vector<double> trend;
+  const auto all = r.api("GET", "/api/v1/health/history");
+  for (const auto& h : all.body["history"]) {
+    if (h["event"] != "judged") continue;
+    for (const auto& m : h["detail"]["metrics"])
+      if (m["metric"] == "abs_bias" && m["subject"] == "batrig") trend.insert(trend.begin(), m["value"].get<double>());
+  }
+  REQUIRE(trend.size() == 3);  // degraded, quarantined, good
+  CHECK(trend[1] > trend[0]);
+  CHECK(trend[2] < trend[0] / 2);
   auto [lcode, lout] = r.rigctl("health history");
   CHECK(lcode == 0);
   CHECK_THAT(lout, Catch::Contains("cleared") && Catch::Contains("recalibrated after the drift") &&

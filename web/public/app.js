@@ -1,5 +1,5 @@
 // batrig's web page: the dashboard (devices, the running sweep, operator prompts, e-stop), run
-// history with filters, a run's plots and tables, and run comparison (lab.js: jobs, calibrations). Plain browser JavaScript
+// history with filters, a run's plots and tables, and run comparison (lab.js: jobs, calibrations, health). Plain browser JavaScript
 // over rigd's REST API (/api/v1) and its event stream; charts by uPlot. No build step.
 "use strict";
 
@@ -127,7 +127,7 @@ async function connectEvents() {
   }
   const es = (eventSource = new EventSource("/api/v1/events?" + query));
   es.addEventListener("status", (m) => renderStatus(JSON.parse(m.data)));
-  for (const kind of ["job", "calibration"]) {  // lab.js's views follow these
+  for (const kind of ["job", "calibration", "health", "analysis"]) {  // lab.js's views follow these
     es.addEventListener(kind, (m) => {
       if (m.lastEventId) lastEventId = Number(m.lastEventId);
       const e = JSON.parse(m.data);
