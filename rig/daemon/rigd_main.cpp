@@ -422,6 +422,35 @@ std::unique_ptr<calibration::CalibrationService> start_calibration(const Setup& 
   return svc;
 }
 
+/// The services beside the daemon, on its io_context: calibration records, rescoring, rig health
+/// and (serving with an API) the jobs.
+struct Services {
+  std::unique_ptr<calibration::CalibrationService> calibrations;
+  std::unique_ptr<rescore::RescoreService> rescorer;
+  std::unique_ptr<health::HealthService> health;
+  std::unique_ptr<jobs::JobRunner> jobs;
+};
+
+/// Throws std::runtime_error when the stored state cannot be read.
+Services start_services(const Setup& s, asio::io_context& io, daemon::Daemon& rigd, api::ApiContext& api,
+                        bool with_jobs, const std::string& url) {
+  auto emit = [&rigd](const char* kind) {
+    return [&rigd, kind](const nlohmann::json& d, const std::string& who) { rigd.emit(kind, d, who); };
+  };
+  Services svc;
+  svc.rescorer = std::make_unique<rescore::RescoreService>(io, *s.writer, *s.readers, emit("analysis"));
+  api.rescore = svc.rescorer.get();
+  svc.health = std::make_unique<health::HealthService>(io, *s.writer, *s.readers, s.bench.id, emit("health"));
+  api.health = svc.health.get();
+  // One read of the stored state at start-up: the active calibration, the rig's health, the jobs.
+  auto db = storage::Db::open(s.db_path, true);
+  if (!db) throw std::runtime_error(db.error().message);
+  svc.calibrations = start_calibration(s, *db.value(), io, rigd, api);
+  svc.health->load(*db.value());
+  if (with_jobs) svc.jobs = start_jobs(s, *db.value(), io, rigd, api, *svc.health, url);
+  return svc;
+}
+
 /// Every event to the log, the console (unless the journal is the record) and systemd's status.
 void follow_events(daemon::Daemon& rigd, daemon::ServiceNotifier& notify,
                    std::optional<daemon::ConsoleReporter>& console, bool still_serving, const std::string& url) {
@@ -454,26 +483,14 @@ int serve(Setup& s) {
   std::unique_ptr<http::Server> server = start_api(s, io, router, api, url, why);
   if (!why.empty()) return fail(why);
 
-  std::unique_ptr<jobs::JobRunner> job_runner;
-  std::unique_ptr<calibration::CalibrationService> calibrations;
-  rescore::RescoreService rescorer(io, *s.writer, *s.readers, [&rigd](const nlohmann::json& d, const std::string& who) {
-    rigd.emit("analysis", d, who);
-  });
-  api.rescore = &rescorer;
-  health::HealthService health(
-      io, *s.writer, *s.readers, s.bench.id,
-      [&rigd](const nlohmann::json& d, const std::string& who) { rigd.emit("health", d, who); });
-  api.health = &health;
+  Services svc;
   try {
-    // One read of the stored state at start-up: the active calibration, the jobs and their state.
-    auto db = storage::Db::open(s.db_path, true);
-    if (!db) throw std::runtime_error(db.error().message);
-    calibrations = start_calibration(s, *db.value(), io, rigd, api);
-    health.load(*db.value());
-    if (serving && server) job_runner = start_jobs(s, *db.value(), io, rigd, api, health, url);
+    svc = start_services(s, io, rigd, api, serving && server, url);
   } catch (const std::exception& e) {
     return fail(std::string("the jobs: ") + e.what());
   }
+  auto& job_runner = svc.jobs;
+  auto& calibrations = svc.calibrations;
   int exit_code = 0;
   bool stopping = false;
   asio::signal_set signals(io, SIGINT, SIGTERM);
