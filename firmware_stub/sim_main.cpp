@@ -315,12 +315,15 @@ int main(int argc, char** argv) {
               if (!(n >= 1 && n <= 1e6)) throw std::runtime_error("field 'count' must be in [1, 1e6]");
               kit.faults().drop_records = static_cast<uint64_t>(n);
             } else if (kind == "drift") {
-              auto& f = kit.faults();
-              f.drift_sensor = static_cast<int>(num_field(req, "sensor"));
-              f.drift_rad = req.contains("rad") ? num_field(req, "rad") : 0.0;
-              f.drift_rad_per_s = req.contains("rad_per_h") ? num_field(req, "rad_per_h") / 3600 : 0.0;
-              if (!(std::abs(f.drift_rad) <= 3.2 && std::abs(f.drift_rad_per_s) <= 1))
+              const int sensor = static_cast<int>(num_field(req, "sensor"));
+              const double rad = req.contains("rad") ? num_field(req, "rad") : 0.0;
+              const double per_s = req.contains("rad_per_h") ? num_field(req, "rad_per_h") / 3600 : 0.0;
+              if (!(std::abs(rad) <= 3.2 && std::abs(per_s) <= 1))
                 throw std::runtime_error("field 'rad' must be within ±3.2 and 'rad_per_h' within ±3600");
+              auto& f = kit.faults();
+              f.drift_sensor = sensor;
+              f.drift_rad = rad;
+              f.drift_rad_per_s = per_s;
               f.drift_t0_s = now;
             } else if (kind == "saturate") {
               kit.faults().saturate_sensor = static_cast<int>(num_field(req, "sensor"));

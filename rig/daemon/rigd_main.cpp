@@ -550,6 +550,10 @@ int serve(Setup& s) {
   if (job_runner) job_runner->start();
   notify.ready(url.empty() ? "running (no API)" : "idle, serving " + url);
   io.run();
+  // Late completions of the reader and writer threads are posted to this io_context: drain them
+  // while it still exists (they are dropped with it, never run).
+  s.readers.reset();
+  s.writer->flush();
   return exit_code;
 }
 
@@ -586,9 +590,7 @@ int main(int argc, char** argv) {
   } else if (auto dwhy = open_devices(s); !dwhy.empty()) {
     code = fail(dwhy);
   } else {
-    code = serve(s);
-    s.readers.reset();  // joins the reader threads (their late replies go to the stopped io_context)
-    s.writer->flush();
+    code = serve(s);  // joins the reader threads and flushes the writer before its io_context goes
   }
   s = Setup{};  // devices and storage go before the logging thread
   log::shutdown();

@@ -143,6 +143,12 @@ TEST_CASE("a calibration sweep yields the active record and the next run applies
   CHECK(r.api("POST", runs + "/rescore", {{"calibration", 999}}).status == 404);
   CHECK(r.api("POST", "/api/v1/runs/999/rescore", {{"calibration", nullptr}}).status == 404);
   CHECK(r.api("GET", runs + "/analyses/9").status == 404);
+  // A calibration sweep measures its own offsets: rescored with none only.
+  const std::string cal_runs = "/api/v1/runs/" + std::to_string(cal_run);
+  const auto own_cal = r.api("POST", cal_runs + "/rescore", {{"calibration", id}});
+  CHECK(own_cal.status == 409);
+  CHECK_THAT(own_cal.raw, Catch::Contains("calibration sweep"));
+  CHECK(r.api("POST", cal_runs + "/rescore", {{"calibration", nullptr}}).status == 201);
   auto [bcode, bout] = r.rigctl("rescore " + std::to_string(run));
   CHECK(bcode == 2);
   CHECK_THAT(bout, Catch::Contains("--calibration"));

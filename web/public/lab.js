@@ -103,7 +103,7 @@ async function loadHealth() {
   const last = judged[judged.length - 1];
   $("health-last").textContent = last ? `run ${last.run_id} against run ${last.baseline_run}: ${last.detail.level}` : "none yet";
   fill($("health-metrics"), ["metric", "of", "baseline", "this run", "ratio", "95 % interval", "level"],
-    (last ? last.detail.metrics : []).map((m) => el("tr", { class: m.level !== "ok" ? "moved" : "" },
+    (last ? last.detail.metrics : []).map((m) => el("tr", { class: m.judged && m.level !== "ok" ? "moved" : "" },
       el("td", {}, m.metric + (m.judged ? "" : " (not judged)")), el("td", {}, m.subject), el("td", { class: "num" }, fmt(m.baseline, 5)),
       el("td", { class: "num" }, fmt(m.value, 5)), el("td", { class: "num" }, fmt(m.ratio, 2)),
       el("td", { class: "num" }, `${fmt(m.lo, 2)} – ${fmt(m.hi, 2)}`), el("td", {}, m.level))));
@@ -124,7 +124,8 @@ async function loadHealth() {
 function plotHealth() {
   const [metric, subject] = ($("health-metric").value || " ").split(" ");
   const pts = healthRows.filter((h) => h.event === "judged" && h.detail && h.detail.metrics)
-    .map((h) => [h, h.detail.metrics.find((m) => m.metric === metric && m.subject === subject)]).filter(([, m]) => m);
+    .map((h) => [h, h.detail.metrics.find((m) => m.metric === metric && m.subject === subject)]).filter(([, m]) => m)
+    .sort(([a], [b]) => a.run_id - b.run_id);  // uPlot's x must ascend
   const runs = pts.map(([h]) => h.run_id), value = pts.map(([, m]) => m.value), base = pts.map(([, m]) => m.baseline);
   // The band: from the baseline to where the metric counts as degraded (the rule's ratio).
   const limit = pts.map(([, m]) => m.degrade_limit);

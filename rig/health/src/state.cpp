@@ -13,6 +13,10 @@ json HealthState::to_json() const {
           {"why", why}};
 }
 
+std::string cleared_why(const std::string& who, const std::string& why) {
+  return "cleared by " + who + ": " + why;
+}
+
 HealthState next_state(const HealthState& cur, const Judgement& j, const std::string& at) {
   HealthState n = cur;
   auto become = [&](const std::string& s, const std::string& why) {
@@ -52,13 +56,18 @@ void insert_log(storage::Db& db, const std::string& bench, const std::string& at
 
 HealthState load_state(storage::Db& db, const std::string& bench) {
   HealthState s;
-  // The newest row gives the state; "since" is the first row of the run of rows with that state.
-  storage::Statement q(db, "SELECT state, degraded_runs, why, at FROM health_log WHERE bench_id = ? ORDER BY id DESC");
+  // The newest row that moved the state (a judgement or a clearing; a baseline or a skipped
+  // judgement did not) gives it; "since" is the first of the rows before it with that state.
+  storage::Statement q(
+      db,
+      "SELECT state, degraded_runs, why, at, event, who FROM health_log WHERE bench_id = ? AND (event = 'cleared' "
+      "OR (event = 'judged' AND json_extract(detail_json, '$.level') IN ('ok', 'degraded', "
+      "'quarantine'))) ORDER BY id DESC");
   q.bind(1, bench);
   if (!q.step()) return s;
   s.state = q.text(0);
   s.degraded_runs = static_cast<int>(q.integer(1));
-  s.why = q.text(2);
+  s.why = q.text(4) == "cleared" ? cleared_why(q.text(5), q.text(2)) : q.text(2);
   s.since = q.text(3);
   while (q.step() && q.text(0) == s.state) s.since = q.text(3);
   return s;

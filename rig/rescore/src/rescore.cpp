@@ -16,14 +16,29 @@ using storage::Statement;
 
 struct RunRow {
   sweep::Sweep sweep;
-  std::string bench;
+  std::string bench, status;
 };
 
 RunRow run_row(storage::Db& db, int64_t run) {
-  Statement q(db, "SELECT sweep_json, bench_id FROM runs WHERE id = ?");
+  Statement q(db, "SELECT sweep_json, bench_id, status FROM runs WHERE id = ?");
   q.bind(1, run);
   if (!q.step()) throw std::out_of_range("no run " + std::to_string(run));
-  return {sweep::sweep_from_json(json::parse(q.text(0)), "run " + std::to_string(run)), q.text(1)};
+  return {sweep::sweep_from_json(json::parse(q.text(0)), "run " + std::to_string(run)), q.text(1), q.text(2)};
+}
+
+// What rigd itself would refuse to apply: a calibration to a calibration sweep (it measures its own
+// offsets), or anything to a run still recording (its version would miss the points to come).
+void check_rescorable(const RunRow& row, int64_t run, const json* record) {
+  if (row.status == "running" || row.status == "paused")
+    throw std::invalid_argument("run " + std::to_string(run) + " is still " + row.status + ": rescore it once it ends");
+  if (record && row.sweep.is_calibration())
+    throw std::invalid_argument("run " + std::to_string(run) +
+                                " is a calibration sweep, which measures its own offsets: rescore it with no "
+                                "calibration (null)");
+  if (record && record->value("bench", "") != row.bench)
+    throw std::invalid_argument("calibration " + std::to_string(record->value("id", int64_t{0})) +
+                                " belongs to bench '" + record->value("bench", "") + "'; run " + std::to_string(run) +
+                                " was recorded on '" + row.bench + "'");
 }
 
 // points.params_json as PointSpec::to_json wrote it.
@@ -64,7 +79,7 @@ json summary_of(const Rescore& r) {
     for (const auto& [m, res] : p.methods) {
       const double mse = analysis::headline(res.score).best.mse;
       if (!std::isfinite(mse)) continue;
-      auto& a = acc[m][p.surface];
+      auto& a = acc[m][p.surface.empty() ? "?" : p.surface];  // as run_summary
       a.first += mse;
       ++a.second;
     }
@@ -79,10 +94,7 @@ json summary_of(const Rescore& r) {
 
 Rescore rescore_run(storage::Db& db, int64_t run, const json* record) {
   const RunRow row = run_row(db, run);
-  if (record && record->value("bench", "") != row.bench)
-    throw std::invalid_argument("calibration " + std::to_string(record->value("id", int64_t{0})) +
-                                " belongs to bench '" + record->value("bench", "") + "'; run " + std::to_string(run) +
-                                " was recorded on '" + row.bench + "'");
+  check_rescorable(row, run, record);
   Rescore r;
   r.run = run;
   if (record) {
@@ -98,6 +110,8 @@ Rescore rescore_run(storage::Db& db, int64_t run, const json* record) {
       r.points.push_back(analyse_point(db, pid, spec, row.sweep, record));
     } catch (const std::invalid_argument& e) {
       r.skipped.push_back({{"point", spec.index}, {"reason", e.what()}});
+    } catch (const std::exception& e) {  // as after recording: the analysis fails this point only
+      r.skipped.push_back({{"point", spec.index}, {"reason", std::string("analysis: ") + e.what()}});
     }
   }
   if (r.points.empty()) {
@@ -116,7 +130,11 @@ json store_rescore(storage::Db& db, const Rescore& r, const std::string& who) {
   const int64_t version = v.integer(0);
   const json summary = summary_of(r);
   const json doc = {{"summary", summary}, {"skipped", r.skipped}, {"calibration_hash", r.calibration_hash}};
-  db.exec("BEGIN");
+  auto exec = [&db](const char* sql) {
+    if (auto st = db.exec(sql); !st) throw std::runtime_error(std::string(sql) + ": " + st.error().what());
+  };
+  exec("BEGIN");
+  const std::string created_at = iso_utc_now();
   try {
     Statement(db,
               "INSERT INTO analyses(run_id, version, calibration_id, created_at, created_by, summary_json) "
@@ -124,7 +142,7 @@ json store_rescore(storage::Db& db, const Rescore& r, const std::string& who) {
         .bind(1, r.run)
         .bind(2, version)
         .bind(3, r.calibration_id ? storage::SqlValue(*r.calibration_id) : storage::SqlValue())
-        .bind(4, iso_utc_now())
+        .bind(4, created_at)
         .bind(5, who)
         .bind(6, doc.dump())
         .run();
@@ -141,16 +159,19 @@ json store_rescore(storage::Db& db, const Rescore& r, const std::string& who) {
       for (const auto& [name, res] : p.methods)
         storage::bind_method_metrics(m.bind(1, aid).bind(2, p.point_id).bind(3, name), 4, res, p.invalid.empty()).run();
     }
-    db.exec("COMMIT");
+    exec("COMMIT");
   } catch (...) {
-    db.exec("ROLLBACK");
+    (void)db.exec("ROLLBACK");
     throw;
   }
   return {{"run", r.run},
           {"version", version},
+          {"original", false},
           {"calibration_id", r.calibration_id ? json(*r.calibration_id) : json()},
+          {"calibration_hash", r.calibration_hash},
+          {"created_at", created_at},
           {"created_by", who},
-          {"points", r.points.size()},
+          {"points_rescored", r.points.size()},
           {"skipped", r.skipped},
           {"summary", summary}};
 }

@@ -19,7 +19,15 @@ RescoreService::RescoreService(asio::io_context& io, storage::Writer& writer, st
 RescoreService::~RescoreService() = default;
 
 void RescoreService::rescore(int64_t run, std::optional<int64_t> calibration, const std::string& who,
-                             std::function<void(Result<json>)> done) {
+                             std::function<void(Result<json>)> user_done) {
+  if (running_)
+    return user_done(
+        Error{Errc::kRejected, "run " + std::to_string(*running_) + " is being rescored: try again after"});
+  running_ = run;
+  auto done = [this, user_done, alive = std::weak_ptr<int>(alive_)](Result<json> r) {
+    if (!alive.expired()) running_.reset();
+    user_done(std::move(r));
+  };
   // The reader and writer threads reach the I/O thread through `io` (which outlives this service),
   // never through `this`.
   auto fail = [&io = io_, done](Errc code, std::string why) {

@@ -60,7 +60,7 @@ struct MetricJudgement {
 struct Judgement {
   Level level = Level::kOk;  ///< the worst judged metric's
   std::vector<MetricJudgement> metrics;
-  std::vector<std::string> moved;  ///< "abs_bias batrig ×3.4 [2.6, 4.4]" for each judged metric not ok
+  std::vector<std::string> moved;  ///< "abs_bias batrig x3.40 [2.60, 4.40] (degraded)": each judged metric not ok
   nlohmann::json to_json() const;
 };
 

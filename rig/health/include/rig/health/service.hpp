@@ -5,9 +5,12 @@
 // refuses every job that is not a calibration sweep (refuses()). Each change is an event "health"
 // ({"event": "judged"|"baseline"|"cleared", "state", "run", "job", "level", "moved", "who"}).
 // Threading: I/O thread only; `done` and `emit` run there.
-// Errors: as values to `done`: kRejected (nothing to clear), kTransient (the reader queue is full),
-// kPermanent (the database). A run that cannot be judged (its baseline is gone, or either run has
-// no graded point) is recorded as judged "skipped" with the reason; the health does not move.
+// A judgement or a clearing moves the state at once on the I/O thread (then the row is stored), so
+// two never work from the same old state; a baseline or a skipped judgement leaves it as it is.
+// Errors: clear: kRejected (nothing to clear), kInvalidArgument (no reason), kPermanent (the row
+// was not stored). judge: a run that cannot be judged (no graded point in either run, no shared
+// cell, the reader queue full) is recorded as judged "skipped" with the reason; the health does
+// not move; a row not stored gives {"error"}.
 
 #include <cstdint>
 #include <functional>
@@ -30,6 +33,8 @@ struct Baseline {
   bool first = false;          ///< the job's own first finished run
 };
 
+struct Finding;
+
 class HealthService {
  public:
   using Emit = std::function<void(const nlohmann::json& data, const std::string& who)>;
@@ -49,7 +54,8 @@ class HealthService {
   const std::string& bench() const { return bench_; }
 
  private:
-  void store(LogRow row, std::function<void(nlohmann::json)> done);
+  LogRow judged_row(const Finding& f, const std::string& job, int64_t run);
+  void store(LogRow row, std::function<void(Result<nlohmann::json>)> done);
 
   boost::asio::io_context& io_;
   storage::Writer& writer_;

@@ -26,6 +26,8 @@ struct HealthState {
   nlohmann::json to_json() const;
 };
 
+/// The reason a cleared rig shows.
+std::string cleared_why(const std::string& who, const std::string& why);
 /// The state after `j`, with the reason.
 HealthState next_state(const HealthState& cur, const Judgement& j, const std::string& at);
 

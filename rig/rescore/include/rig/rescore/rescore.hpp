@@ -1,5 +1,5 @@
 #pragma once
-// Re-scoring a stored run with another calibration (docs/calibration.md §6): every analysed point
+// Re-scoring a stored run with another calibration (docs/calibration.md §5): every analysed point
 // is rebuilt from its stored rows (pulses, mocap, telemetry, points.recording_json) and analysed
 // again, exactly as rigd analysed it after recording, but with the given calibration record (or
 // none: each point's own static lead). The result is stored as the run's next analysis version
@@ -8,8 +8,13 @@
 // Threading: rescore_run on a reader connection (it reads and computes: seconds for a run of a
 // few points), store_rescore on the writer thread; the queries on any reader connection.
 // Errors: std::out_of_range for a run or version that does not exist; std::invalid_argument when
-// the run cannot be rescored (no point stored its recording context: recorded before schema 6, or
-// a context that does not parse, naming the point and field).
+// the run cannot be rescored (still recording; a calibration sweep given a calibration; another
+// bench's calibration; no point stored its recording context: recorded before schema 6, or a
+// context that does not parse, naming the point and field). A point whose analysis throws is
+// listed as skipped, as a point whose analysis failed after recording fails alone.
+// The rebuilt recording carries what analysis::analyse reads; record fields it does not read
+// (range, amplitude, annotation; mocap frame and orientation; the telemetry block) are not
+// restored: an analysis that starts reading them must store them first.
 
 #include <cstdint>
 #include <map>
@@ -50,8 +55,8 @@ sweep::KitBench load_recording(storage::Db& db, int64_t point_id, analysis::Poin
 /// (calibration::get_record) or null. The run's bench must be the record's.
 Rescore rescore_run(storage::Db& db, int64_t run, const nlohmann::json* record);
 
-/// Stores `r` as the run's next version; returns the analysis summary (as get_analysis without
-/// its points).
+/// Stores `r` as the run's next version; returns its summary (get_analysis's fields without the
+/// points, with "points_rescored", their number).
 nlohmann::json store_rescore(storage::Db& db, const Rescore& r, const std::string& who);
 
 /// The run's analysis versions: 1 (its own) and every rescore, oldest first.

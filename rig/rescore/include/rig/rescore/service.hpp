@@ -38,6 +38,7 @@ class RescoreService {
   storage::Writer& writer_;
   storage::ReaderPool& readers_;
   Emit emit_;
+  std::optional<int64_t> running_;                         ///< the run being rescored
   std::shared_ptr<int> alive_ = std::make_shared<int>(0);  ///< completions run only while this lives
 };
 
