@@ -48,6 +48,9 @@ TEST_CASE("a calibration sweep yields the active record and the next run applies
   CHECK(std::abs(v["velocity_scale"]["value"].get<double>() - 1) < 0.05);
   CHECK(v["velocity_scale"]["uncertainty"].get<double>() > 0);
   CHECK(v["phase_sign"]["value"] == 1.0);
+  // Motive's latency as the simulator's NatNet server stamps it (fixtures/sim.json: 4 ms).
+  CHECK(v["natnet_latency_s"]["value"].get<double>() == Approx(0.004).margin(0.0005));
+  CHECK(v["natnet_latency_s"]["n"].get<int>() >= 4);
   CHECK(r.api("GET", "/api/v1/status").body["calibration"]["id"] == id);
 
   const int64_t run = run_to_end(r, "demo.json");

@@ -142,6 +142,21 @@ json kit_drift(storage::Db& db, int64_t run) {
   return ppm.empty() ? json() : mean_value(ppm, ids);
 }
 
+// Motive's latency (mid-exposure → transmit): each point's mean over its frames, then their mean.
+json natnet_latency(storage::Db& db, int64_t run) {
+  std::vector<double> s;
+  std::vector<int64_t> ids;
+  storage::Statement q(db,
+                       "SELECT m.point_id, AVG(m.latency_s) FROM mocap m JOIN points p ON p.id = m.point_id WHERE "
+                       "p.run_id = ? AND p.status = 'done' AND m.latency_s IS NOT NULL GROUP BY m.point_id");
+  q.bind(1, run);
+  while (q.step()) {
+    ids.push_back(q.integer(0));
+    s.push_back(q.num(1));
+  }
+  return s.empty() ? json() : mean_value(s, ids);
+}
+
 // Velocity scale, phase sign and effective baseline from the moving points' slopes.
 void scale_values(storage::Db& db, const std::vector<PointRow>& pts, const json& prov, json& values) {
   std::vector<double> k;
@@ -191,14 +206,15 @@ json derive_record(storage::Db& db, int64_t run) {
   json ident = identity(db, run, prov);
   values["fop_hz"] = fop_values(ident);
   if (auto d = kit_drift(db, run); !d.is_null()) values["kit_clock_drift_ppm"] = d;
-  return {{"bench", bench},
-          {"created_at", iso_utc_now()},
-          {"source_run", run},
-          {"identity", ident},
-          {"values", values},
-          {"not_measured",
-           {"natnet_latency_s: the stored frames carry the host's arrival time and the fitted exposure time only",
-            "ringdown: the kit's records start after the gate; the ringdown samples are not read out"}}};
+  json not_measured = {
+      "ringdown: the calibration sequence is pitch-catch only (A to B, B to A), so no sensor records its own ringdown; "
+      "that needs a pulse-echo slot"};
+  if (auto l = natnet_latency(db, run); !l.is_null())
+    values["natnet_latency_s"] = l;
+  else
+    not_measured.push_back("natnet_latency_s: the server's frames carry no transmit timestamp (NatNet < 3)");
+  return {{"bench", bench},   {"created_at", iso_utc_now()}, {"source_run", run}, {"identity", ident},
+          {"values", values}, {"not_measured", not_measured}};
 }
 
 std::string record_hash(const json& record) {
@@ -278,7 +294,7 @@ json compare(const json& a, const json& b) {
   json out = json::object();
   const json& va = a.at("values");
   const json& vb = b.at("values");
-  for (const char* k : {"velocity_scale", "baseline_m", "kit_clock_drift_ppm"})
+  for (const char* k : {"velocity_scale", "baseline_m", "kit_clock_drift_ppm", "natnet_latency_s"})
     compare_value(k, va.value(k, json()), vb.value(k, json()), false, out);
   // Named copies: items() of a temporary would outlive it.
   const json fa = va.value("fop_hz", json::object()), fb = vb.value("fop_hz", json::object());

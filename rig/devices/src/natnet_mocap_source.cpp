@@ -109,6 +109,9 @@ void NatNetMocapSource::on_datagram(std::string_view d) {
       s.t_exposure_s =
           static_cast<double>(f->mid_exposure_ticks) / static_cast<double>(info_.clock_hz ? info_.clock_hz : 1);
       s.host_time_s = steady_now_s();
+      if (f->transmit_ticks > f->mid_exposure_ticks && info_.clock_hz)
+        s.latency_s =
+            static_cast<double>(f->transmit_ticks - f->mid_exposure_ticks) / static_cast<double>(info_.clock_hz);
       s.tracked = rb.tracked;
       // Motive Y-up → rig frame: x = X, y = −Z, z = Y.
       s.pos = {rb.pos[0], -rb.pos[2], rb.pos[1]};

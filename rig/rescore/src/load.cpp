@@ -30,7 +30,7 @@ void load_pulses(storage::Db& db, int64_t pid, analysis::PointRecording& rec) {
 }
 
 void load_mocap(storage::Db& db, int64_t pid, analysis::PointRecording& rec) {
-  Statement q(db, "SELECT t, host_time, x, y, z, tracked FROM mocap WHERE point_id = ? ORDER BY rowid");
+  Statement q(db, "SELECT t, host_time, x, y, z, tracked, latency_s FROM mocap WHERE point_id = ? ORDER BY rowid");
   q.bind(1, pid);
   while (q.step()) {
     devices::MocapSample m;
@@ -38,6 +38,7 @@ void load_mocap(storage::Db& db, int64_t pid, analysis::PointRecording& rec) {
     m.host_time_s = q.num(1);
     m.pos = {q.num(2), q.num(3), q.num(4)};
     m.tracked = q.integer(5) != 0;
+    m.latency_s = q.num(6);
     rec.mocap.push_back(m);
   }
 }

@@ -233,7 +233,9 @@ void RunWriter::pulse(int seq, const devices::KitRecord& r) {
 void RunWriter::mocap(const devices::MocapSample& m) {
   w_.post([o = open_, m](Db& db) {
     o->row([&] {
-      if (!o->mocap) o->mocap = std::make_unique<Statement>(db, "INSERT INTO mocap VALUES (?,?,?,?,?,?,?)");
+      if (!o->mocap)
+        o->mocap = std::make_unique<Statement>(
+            db, "INSERT INTO mocap(point_id, t, host_time, x, y, z, tracked, latency_s) VALUES (?,?,?,?,?,?,?,?)");
       o->mocap->bind(1, o->point)
           .bind(2, m.t_exposure_s)
           .bind(3, m.host_time_s)
@@ -241,6 +243,7 @@ void RunWriter::mocap(const devices::MocapSample& m) {
           .bind(5, m.pos[1])
           .bind(6, m.pos[2])
           .bind(7, static_cast<int64_t>(m.tracked ? 1 : 0))
+          .bind(8, m.latency_s)
           .run();
     });
   });

@@ -221,8 +221,14 @@ CREATE TABLE health_log (
 CREATE INDEX health_log_bench ON health_log(bench_id, id);
 )SQL";
 
+// Version 8: Motive's own latency per mocap frame (mid-exposure → transmit), which a calibration
+// record reports as the NatNet latency.
+const char* kV8 = R"SQL(
+ALTER TABLE mocap ADD COLUMN latency_s REAL;
+)SQL";
+
 // Migration steps in order: step k takes the schema from version k to k + 1.
-const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7};
+const char* const kSteps[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8};
 static_assert(std::size(kSteps) == kSchemaVersion);
 
 }  // namespace

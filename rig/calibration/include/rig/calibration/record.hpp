@@ -7,7 +7,7 @@
 //    "values": {
 //      "phi0": [{"height_m", "motors": "on"|"off", "batrig_rad": V, "paper_rad": V, "points": [...]}],
 //      "velocity_scale": V, "phase_sign": {"value", "evidence"}, "baseline_m": V + "nominal",
-//      "fop_hz": {"0": V, ...}, "kit_clock_drift_ppm": V},
+//      "fop_hz": {"0": V, ...}, "kit_clock_drift_ppm": V, "natnet_latency_s": V},
 //    "not_measured": ["...: why"]}
 // where V = {"value", "uncertainty", "n", "points"}. A stored record also has "id" (its version)
 // and "hash" (record_hash). Uncertainties are one standard error of the mean over the points

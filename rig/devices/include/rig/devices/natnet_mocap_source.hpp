@@ -11,6 +11,7 @@
 
 #include <array>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -30,6 +31,9 @@ struct MocapSample {
   int32_t frame = 0;
   double t_exposure_s = 0;  ///< server clock: mid-exposure ticks / clock rate
   double host_time_s = 0;   ///< steady-clock arrival on the host
+  /// Motive's own latency, mid-exposure → transmit, from the frame's timestamps (NatNet ≥ 3);
+  /// NaN when the server sends none. The network's share is not in it.
+  double latency_s = std::numeric_limits<double>::quiet_NaN();
   bool tracked = false;
   std::array<double, 3> pos{};   ///< rig frame [m]
   std::array<double, 4> quat{};  ///< Motive qx, qy, qz, qw

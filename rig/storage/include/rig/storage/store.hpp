@@ -24,7 +24,7 @@ struct sqlite3;
 
 namespace rig::storage {
 
-inline constexpr int kSchemaVersion = 7;
+inline constexpr int kSchemaVersion = 8;
 
 /// A connection for reading (or for the writer thread's own use). Not thread-safe: one per thread.
 class Db {
