@@ -207,8 +207,8 @@ json derive_record(storage::Db& db, int64_t run) {
   values["fop_hz"] = fop_values(ident);
   if (auto d = kit_drift(db, run); !d.is_null()) values["kit_clock_drift_ppm"] = d;
   json not_measured = {
-      "ringdown: the calibration sequence is pitch-catch only (A to B, B to A), so no sensor records its own ringdown; "
-      "that needs a pulse-echo slot"};
+      "ringdown: the readout window starts at the echo gate, so the ringdown samples are never stored; it needs "
+      "a calibration point read out from sample 0"};
   if (auto l = natnet_latency(db, run); !l.is_null())
     values["natnet_latency_s"] = l;
   else
