@@ -214,6 +214,26 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
     socket().close(ec);
   }
 
+  // After refusing a request whose body was not read (413, 431, 400): closing at once with
+  // unread bytes in the receive buffer makes the kernel send a reset, which can destroy the
+  // refusal before the client reads it (a client still sending its 2 MiB body gets "connection
+  // reset" instead of the 413). So: FIN after the response, discard what still arrives for at
+  // most kLinger, then close (a lingering close, as nginx and Apache do).
+  static constexpr std::chrono::seconds kLinger{2};
+  void linger_close() {
+    boost::system::error_code ec;
+    socket().shutdown(tcp::socket::shutdown_send, ec);
+    lowest().expires_after(kLinger);
+    drain();
+  }
+  void drain() {
+    auto self = this->shared_from_this();
+    lowest().async_read_some(asio::buffer(sink_), [self](beast::error_code ec, std::size_t) {
+      if (ec) return self->close();
+      self->drain();
+    });
+  }
+
   void reply(Response r, const std::string& route, double t0, bool keep_alive, bool head) override {
     auto res = std::make_shared<bh::response<bh::string_body>>();
     res->version(11);
@@ -236,6 +256,7 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
       const double took = steady_now_s() - t0;
       self->srv_->latency[route].add(took);
       self->log_access(route, status, n, took);
+      if (!ec && !keep_alive && self->linger_) return self->linger_close();
       if (ec || !keep_alive) return self->close();
       self->read();
     });
@@ -391,6 +412,7 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
         ec == asio::error::connection_reset || ec == asio::error::eof || ec == ssl::error::stream_truncated) {
       return close();
     }
+    linger_ = static_cast<bool>(ec);  // refused before its body was read: see linger_close
     if (ec == bh::error::body_limit) {
       return reply(Response::error(413, "request body larger than " + std::to_string(srv_->cfg.body_limit) + " bytes"),
                    "rejected", t0, false, false);
@@ -421,6 +443,7 @@ class Session final : public SessionBase, public std::enable_shared_from_this<Se
   std::size_t chunked_bytes_ = 0;
   bool http10_ = false, chunked_aborted_ = false;
   bool dead_ = false;
+  bool linger_ = false;  ///< the request being answered was refused unread
 };
 
 class HttpExchange final : public Exchange {
