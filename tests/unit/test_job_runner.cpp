@@ -69,6 +69,7 @@ struct Rig {
   }
   /// rigd's start-up: load the stored jobs and the files, first plan.
   void start_rigd() {
+    writer->flush();  // as rigd's stop drains its writer: the next start reads what was recorded
     runner.reset();
     runner = std::make_unique<jobs::JobRunner>(io, *writer, host(), [this] { return now; });
     auto db = storage::Db::open((dir / "db.sqlite").string(), true);

@@ -72,7 +72,7 @@ nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q) {
   };
   nlohmann::json out = {{"point", point},
                         {"run", p[0]["run_id"]},
-                        {"params", parse_or_null(p[0]["params_json"])},
+                        {"params", storage::json_or_null(p[0]["params_json"])},
                         {"status", p[0]["status"]},
                         {"t0_host_s", t0}};
   for (const char* name : {"truth", "paper", "batrig", "batrig_raw", "flow", "onboard"}) {

@@ -82,7 +82,7 @@ nlohmann::json list_runs(storage::Db& db, const Query& q) {
     list.erase(list.end() - 1);
     out["next_cursor"] = std::to_string(list.back()["id"].get<int64_t>());
   }
-  for (auto& r : list) r["surfaces"] = parse_or_null(r["surfaces"]);
+  for (auto& r : list) r["surfaces"] = storage::json_or_null(r["surfaces"]);
   out["runs"] = std::move(list);
   return out;
 }
@@ -97,9 +97,9 @@ nlohmann::json get_run(storage::Db& db, int64_t run) {
   std::map<int64_t, std::size_t> by_id;
   for (std::size_t i = 0; i < points.size(); ++i) {
     auto& p = points[i];
-    p["params"] = parse_or_null(p["params_json"]);
+    p["params"] = storage::json_or_null(p["params_json"]);
     p.erase("params_json");
-    p["calibration"] = parse_or_null(p["calib_json"]);  // offsets measured on the static lead or applied
+    p["calibration"] = storage::json_or_null(p["calib_json"]);  // offsets measured on the static lead or applied
     p.erase("calib_json");
     p["metrics"] = nlohmann::json::object();
     p["alignment"] = nlohmann::json::object();
@@ -139,7 +139,7 @@ nlohmann::json run_events(storage::Db& db, int64_t run, const Query& q) {
       db, "SELECT id, at, kind, who, detail_json FROM events WHERE run_id = ? AND id > ? ORDER BY id LIMIT ?",
       {run, after, limit});
   for (auto& e : ev) {
-    e["detail"] = parse_or_null(e["detail_json"]);
+    e["detail"] = storage::json_or_null(e["detail_json"]);
     e.erase("detail_json");
   }
   return {{"run", run}, {"events", ev}};

@@ -35,12 +35,6 @@ void only(const Query& q, const std::set<std::string>& allowed) {
   }
 }
 
-nlohmann::json parse_or_null(const nlohmann::json& v) {
-  if (!v.is_string()) return v;
-  auto j = nlohmann::json::parse(v.get<std::string>(), nullptr, false);
-  return j.is_discarded() ? nlohmann::json(nullptr) : j;
-}
-
 nlohmann::json run_row(storage::Db& db, int64_t run) {
   auto r = storage::query_rows(
       db,
@@ -51,7 +45,7 @@ nlohmann::json run_row(storage::Db& db, int64_t run) {
   auto o = r[0];
   for (const char* k : {"config_json", "provenance_json", "sweep_json"}) {
     std::string name(k);
-    o[name.substr(0, name.size() - 5)] = parse_or_null(o[k]);
+    o[name.substr(0, name.size() - 5)] = storage::json_or_null(o[k]);
     o.erase(k);
   }
   return o;

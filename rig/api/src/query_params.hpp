@@ -20,8 +20,6 @@ int64_t to_int(const Query& q, const std::string& key, int64_t def, int64_t lo, 
 double to_num(const std::string& key, const std::string& s);
 /// Refuses parameters outside `allowed`, naming them.
 void only(const Query& q, const std::set<std::string>& allowed);
-/// A JSON text column parsed (null when it does not parse); other values unchanged.
-nlohmann::json parse_or_null(const nlohmann::json& v);
 /// The run's row with its JSON columns parsed; 404 when there is no such run.
 nlohmann::json run_row(storage::Db& db, int64_t run);
 /// 2026-12-01, 2026-12-01T10:00 or 2026-12-01T10:00:00Z.

@@ -128,33 +128,31 @@ json fop_values(const json& ident) {
   return out;
 }
 
-json kit_drift(storage::Db& db, int64_t run) {
-  std::vector<double> ppm;
+// A value per done point of the run ((point_id, value) rows of `sql`, which binds the run), then
+// their mean with its standard error; null when no point has one.
+json per_point_mean(storage::Db& db, int64_t run, const char* sql) {
+  std::vector<double> v;
   std::vector<int64_t> ids;
-  storage::Statement q(db,
-                       "SELECT a.point_id, a.drift_ppm FROM alignment a JOIN points p ON p.id = a.point_id WHERE "
-                       "p.run_id = ? AND p.status = 'done' AND a.device = 'evalkit' AND a.drift_ppm IS NOT NULL");
+  storage::Statement q(db, sql);
   q.bind(1, run);
   while (q.step()) {
     ids.push_back(q.integer(0));
-    ppm.push_back(q.num(1));
+    v.push_back(q.num(1));
   }
-  return ppm.empty() ? json() : mean_value(ppm, ids);
+  return v.empty() ? json() : mean_value(v, ids);
+}
+
+json kit_drift(storage::Db& db, int64_t run) {
+  return per_point_mean(db, run,
+                        "SELECT a.point_id, a.drift_ppm FROM alignment a JOIN points p ON p.id = a.point_id WHERE "
+                        "p.run_id = ? AND p.status = 'done' AND a.device = 'evalkit' AND a.drift_ppm IS NOT NULL");
 }
 
 // Motive's latency (mid-exposure → transmit): each point's mean over its frames, then their mean.
 json natnet_latency(storage::Db& db, int64_t run) {
-  std::vector<double> s;
-  std::vector<int64_t> ids;
-  storage::Statement q(db,
-                       "SELECT m.point_id, AVG(m.latency_s) FROM mocap m JOIN points p ON p.id = m.point_id WHERE "
-                       "p.run_id = ? AND p.status = 'done' AND m.latency_s IS NOT NULL GROUP BY m.point_id");
-  q.bind(1, run);
-  while (q.step()) {
-    ids.push_back(q.integer(0));
-    s.push_back(q.num(1));
-  }
-  return s.empty() ? json() : mean_value(s, ids);
+  return per_point_mean(db, run,
+                        "SELECT m.point_id, AVG(m.latency_s) FROM mocap m JOIN points p ON p.id = m.point_id WHERE "
+                        "p.run_id = ? AND p.status = 'done' AND m.latency_s IS NOT NULL GROUP BY m.point_id");
 }
 
 // Velocity scale, phase sign and effective baseline from the moving points' slopes.

@@ -79,7 +79,7 @@ json history(storage::Db& db, const std::string& bench, int64_t limit) {
                                   "who, why FROM health_log WHERE bench_id = ? ORDER BY id DESC LIMIT ?",
                                   {bench, limit});
   for (auto& r : rows) {
-    r["detail"] = json::parse(r["detail_json"].get<std::string>(), nullptr, false);
+    r["detail"] = storage::json_or_null(r["detail_json"]);
     r.erase("detail_json");
   }
   return rows;

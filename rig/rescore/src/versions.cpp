@@ -12,10 +12,6 @@ namespace {
 using nlohmann::json;
 using storage::query_rows;
 
-json parse_or_null(const json& v) {
-  return v.is_string() ? json::parse(v.get<std::string>(), nullptr, false) : json();
-}
-
 json original(storage::Db& db, int64_t run) {
   const json rows = query_rows(db, "SELECT created_at, calibration_id FROM runs WHERE id = ?", {run});
   if (rows.empty()) throw std::out_of_range("no run " + std::to_string(run));
@@ -29,7 +25,7 @@ json original(storage::Db& db, int64_t run) {
 }
 
 json rescored(const json& row, int64_t run) {
-  const json doc = parse_or_null(row["summary_json"]);
+  const json doc = storage::json_or_null(row["summary_json"]);
   return {{"run", run},
           {"version", row["version"]},
           {"original", false},
@@ -47,11 +43,11 @@ json points_of(storage::Db& db, const std::string& points_sql, const std::string
   std::map<int64_t, std::size_t> by_id;
   for (std::size_t i = 0; i < points.size(); ++i) {
     auto& p = points[i];
-    const json params = parse_or_null(p["params_json"]);
+    const json params = storage::json_or_null(p["params_json"]);
     p.erase("params_json");
     p["surface"] = params.is_object() ? params.value("surface", "") : "";
     p["height_m"] = params.is_object() ? params.value("height_m", 0.0) : 0.0;
-    p["calibration"] = parse_or_null(p["calib_json"]);
+    p["calibration"] = storage::json_or_null(p["calib_json"]);
     p.erase("calib_json");
     p["metrics"] = json::object();
     by_id[p["point_id"].get<int64_t>()] = i;

@@ -127,4 +127,10 @@ nlohmann::json query_rows(Db& db, const std::string& sql, const std::vector<SqlV
   return out;
 }
 
+nlohmann::json json_or_null(const nlohmann::json& v) {
+  if (!v.is_string()) return v;
+  auto j = nlohmann::json::parse(v.get<std::string>(), nullptr, false);
+  return j.is_discarded() ? nlohmann::json(nullptr) : j;
+}
+
 }  // namespace rig::storage

@@ -71,6 +71,10 @@ class Statement {
   std::string sql_;
 };
 
+/// A TEXT column that holds JSON (as query_rows returns it), parsed; null when it is not JSON (a
+/// hand-edited row), never a "discarded" value. A value that is not a string is returned as is.
+nlohmann::json json_or_null(const nlohmann::json& v);
+
 /// Every row of a query as JSON objects.
 nlohmann::json query_rows(Db& db, const std::string& sql, const std::vector<SqlValue>& args = {});
 
