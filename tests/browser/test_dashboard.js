@@ -69,6 +69,13 @@ function startRigd() {
     const page = await browser.newPage({ viewport: { width: 1280, height: 1000 } });
     const errors = [];
     page.on("pageerror", (e) => errors.push(e.message));
+    // The page reports errors in its banner, never in a modal dialog (alert, confirm aside).
+    page.on("dialog", (d) => { if (d.type() === "alert") errors.push(`an alert() dialog: ${d.message()}`); d.dismiss(); });
+    // The status arrives over the event stream: the page asks for it only on load, on a token
+    // change and after its own commands, never on a timer or per event.
+    let statusGets = 0;
+    page.on("request", (r) => { if (new URL(r.url()).pathname === "/api/v1/status") statusGets++; });
+    const pushedStatus = () => page.evaluate(() => window.batrig.status && window.batrig.status.run);
     await page.goto(url + "/");
     await page.fill("#token", TOKEN);
     await page.dispatchEvent("#token", "change");
@@ -103,6 +110,12 @@ function startRigd() {
       }
     }
     if (prompts < 1) fail("no operator prompt was shown");
+    // The run's counts on the page came by push: they match the finished run, and the page made
+    // a handful of status requests over a sweep of a minute or more (a 2 s poll makes 30 and more).
+    await page.waitForFunction(() => window.batrig.status.run && !window.batrig.status.run.running &&
+                               window.batrig.status.run.done + window.batrig.status.run.failed + (window.batrig.status.run.invalid || 0) === 4,
+                               null, { timeout: 30000 }).catch(async () => fail(`the pushed status did not follow the run: ${JSON.stringify(await pushedStatus())}`));
+    if (statusGets > 6) fail(`the page asked for the status ${statusGets} times during the sweep (it should be pushed)`);
     // The events came over a ticketed stream (the access log shows it; the ticket is not logged).
     if (!/POST \/api\/v1\/events\/ticket \[[^\]]*\] 200/.test(rigd.log())) fail("the page never asked for a stream ticket");
     if (!/GET \/api\/v1\/events \[stream\] 200/.test(rigd.log())) fail("the page's event stream was not admitted");
@@ -112,7 +125,7 @@ function startRigd() {
     await page.goto(`${url}/#runs/${runId}`);
     await page.waitForFunction(() => {
       const p = window.batrig.plots;
-      return p.velocity && p.phases && p.velocity.data[0].length > 50 && p.phases.data[0].length > 10;
+      return p.velocity && p.phases && p.pulse && p.velocity.data[0].length > 50 && p.phases.data[0].length > 10;
     }, null, { timeout: 30000 });
     const check = await page.evaluate(() => {
       const v = window.batrig.plots.velocity;
@@ -128,7 +141,10 @@ function startRigd() {
       };
       const drawn = pixels("#plot-velocity"), drawnPhases = pixels("#plot-phases");
       const summary = [...document.querySelectorAll("#rv-summary td.num")].map((td) => td.textContent);
-      return { labels, nonNull, drawn, drawnPhases, summary };
+      const pulse = window.batrig.plots.pulse;
+      const peak = pulse ? pulse.data[1].indexOf(Math.max(...pulse.data[1])) : -1;
+      return { labels, nonNull, drawn, drawnPhases, summary,
+               pulseAxis: pulse && pulse.axes[0].label, pulsePeakMs: pulse && pulse.data[0][peak] };
     });
     for (const l of ["truth", "paper", "batrig", "flow", "onboard"]) {
       const i = check.labels.indexOf(l);
@@ -137,7 +153,27 @@ function startRigd() {
     // The grid alone draws about 1500 pixels; lines add thousands.
     if (check.drawn < 8000) fail(`the velocity chart canvas is nearly blank (${check.drawn} pixels drawn)`);
     if (check.drawnPhases < 5000) fail(`the phase chart canvas is nearly blank (${check.drawnPhases} pixels drawn)`);
-    if (check.summary.filter((s) => /^\d/.test(s)).length < 8) fail(`the MSE table lacks numbers: ${check.summary}`);
+    // A number per method and surface with a graded point (on a busy host a point may be
+    // invalid, not graded, and its surface then has no column).
+    const run = await (await fetch(`${url}/api/v1/runs/${runId}`, { headers: { Authorization: `Bearer ${TOKEN}` } })).json();
+    const graded = new Set(run.points.filter((p) => p.status === "done").map((p) => p.params.surface));
+    if (graded.size < 1) fail(`run ${runId} has no graded point: ${JSON.stringify(run.points.map((p) => p.status))}`);
+    if (check.summary.filter((s) => /^\d/.test(s)).length !== 4 * graded.size)
+      fail(`the MSE table lacks numbers for ${[...graded]}: ${check.summary}`);
+    // The raw record's x axis is time after transmit: the echo's peak lies near the round trip
+    // 2h/c of the point's height (the first graded point is plotted).
+    const first = run.points.find((p) => p.status === "done");
+    const roundTripMs = (2 * first.params.height_m / 343) * 1e3;
+    if (check.pulseAxis !== "time after transmit [ms]") fail(`the raw record's x axis is '${check.pulseAxis}'`);
+    if (!(check.pulsePeakMs > 0.7 * roundTripMs && check.pulsePeakMs < 1.4 * roundTripMs))
+      fail(`the raw record's echo peaks at ${check.pulsePeakMs} ms, the round trip at ${first.params.height_m} m is ${roundTripMs.toFixed(2)} ms`);
+    // A request that fails shows in the banner.
+    await page.goto(`${url}/#runs/999999`);
+    await page.waitForSelector("#page-error:not([hidden])", { timeout: 30000 });
+    const banner = await page.textContent("#page-error-text");
+    if (!/HTTP 404/.test(banner)) fail(`the error banner says '${banner}'`);
+    await page.click("#page-error-close");
+    await page.waitForSelector("#page-error", { state: "hidden", timeout: 30000 });
     await page.screenshot({ path: path.join(rigd.dir, "run.png"), fullPage: true });
     // Jobs: the job file's job with its next due time; Disable is recorded in the history and the
     // table follows (the "job" event refreshes it).
@@ -189,7 +225,7 @@ function startRigd() {
     if (!health.value.every((v) => v > 0) || !health.baseline.every((v) => v > 0)) fail(`trend values: ${JSON.stringify(health)}`);
     if (health.drawn < 3000) fail(`the trend chart canvas is nearly blank (${health.drawn} pixels drawn)`);
     if (errors.length) fail("page errors: " + errors.join("; "));
-    console.log(`ok: ${prompts} prompts answered, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), jobs view disabled a job, calibrations view loaded, health view with ${health.value.length} judged runs (state ${health.state}), screenshot ${rigd.dir}/run.png`);
+    console.log(`ok: ${prompts} prompts answered, ${statusGets} status requests, run ${runId} plotted (velocity ${check.drawn}, phases ${check.drawnPhases} pixels), jobs view disabled a job, calibrations view loaded, health view with ${health.value.length} judged runs (state ${health.state}), screenshot ${rigd.dir}/run.png`);
   } catch (e) {
     if (!process.exitCode) console.error("FAIL: " + e.message + "\nrigd said:\n" + rigd.log());
     process.exitCode = 1;

@@ -37,12 +37,12 @@ int count(const std::string& db, const std::string& sql) {
   return n;
 }
 
-std::vector<std::string> rigd(const std::string& mode, const std::string& db) {
+std::vector<std::string> rigd(const std::string& mode, const std::string& db, const std::string& sweep = "demo") {
   return {RIG_BIN_DIR "/rigd",
           "--bench",
           kSrc + "/fixtures/bench-sim.json",
           mode,
-          kSrc + "/fixtures/sweeps/demo.json",
+          kSrc + "/fixtures/sweeps/" + sweep + ".json",
           "--db",
           db,
           "--http",
@@ -121,6 +121,42 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
   std::string check;
   rig::test::query(**d, "PRAGMA integrity_check", [&](const auto& row) { check = *row[0]; });
   CHECK(check == "ok");
+}
+
+TEST_CASE("a resumed run's outcome, exit code and table cover the points of both processes") {
+  const std::string db = temp_db();
+  {
+    Proc p(rigd("--run", db, "paper"));
+    REQUIRE(p.read_until("point 2/2"));  // point 1 analysed and handed to the writer
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (std::chrono::steady_clock::now() < until &&
+           count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1) {
+    }
+    REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
+    ::kill(p.pid(), SIGKILL);
+  }
+  Proc r(rigd("--resume", db, "paper"));
+  const int code = r.wait();
+  INFO(r.text());
+  REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 2);
+  // The worst stored verdict, whichever process graded it.
+  std::string worst = "pass", outcome;
+  {
+    auto d = rig::storage::Db::open(db, true);
+    rig::test::query(**d, "SELECT outcome FROM points", [&](const auto& row) {
+      if (*row[0] == "fail" || (*row[0] == "marginal" && worst == "pass")) worst = *row[0];
+    });
+    rig::test::query(**d, "SELECT outcome FROM runs", [&](const auto& row) { outcome = *row[0]; });
+  }
+  CHECK(outcome == worst);
+  CHECK(code == (worst == "pass" ? 0 : 1));
+  // The table printed at the end holds both surfaces: the killed process's table point and the
+  // resumed one's carpet point.
+  const std::string out = r.text();
+  const auto table = out.find("MSE (m/s)^2 per method and surface");
+  REQUIRE(table != std::string::npos);
+  const std::string header = out.substr(table, out.find('\n', out.find('\n', table) + 1) - table);
+  CHECK_THAT(header, Catch::Contains("table") && Catch::Contains("carpet"));
 }
 
 TEST_CASE("rigd killed with the motors on: the firmware's e-stop watchdog stops them") {

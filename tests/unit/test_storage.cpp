@@ -182,3 +182,36 @@ TEST_CASE("RunWriter: the run's measured f_op per sensor is stored in columns") 
   auto q = scalar(**r, "SELECT group_concat(sensor_id || ':' || fop_hz) FROM run_sensors WHERE run_id = 1");
   CHECK(q->text(0) == "0:87600,1:87420");
 }
+
+TEST_CASE("a run's outcome is the worst of its stored points whichever process recorded them") {
+  const TempDb tmp;
+  auto db = Db::open(tmp.path, false);
+  REQUIRE(db);
+  REQUIRE(migrate(**db));
+  Db& d = **db;
+  d.exec(
+      "INSERT INTO runs(id, created_at, sweep_name, sweep_json, bench_id, config_json, provenance_json, status) "
+      "VALUES (1, '', 'paper', '{}', 'b', '{}', '{}', 'running')");
+  auto point = [&](int idx, const std::string& status, const std::string& outcome) {
+    Statement(d, "INSERT INTO points(run_id, idx, params_json, status, outcome) VALUES (1, ?, '{}', ?, ?)")
+        .bind(1, static_cast<int64_t>(idx))
+        .bind(2, status)
+        .bind(3, outcome)
+        .run();
+  };
+  point(0, "done", "pass");
+  CHECK(run_outcome(d, 1, "finished") == "pass");
+  CHECK(run_outcome(d, 1, "aborted") == "fail");  // not every point ran
+  point(1, "done", "marginal");                   // e.g. committed before a kill -9
+  CHECK(run_outcome(d, 1, "finished") == "marginal");
+  point(2, "skipped", "");
+  CHECK(run_outcome(d, 1, "finished") == "marginal");
+  point(3, "invalid", "");  // recorded, not graded: the run cannot be called a pass
+  CHECK(run_outcome(d, 1, "finished") == "fail");
+  d.exec("DELETE FROM points WHERE idx = 3");
+  point(3, "done", "fail");
+  CHECK(run_outcome(d, 1, "finished") == "fail");
+  d.exec("DELETE FROM points WHERE idx = 3");
+  point(3, "failed", "");
+  CHECK(run_outcome(d, 1, "finished") == "fail");
+}

@@ -45,6 +45,11 @@ function el(tag, attrs = {}, ...kids) {
   for (const k of kids) e.append(k instanceof Node ? k : document.createTextNode(String(k)));
   return e;
 }
+// Errors of the page's own requests: a banner at the top (role "alert"), not a modal dialog.
+function showError(message) {
+  $("page-error-text").textContent = message;
+  $("page-error").hidden = false;
+}
 function fill(table, head, rows) {
   table.replaceChildren(el("thead", {}, el("tr", {}, ...head.map((h) => el("th", {}, h)))), el("tbody", {}, ...rows));
 }
@@ -142,7 +147,6 @@ async function connectEvents() {
       logEvent(kind, e);
       if (kind === "prompt") showPrompt(e.data.actions || []);
       if (kind === "state" && ["finished", "aborted"].includes(e.data.event)) loadRuns(true);
-      refreshStatus();
     });
   }
   batrig.eventsOpen = false;
@@ -182,7 +186,7 @@ async function loadRuns(reset) {
   if (runsCursor) q.set("cursor", runsCursor);
   q.set("limit", "25");
   let r;
-  try { r = await api("GET", "/api/v1/runs?" + q); } catch (e) { alert(e.message); return; }
+  try { r = await api("GET", "/api/v1/runs?" + q); } catch (e) { showError(e.message); return; }
   for (const x of r.runs) {
     $("runs").tBodies[0].append(el("tr", { class: "clickable", "data-run": x.id, onclick: () => { location.hash = `#runs/${x.id}`; } },
       el("td", {}, x.id), el("td", {}, x.created_at), el("td", {}, x.sweep_name), el("td", {}, x.bench_id),
@@ -232,11 +236,11 @@ async function showRun(id) {
   if (first) showPoint(first, document.querySelector(`#rv-points tr[data-point="${first.id}"]`));
 }
 
-function plot(name, target, title, labels, columns, yLabel) {
+function plot(name, target, title, labels, columns, yLabel, xLabel = "time [s]") {
   if (batrig.plots[name]) batrig.plots[name].destroy();
-  const series = [{ label: "t [s]" }, ...labels.map((l) => ({ label: l, stroke: COLORS[l] || "#555555", spanGaps: true, width: l === "truth" ? 2 : 1 }))];
+  const series = [{ label: xLabel }, ...labels.map((l) => ({ label: l, stroke: COLORS[l] || "#555555", spanGaps: true, width: l === "truth" ? 2 : 1 }))];
   const opts = { title, width: Math.max(400, target.clientWidth || 900), height: 260, series,
-                 axes: [{ label: "time [s]" }, { label: yLabel }], scales: { x: { time: false } } };
+                 axes: [{ label: xLabel }, { label: yLabel }], scales: { x: { time: false } } };
   batrig.plots[name] = new uPlot(opts, columns, target);
 }
 
@@ -252,8 +256,10 @@ async function showPoint(p, row) {
   plot("phases", $("plot-phases"), "Received phase at the echo peak: A→B, B→A and their difference", ["A", "B", "A − B"], [ph.t, ph.a, ph.b, ph.diff], "phase [rad]");
   try {
     const r = await api("GET", `/api/v1/points/${p.id}/pulses/0`);
-    const k = r.magnitude.map((_, i) => r.first_sample + i);
-    plot("pulse", $("plot-pulse"), `Raw record 0 (sensor ${r.tx} → ${r.rx}): IQ magnitude`, ["|IQ|"], [k, r.magnitude], "LSB");
+    // Sample k (counted from first_sample) is k / f_s after transmit, f_s = f_op / ODR.
+    const ms = r.magnitude.map((_, i) => ((r.first_sample + i) / r.sample_rate_hz) * 1e3);
+    plot("pulse", $("plot-pulse"), `Raw record 0 (sensor ${r.tx} → ${r.rx}): IQ magnitude, ${fmt(r.sample_rate_hz / 1e3, 2)} kS/s`,
+         ["|IQ|"], [ms, r.magnitude], "LSB", "time after transmit [ms]");
   } catch (e) { /* a failed point has no records */ }
 }
 
@@ -281,7 +287,7 @@ function route() {
   document.querySelectorAll("nav a").forEach((a) => a.classList.toggle("active", a.dataset.view === view));
   if (view === "runs") {
     if (!$("runs").tBodies[0].children.length) loadRuns(true);
-    if (id) showRun(id).catch((e) => alert(e.message)); else $("run-view").hidden = true;
+    if (id) showRun(id).catch((e) => showError(e.message)); else $("run-view").hidden = true;
   }
   if (batrig.views[view]) batrig.views[view](id);  // lab.js: jobs, calibrations, health
 }
@@ -320,12 +326,12 @@ $("runs-more").addEventListener("click", () => loadRuns(false));
 $("compare-form").addEventListener("submit", (ev) => {
   ev.preventDefault();
   const f = new FormData(ev.target);
-  compare(f.get("a"), f.get("b")).catch((e) => alert(e.message));
+  compare(f.get("a"), f.get("b")).catch((e) => showError(e.message));
 });
+$("page-error-close").addEventListener("click", () => { $("page-error").hidden = true; });
 window.addEventListener("hashchange", route);
 
 route();
 refreshStatus();
 loadSweeps().catch(() => {});
-connectEvents();
-setInterval(refreshStatus, 2000);
+connectEvents();  // rigd pushes the status over the stream whenever it changes: no polling

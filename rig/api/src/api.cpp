@@ -2,6 +2,7 @@
 
 #include "export_stream.hpp"
 #include "request.hpp"
+#include "status_push.hpp"
 
 namespace rig::api {
 

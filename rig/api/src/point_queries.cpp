@@ -4,6 +4,7 @@
 #include <cstring>
 #include <map>
 
+#include "protocols/redswallow.hpp"
 #include "query_params.hpp"
 
 namespace rig::api {
@@ -83,6 +84,31 @@ nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q) {
   return out;
 }
 
+namespace {
+
+// The receiver's IQ rate f_op / ODR: its f_op from the point's stored kit header (nominal for a
+// point recorded before schema v6), the ODR from the run's sweep (the kit's default 2 if unset).
+double sample_rate_hz(storage::Db& db, int64_t point, int64_t rx) {
+  storage::Statement s(db,
+                       "SELECT p.recording_json, r.sweep_json FROM points p JOIN runs r ON r.id = p.run_id "
+                       "WHERE p.id = ?");
+  s.bind(1, point);
+  double fop = protocols::kRsNominalFopHz, odr = 2;
+  if (!s.step()) return fop / odr;
+  const auto rec = nlohmann::json::parse(s.text(0), nullptr, false);
+  if (rec.is_object() && rec.contains("header") && rec["header"].value("sensors", nlohmann::json()).is_array()) {
+    for (const auto& sensor : rec["header"]["sensors"])
+      if (sensor.value("id", -1) == rx && sensor.value("fop_hz", 0.0) > 0) fop = sensor["fop_hz"].get<double>();
+  }
+  const auto sweep = nlohmann::json::parse(s.text(1), nullptr, false);
+  if (sweep.is_object() && sweep.contains("pulses") && sweep["pulses"].is_object() &&
+      sweep["pulses"].value("odr_div", nlohmann::json()).is_number())
+    odr = sweep["pulses"]["odr_div"].get<double>();
+  return fop / odr;
+}
+
+}  // namespace
+
 nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq) {
   storage::Statement s(
       db, "SELECT tx, rx, kit_time_us, host_time, first_sample, iq FROM pulses WHERE point_id = ? AND seq = ?");
@@ -106,6 +132,7 @@ nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq) {
           {"kit_time_us", s.integer(2)},
           {"host_time", s.num(3)},
           {"first_sample", s.integer(4)},
+          {"sample_rate_hz", sample_rate_hz(db, point, s.integer(1))},
           {"i", i},
           {"q", q},
           {"magnitude", mag},

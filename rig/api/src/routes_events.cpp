@@ -1,5 +1,6 @@
 // The live event stream (Server-Sent Events) and its keep-alives.
 #include "request.hpp"
+#include "status_push.hpp"
 
 #include <boost/asio/steady_timer.hpp>
 
@@ -31,6 +32,7 @@ void add_event_routes(http::Router& r, ApiContext& ctx) {
   Daemon& d = ctx.daemon;
   ctx.heartbeat = std::make_unique<asio::steady_timer>(ctx.io);
   send_heartbeats(ctx);
+  ctx.status_push = std::make_unique<StatusPush>(ctx);
   // A ticket for the page's EventSource when reads are protected (it cannot send the token).
   r.add("POST", "/api/v1/events/ticket", Access::kRead, [&ctx](Request&, std::shared_ptr<Exchange> ex) {
     if (!ctx.server) return ex->reply(Response::error(503, "no HTTP server"));

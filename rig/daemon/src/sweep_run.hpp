@@ -19,6 +19,7 @@ struct SweepRunner::Run {
   std::size_t current = 0;
   int exit_code = 0;
   double started_s = 0;
+  double ended_s = 0;  ///< steady seconds when finish() ended it; 0 while it runs
   std::vector<std::string> prompt;
   std::size_t points_done = 0, points_failed = 0, points_invalid = 0;
   std::optional<nlohmann::json> calibration;  ///< the record its points apply (none for a calibration sweep)

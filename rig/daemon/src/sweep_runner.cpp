@@ -98,7 +98,7 @@ void SweepRunner::submit(sweep::Sweep sw, SubmitOptions opt, std::function<void(
       // Points committed before a crash still count towards the run's exit code.
       run->points_failed = info->failed;
       run->points_invalid = info->invalid;
-      if (info->invalid > 0) run->exit_code = 1;
+      if (info->invalid > 0 || info->not_passed > 0) run->exit_code = 1;
       ++counters_.runs_started;
       bus_.set_run(run->id);
       bus_.emit("state", {{"event", info->resumed ? "resumed" : "started"},
@@ -174,7 +174,7 @@ nlohmann::json SweepRunner::status() const {
                         {"prompt", r.prompt},
                         {"running", running_}};
   run["eta_s"] = running_ ? eta_s(r) : 0.0;
-  run["elapsed_s"] = steady_now_s() - r.started_s;
+  run["elapsed_s"] = (running_ || r.ended_s == 0 ? steady_now_s() : r.ended_s) - r.started_s;
   if (r.current < r.plan.order.size()) run["point"] = r.plan.order[r.current].to_json();
   st["run"] = run;
   return st;
@@ -351,9 +351,10 @@ asio::awaitable<bool> SweepRunner::point_done(Run& r, const sweep::PointSpec& p,
 void SweepRunner::finish(Run& r, const std::string& status) {
   dev_.drone().stop_motors();
   running_ = false;
+  r.ended_s = steady_now_s();  // a finished run's status stays the same (nothing to push)
   state_ = "idle";
   if (r.exit_code == 0 && r.points_failed) r.exit_code = 1;
-  store_.finish_run(r.id, status, r.exit_code == 0 ? "pass" : "fail");
+  store_.finish_run(r.id, status);
   // The table is the stored one (storage::run_summary), read once the run's rows are committed,
   // so the console, this event and the API show the same figures.
   store_.writer().post([this, id = r.id, code = r.exit_code, status](storage::Db& db) {

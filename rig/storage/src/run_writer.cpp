@@ -36,13 +36,15 @@ Result<RunInfo> reopen_run(Db& db, const sweep::Sweep& sw, const sweep::Bench& b
   Statement(db, "UPDATE runs SET resumed = resumed + 1, status = 'running' WHERE id = ?").bind(1, info.id).run();
   // Rows of a point that was open when rigd died were rolled back with its transaction.
   Statement d(db,
-              "SELECT idx, status FROM points WHERE run_id = ? AND status IN ('done','failed','skipped','invalid')");
+              "SELECT idx, status, IFNULL(outcome, '') FROM points WHERE run_id = ? AND "
+              "status IN ('done','failed','skipped','invalid')");
   d.bind(1, info.id);
   while (d.step()) {
     info.done.push_back(static_cast<int>(d.integer(0)));
     const std::string status = d.text(1);
     info.failed += status == "failed";
     info.invalid += status == "invalid";
+    info.not_passed += status == "done" && d.text(2) != "pass";
   }
   return info;
 }
@@ -296,11 +298,23 @@ void RunWriter::abort_point() {
   w_.post([o = open_](Db& db) { o->close(db, false); });
 }
 
-void RunWriter::finish_run(int64_t run, const std::string& status, const std::string& outcome) {
+std::string run_outcome(Db& db, int64_t run, const std::string& status) {
+  if (status != "finished") return "fail";  // not every point ran
+  Statement q(db,
+              "SELECT SUM(status IN ('failed','invalid') OR (status = 'done' AND IFNULL(outcome,'') "
+              "NOT IN ('pass','marginal'))), SUM(status = 'done' AND outcome = 'marginal') FROM points "
+              "WHERE run_id = ?");
+  q.bind(1, run);
+  if (!q.step()) return "fail";
+  if (q.integer(0) > 0) return "fail";
+  return q.integer(1) > 0 ? "marginal" : "pass";
+}
+
+void RunWriter::finish_run(int64_t run, const std::string& status) {
   w_.post([=](Db& db) {
     Statement(db, "UPDATE runs SET status = ?, outcome = ?, finished_at = ? WHERE id = ?")
         .bind(1, status)
-        .bind(2, outcome)
+        .bind(2, run_outcome(db, run, status))
         .bind(3, iso_utc_now())
         .bind(4, run)
         .run();

@@ -15,18 +15,19 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 
+#include "rig/calibration/service.hpp"
 #include "rig/daemon/daemon.hpp"
+#include "rig/health/service.hpp"
 #include "rig/http/router.hpp"
 #include "rig/http/server.hpp"
-#include "rig/calibration/service.hpp"
 #include "rig/jobs/job_runner.hpp"
 #include "rig/rescore/service.hpp"
-#include "rig/health/service.hpp"
 #include "rig/storage/reader_pool.hpp"
 
 namespace rig::api {
 
 class ExportStreams;
+class StatusPush;
 
 struct ApiContext {
   ApiContext(boost::asio::io_context& i, daemon::Daemon& d, storage::ReaderPool& r);
@@ -39,7 +40,8 @@ struct ApiContext {
   std::filesystem::path openapi;     ///< protocols/openapi.json
   std::set<std::shared_ptr<http::Stream>> streams;
   std::unique_ptr<boost::asio::steady_timer> heartbeat;
-  std::unique_ptr<ExportStreams> exports;  ///< made by add_api_routes
+  std::unique_ptr<ExportStreams> exports;   ///< made by add_api_routes
+  std::unique_ptr<StatusPush> status_push;  ///< the streams' status events (routes_events.cpp)
   /// rigd --debug-hooks: POST /api/v1/debug/stall blocks the I/O thread (tests of a busy host).
   bool debug_hooks = false;
   /// The nightly jobs (null when rigd serves no API beyond a --run); set_job_clock moves their

@@ -39,7 +39,8 @@ nlohmann::json run_events(storage::Db& db, int64_t run, const Query& q);
 /// (t, v), and the peak phases A, B and their difference; each decimated by stride to at most
 /// max_points (query "max_points", default 5000, 10..100000). Times: seconds from the point start.
 nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q);
-/// One raw pulse record: IQ, magnitude and phase per sample.
+/// One raw pulse record: IQ, magnitude and phase per sample, and the IQ rate sample_rate_hz
+/// (f_op / ODR): sample k of the record (k from first_sample) is k / sample_rate_hz after transmit.
 nlohmann::json pulse_record(storage::Db& db, int64_t point, int64_t seq);
 /// Export formats: "csv" (one row per estimate, with the point's parameters), "json" (run,
 /// points, metrics and estimates), "rslog" (every raw record as a Red Swallow log) or "junit"

@@ -34,6 +34,7 @@ struct RunInfo {
   bool resumed = false;
   std::vector<int> done;                      ///< point indices already committed
   std::size_t failed = 0, invalid = 0;        ///< of those, failed and invalid ones (a resumed run's exit code)
+  std::size_t not_passed = 0;                 ///< of the done ones, those graded marginal or fail
   std::optional<nlohmann::json> calibration;  ///< resumed: the calibration record the run applies
 };
 
@@ -41,6 +42,11 @@ struct RunInfo {
 /// points (analysis::headline, as stored in metrics.mse). The one definition of that table: rigd's
 /// console and its "finished" event, and the API's run view, all read it from here.
 nlohmann::json run_summary(Db& db, int64_t run);
+
+/// A run's outcome from its stored points: "fail" when it did not finish (status other than
+/// "finished") or a point failed, is invalid (not graded) or was graded fail; else "marginal"
+/// when a point was graded marginal; else "pass". Writer thread or a reader.
+std::string run_outcome(Db& db, int64_t run, const std::string& status);
 
 /// A method's stored figures (the headline) bound to columns col..col+9 of `m`, in the order n,
 /// rejected, mse, rmse, bias, std, mse_all, shift_s, verdict, mse_zero_shift; `graded` false (an
@@ -72,7 +78,9 @@ class RunWriter {
   void commit_point(int64_t run, const sweep::PointSpec& p, const std::string& status, const std::string& reason,
                     std::shared_ptr<const analysis::PointAnalysis> a, Writer::Done done = nullptr);
   void abort_point();
-  void finish_run(int64_t run, const std::string& status, const std::string& outcome);
+  /// Ends the run: its status, and its outcome from every stored point, whichever process
+  /// recorded it (run_outcome).
+  void finish_run(int64_t run, const std::string& status);
 
   Writer& writer() { return w_; }
 

@@ -1,0 +1,46 @@
+#include "status_push.hpp"
+
+namespace rig::api {
+
+namespace {
+constexpr auto kCoalesce = std::chrono::milliseconds(50);
+constexpr auto kTick = std::chrono::seconds(1);
+}  // namespace
+
+StatusPush::StatusPush(ApiContext& ctx) : ctx_(ctx), soon_(ctx.io), tick_(ctx.io) {
+  sub_ = ctx.daemon.subscribe([this](const daemon::Event&) { push_soon(); });
+  on_tick();
+}
+
+StatusPush::~StatusPush() {
+  ctx_.daemon.unsubscribe(sub_);
+}
+
+void StatusPush::push_soon() {
+  if (soon_pending_) return;
+  soon_pending_ = true;
+  soon_.expires_after(kCoalesce);
+  soon_.async_wait([this](boost::system::error_code ec) {
+    soon_pending_ = false;
+    if (!ec) push_if_changed();
+  });
+}
+
+void StatusPush::on_tick() {
+  tick_.expires_after(kTick);
+  tick_.async_wait([this](boost::system::error_code ec) {
+    if (ec) return;
+    push_if_changed();
+    on_tick();
+  });
+}
+
+void StatusPush::push_if_changed() {
+  if (ctx_.streams.empty()) return;
+  std::string now = ctx_.daemon.status().dump();
+  if (now == last_) return;
+  for (const auto& s : ctx_.streams) s->send("event: status\ndata: " + now + "\n\n");
+  last_ = std::move(now);
+}
+
+}  // namespace rig::api
