@@ -12,6 +12,30 @@ endif()
 
 option(RIG_WERROR "Treat warnings as errors (on in scripts/build and CI)" OFF)
 option(RIG_BUILD_TESTS "Build the Catch2 tests and benchmarks" ON)
+# Sanitizer builds (scripts/test --asan / --tsan, each in its own build directory):
+# "address" is AddressSanitizer with UndefinedBehaviorSanitizer, "thread" ThreadSanitizer.
+set(RIG_SANITIZE "" CACHE STRING "Sanitizers to build with: empty, address (ASan+UBSan) or thread (TSan)")
+set_property(CACHE RIG_SANITIZE PROPERTY STRINGS "" address thread)
+# libFuzzer harnesses (scripts/fuzz): needs clang; every target gets ASan+UBSan and the fuzzer's
+# coverage instrumentation, and tests/fuzz builds a fuzz_<name> binary per harness.
+option(RIG_FUZZ "Build the libFuzzer harnesses (clang)" OFF)
+if(RIG_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RIG_FUZZ needs clang (CXX=clang++-14); this is ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+elseif(RIG_SANITIZE STREQUAL "address")
+  # Every UBSan finding aborts (a report the test would not notice is a finding lost).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+elseif(RIG_SANITIZE STREQUAL "thread")
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+elseif(NOT RIG_SANITIZE STREQUAL "")
+  message(FATAL_ERROR "RIG_SANITIZE must be empty, address or thread, not '${RIG_SANITIZE}'")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

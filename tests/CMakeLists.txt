@@ -113,6 +113,7 @@ endif()
 set_tests_properties(browser.dashboard PROPERTIES TIMEOUT 500 LABELS "browser")
 
 add_subdirectory(bench)
+add_subdirectory(fuzz)
 
 # The .deb unpacked into a temporary root runs the demo and serves the page on its own.
 add_test(NAME package.install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/test_install.sh ${PROJECT_BINARY_DIR})
