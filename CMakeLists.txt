@@ -23,8 +23,10 @@ if(RIG_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "RIG_FUZZ needs clang (CXX=clang++-14); this is ${CMAKE_CXX_COMPILER_ID}")
   endif()
+  # -fno-sanitize=function: clang 14's function sanitizer cannot compile coroutines ("Cannot
+  # represent a difference across sections"); rigd's drivers are coroutines.
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer)
+                      -fno-sanitize=function -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 elseif(RIG_SANITIZE STREQUAL "address")
   # Every UBSan finding aborts (a report the test would not notice is a finding lost).

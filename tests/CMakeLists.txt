@@ -5,6 +5,12 @@ include(Catch)
 add_library(rig_test_main STATIC support/catch_main.cpp)
 target_link_libraries(rig_test_main PUBLIC Catch2::Catch2)
 
+# The executables scripts/test --tsan builds and runs under ThreadSanitizer (label "tsan"): the
+# storage writer and readers, the HTTP server, the job runner and webhooks, rig-sim's IQ worker
+# (through the kit tests), rigd end to end with its reader pool.
+set(RIG_TSAN_TESTS test_storage test_http test_job_runner test_webhook test_sim_evalkit test_sim_physics test_api
+    test_rigd test_rigd_busy_host)
+
 # rig_add_test(<name> SOURCES ... LIBS ... [LABELS ...] [TIMEOUT s]): a Catch2 executable whose
 # cases are discovered by ctest; each case times out after TIMEOUT s (default 60).
 function(rig_add_test name)
@@ -19,6 +25,9 @@ function(rig_add_test name)
                                              RIG_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
+  endif()
+  if(name IN_LIST RIG_TSAN_TESTS)
+    list(APPEND ARG_LABELS tsan)
   endif()
   # --warn NoTests: a ctest entry whose filter matches no test case fails instead of passing
   # silently (a ';' in a test name once split four cases into filters that ran nothing).
@@ -112,7 +121,10 @@ else()
 endif()
 set_tests_properties(browser.dashboard PROPERTIES TIMEOUT 500 LABELS "browser")
 
-add_subdirectory(bench)
+# Benchmarks' figures mean nothing in a sanitizer build: not built there.
+if(RIG_SANITIZE STREQUAL "")
+  add_subdirectory(bench)
+endif()
 add_subdirectory(fuzz)
 
 # The .deb unpacked into a temporary root runs the demo and serves the page on its own.

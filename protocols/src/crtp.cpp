@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace rig::protocols::crtp {
 namespace {
@@ -19,25 +20,42 @@ T get(std::string_view s) {
   return v;
 }
 
+// A value to an integer type as a C cast truncates it, saturating instead of the undefined
+// behaviour of a value beyond the type (NaN: 0).
+int64_t truncate(double v) {
+  constexpr double kTwo63 = 9223372036854775808.0;
+  if (!(v == v)) return 0;
+  if (v >= kTwo63) return INT64_MAX;
+  if (v < -kTwo63) return INT64_MIN;
+  return static_cast<int64_t>(v);
+}
+uint64_t truncate_unsigned(double v) {
+  constexpr double kTwo64 = 18446744073709551616.0;
+  if (!(v > 0)) return static_cast<uint64_t>(truncate(v));
+  return v >= kTwo64 ? UINT64_MAX : static_cast<uint64_t>(v);
+}
+
+// The firmware's float → fp16 for log variables (its single2half in utils/num.c): NaN is 0x7E00,
+// beyond the half range ±inf, below 2^-15 zero (no subnormals), else the top 10 mantissa bits
+// plus the next bit as rounding, ORed (not added) onto the exponent as the firmware does.
 uint16_t to_half(float f) {
   uint32_t x;
   std::memcpy(&x, &f, 4);
-  const uint32_t sign = (x >> 16) & 0x8000;
-  const int exp = static_cast<int>((x >> 23) & 0xff) - 127 + 15;
-  uint32_t mant = x & 0x7fffff;
-  if (exp <= 0) return static_cast<uint16_t>(sign);
-  if (exp >= 31) return static_cast<uint16_t>(sign | 0x7c00);
-  return static_cast<uint16_t>(sign | static_cast<uint32_t>(exp) << 10 | (mant >> 13));
+  const uint32_t sign = x >> 31, exp = (x >> 23) & 0xff;
+  if (exp == 255 && (x & 0x7fffff)) return 0x7E00;
+  if (exp > 127 + 15) return sign ? 0xFC00 : 0x7C00;
+  if (exp < 127 - 15) return 0;
+  return static_cast<uint16_t>(sign << 15 | (exp - 127 + 15) << 10 | (((x >> 13) & 0x3FF) + ((x >> 12) & 1)));
 }
+// fp16 → float as the host decodes it (cflib: Python's IEEE 754 binary16): subnormals,
+// infinities and NaN included.
 float from_half(uint16_t h) {
-  const uint32_t sign = static_cast<uint32_t>(h & 0x8000) << 16;
+  const float sign = (h & 0x8000) ? -1.0f : 1.0f;
   const int exp = (h >> 10) & 0x1f;
-  const uint32_t mant = h & 0x3ff;
-  if (exp == 0) return sign ? -0.0f : 0.0f;
-  const uint32_t x = sign | static_cast<uint32_t>(exp - 15 + 127) << 23 | mant << 13;
-  float f;
-  std::memcpy(&f, &x, 4);
-  return f;
+  const auto mant = static_cast<float>(h & 0x3ff);
+  if (exp == 0) return sign * std::ldexp(mant, -24);
+  if (exp == 31) return (h & 0x3ff) ? std::numeric_limits<float>::quiet_NaN() : sign * INFINITY;
+  return sign * std::ldexp(1.0f + mant / 1024.0f, exp - 15);
 }
 
 }  // namespace
@@ -74,22 +92,22 @@ int log_size(uint8_t t) {
 void pack_log_value(std::string& o, uint8_t t, double v) {
   switch (t & 0x0F) {
     case ltype::kUint8:
-      put<uint8_t>(o, static_cast<uint8_t>(static_cast<int64_t>(v)));
+      put<uint8_t>(o, static_cast<uint8_t>(truncate(v)));
       break;
     case ltype::kUint16:
-      put<uint16_t>(o, static_cast<uint16_t>(static_cast<int64_t>(v)));
+      put<uint16_t>(o, static_cast<uint16_t>(truncate(v)));
       break;
     case ltype::kUint32:
-      put<uint32_t>(o, static_cast<uint32_t>(static_cast<int64_t>(v)));
+      put<uint32_t>(o, static_cast<uint32_t>(truncate(v)));
       break;
     case ltype::kInt8:
-      put<int8_t>(o, static_cast<int8_t>(static_cast<int64_t>(v)));
+      put<int8_t>(o, static_cast<int8_t>(truncate(v)));
       break;
     case ltype::kInt16:
-      put<int16_t>(o, static_cast<int16_t>(static_cast<int64_t>(v)));
+      put<int16_t>(o, static_cast<int16_t>(truncate(v)));
       break;
     case ltype::kInt32:
-      put<int32_t>(o, static_cast<int32_t>(static_cast<int64_t>(v)));
+      put<int32_t>(o, static_cast<int32_t>(truncate(v)));
       break;
     case ltype::kFloat:
       put<float>(o, static_cast<float>(v));
@@ -138,11 +156,11 @@ void pack_param_value(std::string& o, uint8_t t, double v) {
       put<uint16_t>(o, to_half(static_cast<float>(v)));
     return;
   }
-  const auto i = static_cast<int64_t>(v);
+  const int64_t i = truncate(v);
   if (n == 1) un ? put<uint8_t>(o, static_cast<uint8_t>(i)) : put<int8_t>(o, static_cast<int8_t>(i));
   if (n == 2) un ? put<uint16_t>(o, static_cast<uint16_t>(i)) : put<int16_t>(o, static_cast<int16_t>(i));
   if (n == 4) un ? put<uint32_t>(o, static_cast<uint32_t>(i)) : put<int32_t>(o, static_cast<int32_t>(i));
-  if (n == 8) put<int64_t>(o, i);
+  if (n == 8) un ? put<uint64_t>(o, truncate_unsigned(v)) : put<int64_t>(o, i);
 }
 
 std::optional<double> unpack_param_value(std::string_view b, uint8_t t) {
@@ -158,7 +176,7 @@ std::optional<double> unpack_param_value(std::string_view b, uint8_t t) {
   if (n == 1) return un ? static_cast<double>(get<uint8_t>(b)) : get<int8_t>(b);
   if (n == 2) return un ? static_cast<double>(get<uint16_t>(b)) : get<int16_t>(b);
   if (n == 4) return un ? static_cast<double>(get<uint32_t>(b)) : get<int32_t>(b);
-  return static_cast<double>(get<int64_t>(b));
+  return un ? static_cast<double>(get<uint64_t>(b)) : static_cast<double>(get<int64_t>(b));
 }
 
 std::string encode_toc_item(const TocItem& t) {

@@ -18,6 +18,22 @@ std::vector<std::string_view> split(std::string_view s, char sep) {
   return out;
 }
 
+// The words of a line: split at spaces, tabs and carriage returns (a '\r' inside a line is a
+// separator, not part of a word, so a word never changes when its line is printed again).
+std::vector<std::string_view> words(std::string_view s) {
+  std::vector<std::string_view> out;
+  std::size_t pos = 0;
+  while (pos < s.size()) {
+    const auto b = s.find_first_not_of(" \t\r", pos);
+    if (b == std::string_view::npos) break;
+    auto e = s.find_first_of(" \t\r", b);
+    if (e == std::string_view::npos) e = s.size();
+    out.push_back(s.substr(b, e - b));
+    pos = e;
+  }
+  return out;
+}
+
 template <class T>
 bool num(std::string_view s, T& v) {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -79,7 +95,7 @@ std::variant<Command, EvalKitError> parse_command(std::string_view line) {
   if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
   if (line.size() > kMaxLine) return EvalKitError{ErrorCode::kLineTooLong, "line longer than 80 characters"};
   if (line.empty() || line[0] != '!') return EvalKitError{ErrorCode::kUnknownCommand, "commands start with '!'"};
-  const auto tok = split(line, ' ');
+  const auto tok = words(line);
   if (tok.empty()) return EvalKitError{ErrorCode::kUnknownCommand, "empty command"};
   const std::string_view w = tok[0].substr(1);
   auto no_args = [&](Command c) -> std::variant<Command, EvalKitError> {
@@ -226,7 +242,7 @@ std::optional<Reply> parse_reply(std::string_view line) {
   while (!line.empty() && (line.back() == '\r' || line.back() == '\n' || line.back() == ' ')) line.remove_suffix(1);
   if (!line.empty() && line[0] == '#') line.remove_prefix(1);
   if (line.substr(0, 4) != "rig ") return std::nullopt;
-  const auto tok = split(line.substr(4), ' ');
+  const auto tok = words(line.substr(4));
   if (tok.empty()) return std::nullopt;
   auto kv = [&](std::string_view key) -> std::string_view {
     for (auto t : tok)
@@ -325,10 +341,29 @@ std::optional<KitStreamDecoder::Item> KitStreamDecoder::poll() {
   return std::move(out_[out_pos_++]);
 }
 
+namespace {
+constexpr std::size_t kMaxTextLine = 64 * 1024;  ///< a longer "line" is garbage
+}  // namespace
+
 void KitStreamDecoder::parse() {
   while (pos_ < buf_.size()) {
     const auto* b = reinterpret_cast<const uint8_t*>(buf_.data()) + pos_;
     const std::size_t avail = buf_.size() - pos_;
+    const bool printable = (b[0] >= 0x20 && b[0] < 0x7f) || b[0] == '\r' || b[0] == '\n' || b[0] == '\t';
+    if (garbage_run_ > 0 || (!printable && b[0] != kFrameMagic0)) {
+      // Neither text nor a frame start: skip to the next frame magic or line end. A run that
+      // reaches the end of what arrived goes on with the next bytes and is reported once it
+      // ends, so the items do not depend on how the bytes were split.
+      std::size_t k = garbage_run_ > 0 ? 0 : 1;
+      while (k < avail && b[k] != kFrameMagic0 && b[k] != '\n') ++k;
+      pos_ += k;
+      garbage_run_ += k;
+      if (k == avail) break;
+      ++resyncs_;
+      out_.push_back(Garbage{std::to_string(garbage_run_) + " byte(s) of garbage skipped"});
+      garbage_run_ = 0;
+      continue;
+    }
     if (b[0] == kFrameMagic0) {
       if (avail < 2) break;
       if (b[1] != kFrameMagic1) {
@@ -381,24 +416,33 @@ void KitStreamDecoder::parse() {
       pos_ += 6 + len + 2;
       continue;
     }
-    if ((b[0] < 0x20 && b[0] != '\r' && b[0] != '\n' && b[0] != '\t') || b[0] >= 0x7f) {
-      // Not text and not a frame start: skip to the next frame magic or line end.
-      std::size_t k = 1;
-      while (k < avail && b[k] != kFrameMagic0 && b[k] != '\n') ++k;
+    const void* nl = std::memchr(b, '\n', avail);
+    // A frame magic inside the line: the kit never prints it in text, so the line was torn (a
+    // reset mid-line) and the frame after it is kept.
+    const std::size_t scan = nl ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - b) : avail;
+    const uint8_t* magic = static_cast<const uint8_t*>(std::memchr(b, kFrameMagic0, scan));
+    while (magic && magic + 1 < b + avail && magic[1] != kFrameMagic1)
+      magic = static_cast<const uint8_t*>(std::memchr(magic + 1, kFrameMagic0, scan - (magic + 1 - b)));
+    if (magic && magic + 1 == b + avail) break;  // is it a frame? the next byte tells
+    if (magic) {
       ++resyncs_;
-      out_.push_back(Garbage{std::to_string(k) + " byte(s) of garbage skipped"});
-      pos_ += k;
+      out_.push_back(Garbage{"text line torn by a frame: " + std::to_string(magic - b) + " byte(s) dropped"});
+      pos_ += static_cast<std::size_t>(magic - b);
       continue;
     }
-    const void* nl = std::memchr(b, '\n', avail);
     if (!nl) {
-      if (avail > 64 * 1024) {  // a text line this long is garbage
+      if (avail > kMaxTextLine) {  // a text line this long is garbage
         out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
         pos_ = buf_.size();
       }
       break;
     }
     const std::size_t n = static_cast<const uint8_t*>(nl) - b;
+    if (n > kMaxTextLine) {  // however it arrived
+      out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
+      pos_ += n + 1;
+      continue;
+    }
     std::string text(reinterpret_cast<const char*>(b), n);
     if (!text.empty() && text.back() == '\r') text.pop_back();
     out_.push_back(Line{std::move(text)});

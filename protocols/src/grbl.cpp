@@ -156,6 +156,11 @@ std::string format_number(double v, int d) {
   }
   double scale = 1;
   for (int k = 0; k < d; ++k) scale *= 10;
+  if (!(v * scale + 0.5 < 1.8e19)) {  // beyond any travel Grbl reports (or not a number): printf's digits
+    char buf[400];
+    std::snprintf(buf, sizeof buf, "%.*f", d, v);
+    return s + buf;
+  }
   const auto n = static_cast<uint64_t>(v * scale + 0.5);
   const uint64_t ip = n / static_cast<uint64_t>(scale), fp = n % static_cast<uint64_t>(scale);
   s += std::to_string(ip);

@@ -93,7 +93,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
     }
     if (parser.is_done()) break;
   }
-  if (!parser.is_done() && !ec) parser.put_eof(ec);
+  if (!parser.is_done() && !ec && parser.got_some()) parser.put_eof(ec);
   if (!parser.is_done()) return 0;
   const auto& req = parser.get();
   route(std::string(req.method_string()), req.target());

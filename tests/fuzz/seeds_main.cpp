@@ -41,6 +41,7 @@ class Corpus {
   }
   void word(const std::string& w) { words_.insert(w); }
   ~Corpus() {
+    if (words_.empty()) return;  // libFuzzer refuses an empty dictionary
     std::ofstream d(dict_);
     for (const auto& w : words_) {
       d << '"';

@@ -4,6 +4,7 @@
 // ASSERT rejects.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <cstring>
 
 #include "protocols/crtp.hpp"
@@ -70,4 +71,30 @@ TEST_CASE("a generic setpoint of the wrong size is rejected (the firmware's ASSE
   CHECK_FALSE(crtp::decode_generic_setpoint(shortened));
   CHECK_FALSE(crtp::decode_generic_setpoint(crtp::encode_position_setpoint(0, 0, 0, 0) + "x"));
   CHECK_FALSE(crtp::decode_generic_setpoint(""));
+}
+
+TEST_CASE("fp16 log values: the firmware's encoder (no subnormals, NaN 0x7E00) and cflib's IEEE decoder") {
+  auto pack = [](double v) {
+    std::string o;
+    crtp::pack_log_value(o, crtp::ltype::kFp16, v);
+    REQUIRE(o.size() == 2);
+    return hex(o);
+  };
+  auto unpack = [](uint16_t h) {
+    const std::string b{static_cast<char>(h & 0xff), static_cast<char>(h >> 8)};
+    return *crtp::unpack_log_value(b, crtp::ltype::kFp16);
+  };
+  CHECK(pack(1.5) == "00 3e");
+  CHECK(pack(1.0 + std::ldexp(1.0, -11)) == "01 3c");  // the bit below the mantissa rounds up
+  CHECK(pack(NAN) == "00 7e");
+  CHECK(pack(1e6) == "00 7c");
+  CHECK(pack(-1e6) == "00 fc");
+  CHECK(pack(1e-6) == "00 00");  // below the normal range: zero
+  CHECK(unpack(0x3e00) == 1.5);
+  CHECK(unpack(0x7c00) == INFINITY);  // not 65536: exponent 31 is inf/NaN
+  CHECK(unpack(0xfc00) == -INFINITY);
+  CHECK(std::isnan(unpack(0x7e00)));
+  CHECK(std::isnan(unpack(0xff00)));
+  CHECK(unpack(0x0001) == std::ldexp(1.0, -24));  // a subnormal
+  CHECK(unpack(0x8200) == -std::ldexp(1.0, -15));
 }

@@ -106,3 +106,35 @@ TEST_CASE("the stream decoder separates lines and frames and resynchronises afte
     CHECK(std::get<ek::KitStreamDecoder::Line>(items.front()).text == "#rig ok start");
   }
 }
+
+TEST_CASE("the stream decoder's items do not depend on how the bytes arrive; a torn line keeps the frame after it") {
+  ek::BinaryRecord r;
+  r.log_id = 2;
+  r.rx_id = 1;
+  r.iq = {{7, 8}};
+  std::string frame;
+  ek::encode_frame(frame, r);
+  // A line torn by a kit reset runs into a frame; a garbage run spans the chunk boundaries.
+  const std::string stream = "#rig ok st" + frame + std::string(40, '\x01') + "\n#rig done 1\n";
+  auto describe = [&](std::size_t chunk) {
+    ek::KitStreamDecoder d;
+    std::string out;
+    for (std::size_t i = 0; i < stream.size(); i += chunk) {
+      d.feed(stream.substr(i, chunk));
+      while (auto it = d.poll()) {
+        if (const auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) out += "line '" + l->text + "'; ";
+        if (const auto* g = std::get_if<ek::KitStreamDecoder::Garbage>(&*it)) out += "garbage " + g->reason + "; ";
+        if (std::holds_alternative<ek::KitStreamDecoder::Frame>(*it)) out += "frame; ";
+      }
+    }
+    return out;
+  };
+  const std::string whole = describe(stream.size());
+  CHECK(whole ==
+        "garbage text line torn by a frame: 10 byte(s) dropped; frame; garbage 40 byte(s) of garbage skipped; "
+        "line ''; line '#rig done 1'; ");
+  for (std::size_t chunk : {1u, 2u, 5u, 13u}) {
+    INFO("chunk " << chunk);
+    CHECK(describe(chunk) == whole);
+  }
+}

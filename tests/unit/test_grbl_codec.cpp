@@ -2,6 +2,8 @@
 // status reports (format, parse, tolerance), response classification.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include "protocols/grbl.hpp"
 
 namespace g = rig::protocols::grbl;
@@ -40,6 +42,9 @@ TEST_CASE("printFloat rounds half up on the magnitude and keeps the sign") {
   CHECK(g::format_number(1.0005, 3) == "1.001");
   CHECK(g::format_number(-0.0004, 3) == "-0.000");
   CHECK(g::format_number(1000, 0) == "1000");
+  // Beyond 64 bits of scaled digits (a fuzzed report, never a real travel): printf's digits.
+  CHECK(g::format_number(-3.5e25, 3) == "-34999999999999999949668352.000");
+  CHECK(g::format_number(NAN, 3) == "nan");
   CHECK(g::format_number(0.01, 3) == "0.010");
 }
 

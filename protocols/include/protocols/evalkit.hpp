@@ -164,6 +164,7 @@ class KitStreamDecoder {
   std::size_t pos_ = 0;
   std::vector<Item> out_;
   std::size_t out_pos_ = 0;
+  std::size_t garbage_run_ = 0;  ///< garbage bytes skipped at the end of what arrived, not yet reported
   uint64_t crc_errors_ = 0, resyncs_ = 0;
 };
 
