@@ -101,6 +101,10 @@ add_dependencies(test_rigd_service rigd rigctl)
 rig_add_integration_test(test_export_stream SOURCES integration/test_export_stream.cpp
                          LIBS rig::api rig::http rig::storage TIMEOUT 300)
 add_dependencies(test_export_stream rigd rigctl)
+# The chaos soak (scripts/soak): its own label, so the other stages leave it to the soak stage.
+rig_add_test(test_soak SOURCES soak/test_soak.cpp LIBS rig::storage LABELS soak TIMEOUT 7200)
+target_link_libraries(test_soak PRIVATE rig_test_sim)
+add_dependencies(test_soak rigd rig-sim)
 rig_add_integration_test(test_sim_physics SOURCES integration/test_sim_physics.cpp LIBS rig::protocols rig::analysis)
 
 # Command-line tools: error messages and exit codes, end to end through real files.

@@ -43,6 +43,17 @@ bool ChildProcess::read_until(const std::string& needle, double deadline_s) {
   return text_.find(needle) != std::string::npos;
 }
 
+void ChildProcess::drain() {
+  char buf[4096];
+  for (;;) {
+    pollfd f{out_, POLLIN, 0};
+    if (::poll(&f, 1, 0) <= 0) return;
+    const ssize_t n = ::read(out_, buf, sizeof buf);
+    if (n <= 0) return;
+    text_.append(buf, static_cast<std::size_t>(n));
+  }
+}
+
 int ChildProcess::wait(double deadline_s) {
   read_until(std::string("\x01never\x01"), deadline_s);
   int st = 0;

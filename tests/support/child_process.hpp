@@ -19,6 +19,9 @@ class ChildProcess {
   /// Reads output until `needle` has appeared, the process closes its output, or `deadline_s`
   /// passes; returns whether the needle appeared.
   bool read_until(const std::string& needle, double deadline_s = 120);
+  /// Reads what the process has written so far, without waiting: a long-running child whose
+  /// output nobody reads blocks once the pipe is full.
+  void drain();
   /// Reads everything until the process ends and reaps it: its exit code, or -1 if a signal
   /// ended it or it was still running at the deadline (then it is killed).
   int wait(double deadline_s = 120);

@@ -43,6 +43,9 @@ class Rigd {
   bool wait_event(const std::string& kind, const std::function<bool(const nlohmann::json& data)>& pred,
                   double deadline_s = 60) const;
   int wait(double deadline_s = 120) { return proc_->wait(deadline_s); }
+  /// Reads rigd's output so far without waiting (ChildProcess::drain): call it regularly when
+  /// rigd runs long without read_until or wait, or it blocks on a full pipe.
+  void drain() { proc_->drain(); }
   const std::string& text() const { return proc_->text(); }
   int pid() const { return proc_->pid(); }
 

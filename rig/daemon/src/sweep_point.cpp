@@ -170,6 +170,8 @@ asio::awaitable<Status> SweepRunner::record_point(Run& run, const sweep::PointSp
   }
   waited_s_ += steady_now_s() - t0;
   out.end_s = steady_now_s();
+  // The stand failed mid-leg: the motors stop now, not after the kit's stop round trip.
+  if (!out.motion) dev_.drone().stop_motors();
   out.kit_stopped = co_await await_status([&](auto d) { dev_.kit().stop(d); });
   dev_.record_into(nullptr);
   dev_.drone().stop_motors();
