@@ -33,7 +33,10 @@ elseif(RIG_SANITIZE STREQUAL "address")
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 elseif(RIG_SANITIZE STREQUAL "thread")
+  # Asio's fenced blocks are standalone fences, which ThreadSanitizer does not model (GCC warns,
+  # -Wtsan); the scheduler's mutexes, which it does model, are what order the handlers.
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_compile_definitions(BOOST_ASIO_DISABLE_FENCED_BLOCK)
   add_link_options(-fsanitize=thread)
 elseif(NOT RIG_SANITIZE STREQUAL "")
   message(FATAL_ERROR "RIG_SANITIZE must be empty, address or thread, not '${RIG_SANITIZE}'")

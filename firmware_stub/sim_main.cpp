@@ -59,6 +59,16 @@ double num_field(const nlohmann::json& req, const char* key) {
   return req[key].get<double>();
 }
 
+// A whole number in [lo, hi] (a sensor id, a byte count): anything else is refused with the
+// field's name rather than cast (a cast of 1e300 to int is undefined).
+long long int_field(const nlohmann::json& req, const char* key, long long lo, long long hi) {
+  const double v = num_field(req, key);
+  if (!(v >= static_cast<double>(lo) && v <= static_cast<double>(hi)) || v != std::floor(v))
+    throw std::runtime_error(std::string("field '") + key + "' must be a whole number in [" + std::to_string(lo) +
+                             ", " + std::to_string(hi) + "]");
+  return static_cast<long long>(v);
+}
+
 std::string str_field(const nlohmann::json& req, const char* key) {
   if (!req.contains(key) || !req[key].is_string())
     throw std::runtime_error(std::string("field '") + key + "' must be a string");
@@ -263,7 +273,8 @@ int main(int argc, char** argv) {
               } else if (kind == "reconnect") {
                 ep.reopen();
               } else if (kind == "garbage") {
-                stand.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 32));
+                stand.inject_garbage(
+                    static_cast<std::size_t>(req.contains("bytes") ? int_field(req, "bytes", 1, 65536) : 32));
               } else {
                 throw std::runtime_error("field 'kind': unknown stand fault '" + kind + "'");
               }
@@ -271,7 +282,7 @@ int main(int argc, char** argv) {
             }
             if (dev == "crazyflie") {
               if (kind == "link-loss") {
-                cf.link_loss(num_field(req, "ms") / 1e3);
+                cf.link_loss(static_cast<double>(int_field(req, "ms", 0, 600000)) / 1e3);
               } else if (kind == "drop") {
                 cf_serial.endpoint().drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
               } else if (kind == "reconnect") {
@@ -283,7 +294,7 @@ int main(int argc, char** argv) {
             }
             if (dev == "natnet") {
               if (kind == "dropout") {
-                mocap.dropout(num_field(req, "ms") / 1e3);
+                mocap.dropout(static_cast<double>(int_field(req, "ms", 0, 600000)) / 1e3);
               } else if (kind == "silent") {
                 mocap.set_silent(true);
               } else if (kind == "resume") {
@@ -303,9 +314,10 @@ int main(int argc, char** argv) {
             } else if (kind == "reconnect") {
               kit.endpoint().reopen();
             } else if (kind == "garbage") {
-              kit.inject_garbage(static_cast<std::size_t>(req.contains("bytes") ? num_field(req, "bytes") : 64));
+              kit.inject_garbage(
+                  static_cast<std::size_t>(req.contains("bytes") ? int_field(req, "bytes", 1, 65536) : 64));
             } else if (kind == "no-echo") {
-              kit.faults().no_echo_sensor = static_cast<int>(num_field(req, "sensor"));
+              kit.faults().no_echo_sensor = static_cast<int>(int_field(req, "sensor", 0, 15));
             } else if (kind == "lag") {
               const double ms = num_field(req, "ms");
               if (!(ms >= 0 && ms <= 10000)) throw std::runtime_error("field 'ms' must be in [0, 10000]");
@@ -315,7 +327,7 @@ int main(int argc, char** argv) {
               if (!(n >= 1 && n <= 1e6)) throw std::runtime_error("field 'count' must be in [1, 1e6]");
               kit.faults().drop_records = static_cast<uint64_t>(n);
             } else if (kind == "drift") {
-              const int sensor = static_cast<int>(num_field(req, "sensor"));
+              const int sensor = static_cast<int>(int_field(req, "sensor", 0, 15));
               const double rad = req.contains("rad") ? num_field(req, "rad") : 0.0;
               const double per_s = req.contains("rad_per_h") ? num_field(req, "rad_per_h") / 3600 : 0.0;
               if (!(std::abs(rad) <= 3.2 && std::abs(per_s) <= 1))
@@ -326,7 +338,7 @@ int main(int argc, char** argv) {
               f.drift_rad_per_s = per_s;
               f.drift_t0_s = now;
             } else if (kind == "saturate") {
-              kit.faults().saturate_sensor = static_cast<int>(num_field(req, "sensor"));
+              kit.faults().saturate_sensor = static_cast<int>(int_field(req, "sensor", 0, 15));
             } else if (kind == "clear") {
               kit.faults() = EvalKitFaults{};
               kit.endpoint().set_stalled(false);

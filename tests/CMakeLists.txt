@@ -5,7 +5,7 @@ include(Catch)
 add_library(rig_test_main STATIC support/catch_main.cpp)
 target_link_libraries(rig_test_main PUBLIC Catch2::Catch2)
 
-# The executables scripts/test --tsan builds and runs under ThreadSanitizer (label "tsan"): the
+# The executables scripts/test --tsan builds and runs under ThreadSanitizer (labels *_tsan): the
 # storage writer and readers, the HTTP server, the job runner and webhooks, rig-sim's IQ worker
 # (through the kit tests), rigd end to end with its reader pool.
 set(RIG_TSAN_TESTS test_storage test_http test_job_runner test_webhook test_sim_evalkit test_sim_physics test_api
@@ -26,8 +26,10 @@ function(rig_add_test name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
+  # One label per test (catch_discover_tests cannot pass a list): "unit_tsan" and
+  # "integration_tsan" still match ctest -L unit / -L integration, and -L tsan picks them.
   if(name IN_LIST RIG_TSAN_TESTS)
-    list(APPEND ARG_LABELS tsan)
+    set(ARG_LABELS "${ARG_LABELS}_tsan")
   endif()
   # --warn NoTests: a ctest entry whose filter matches no test case fails instead of passing
   # silently (a ';' in a test name once split four cases into filters that ran nothing).
@@ -94,6 +96,8 @@ rig_add_integration_test(test_rigd_calibration SOURCES integration/test_rigd_cal
 add_dependencies(test_rigd_calibration rigd rigctl)
 rig_add_integration_test(test_rigd_health SOURCES integration/test_rigd_health.cpp TIMEOUT 900)
 add_dependencies(test_rigd_health rigd rigctl)
+rig_add_integration_test(test_api_fuzz SOURCES integration/test_api_fuzz.cpp TIMEOUT 300)
+add_dependencies(test_api_fuzz rigd)
 rig_add_integration_test(test_rigd_service SOURCES integration/test_rigd_service.cpp LIBS rig::http rig::protocols)
 add_dependencies(test_rigd_service rigd rigctl)
 # A million rows through rigd and parsed back: about 14 s here, several times that beside busy

@@ -5,3 +5,9 @@ rig_add_library(sim_acoustics
   DEPS rig::protocols nlohmann_json::nlohmann_json)
 # The model never reads errno; without it GCC can inline sqrt and vectorise the hot loops.
 target_compile_options(rig_sim_acoustics PRIVATE -fno-math-errno)
+# Under ThreadSanitizer the model is not instrumented: it is pure computation on the IQ worker's
+# own buffers (the hand-offs between threads are in rig::sim_devices, which is instrumented), and
+# instrumented it runs too slowly for rig-sim to keep real time, so points would come out invalid.
+if(RIG_SANITIZE STREQUAL "thread")
+  target_compile_options(rig_sim_acoustics PRIVATE -fno-sanitize=thread)
+endif()

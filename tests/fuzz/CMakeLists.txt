@@ -9,10 +9,10 @@ set(fuzz_libs_evalkit rig::protocols)
 set(fuzz_libs_natnet rig::protocols)
 set(fuzz_libs_redswallow rig::protocols)
 set(fuzz_libs_http rig::http Boost::headers)
-set(fuzz_libs_config rig::sweep rig::jobs rig::sim_world rig::sim_acoustics)
+set(fuzz_libs_config rig::sweep rig::jobs rig::sim_world rig::sim_acoustics rig::analysis)
 
 add_executable(fuzz-seeds seeds_main.cpp)
-target_link_libraries(fuzz-seeds PRIVATE rig::warnings rig::protocols nlohmann_json::nlohmann_json)
+target_link_libraries(fuzz-seeds PRIVATE rig::warnings rig::protocols rig::analysis nlohmann_json::nlohmann_json)
 target_compile_definitions(fuzz-seeds PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(fuzz-seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 

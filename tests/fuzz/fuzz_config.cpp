@@ -1,6 +1,6 @@
 // The JSON files people write: bench, sweep (then planned on the simulated bench), job,
-// scenario, surface and the simulator's world config. The first input byte picks the reader,
-// the rest is the file. A file that is not valid JSON is refused by the parser; one that is gets
+// scenario, surface and the simulator's world config; and a point's stored recording context. The first input byte
+// picks the reader, the rest is the file. A file that is not valid JSON is refused by the parser; one that is gets
 // either a value or a std::runtime_error / std::invalid_argument naming the file. Anything else
 // escaping (a JSON library type error, an out_of_range) is a reader bug: the technician would
 // see a message that names neither the file nor the field.
@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "fuzz_support.hpp"
+#include "rig/analysis/recording_context.hpp"
 #include "rig/jobs/job_file.hpp"
 #include "rig/sweep/bench.hpp"
 #include "rig/sweep/sweep.hpp"
@@ -42,6 +43,15 @@ const std::function<void(const nlohmann::json&)> kReaders[] = {
     [](const nlohmann::json& j) { (void)rig::sim::scenario_from_json(j, kOrigin, kFixtures + "/scenarios"); },
     [](const nlohmann::json& j) { (void)rig::sim::surface_from_json(j, kOrigin); },
     [](const nlohmann::json& j) { (void)rig::sim::world_config_from_json(j, kOrigin, kFixtures); },
+    // A stored point's recording context (points.recording_json), as rescoring reads it back.
+    [](const nlohmann::json& j) {
+      try {
+        rig::analysis::PointRecording r;
+        (void)rig::analysis::recording_from_context(j, r);
+      } catch (const std::invalid_argument& e) {  // it names the context, not a file
+        FUZZ_CHECK(std::string(e.what()).find("recording context") != std::string::npos);
+      }
+    },
 };
 
 }  // namespace

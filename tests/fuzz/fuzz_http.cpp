@@ -1,9 +1,9 @@
 // An HTTP request as rigd's server takes it in: Beast's request parser with the server's header
 // and body limits, then the target split and percent-decoded as the server does (path without
 // '+' rule, query with it), then routed against every route of the API document
-// (protocols/openapi.json). Invariants: a decoded target that re-encodes decodes to itself; a
-// matched route's captured parameters are single decoded path segments; a path some route
-// knows under another method is reported as such (405, not 404).
+// (protocols/openapi.json) on its raw segments. Invariants: a decoded target that re-encodes
+// decodes to itself; a matched route's captured parameters are non-empty decoded segments; a
+// match is for the method asked.
 #include <fstream>
 #include <string>
 
@@ -59,10 +59,10 @@ void route(const std::string& method, std::string_view target) {
   FUZZ_CHECK(rig::http::url_decode(percent_encode(*path), false) == *path);
   if (query)
     for (const auto& [k, v] : *query) FUZZ_CHECK(k.size() + v.size() <= target.size());
-  const auto m = api_router().match(method, *path);
+  const auto m = api_router().match(method, std::string(target.substr(0, q)));
   if (m.route) {
     FUZZ_CHECK(m.path_known);
-    for (const auto& [name, value] : m.params) FUZZ_CHECK(!value.empty() && value.find('/') == std::string::npos);
+    for (const auto& [name, value] : m.params) FUZZ_CHECK(!value.empty() && value.size() <= target.size());
     FUZZ_CHECK(m.route->method == method || (method == "HEAD" && m.route->method == "GET"));
   }
 }

@@ -15,6 +15,8 @@
 #include "protocols/evalkit.hpp"
 #include "protocols/grbl.hpp"
 #include "protocols/natnet.hpp"
+#include "rig/analysis/recording_context.hpp"
+#include "rig/sweep/bench.hpp"
 
 namespace fs = std::filesystem;
 namespace p = rig::protocols;
@@ -194,7 +196,7 @@ void http(const fs::path& out) {
 void config(const fs::path& out) {
   Corpus c(out, "config");
   // The first byte picks the reader (fuzz_config.cpp): 0 bench, 1 sweep, 2 job, 3 scenario,
-  // 4 surface, 5 world.
+  // 4 surface, 5 world, 6 recording context.
   const std::pair<char, fs::path> files[] = {{0, "fixtures/bench-sim.json"},
                                              {0, "fixtures/bench-example.json"},
                                              {1, "fixtures/sweeps/demo.json"},
@@ -219,6 +221,9 @@ void config(const fs::path& out) {
     };
     keys(nlohmann::json::parse(text));
   }
+  // 6: a recording context as rigd stores it (analysis::recording_context of a default point).
+  c.seed(std::string(1, 6) +
+         rig::analysis::recording_context(rig::analysis::PointRecording{}, rig::sweep::KitBench{}).dump());
   for (const char* w : {"null", "true", "false", "[]", "{}", "-1", "1e308", "0.0", "\"\""}) c.word(w);
 }
 

@@ -131,7 +131,12 @@ TEST_CASE("a run of a million rows exports as CSV and JSON with rigd's memory bo
   WARN("rigd RSS " << before.rss_mb << " MB before, peak " << after.hwm_mb << " MB over exports of "
                    << kPoints * per_point << " rows (CSV " << fs::file_size(dir / "big.csv") / 1e6 << " MB, JSON "
                    << json_bytes / 1e6 << " MB)");
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // A sanitized rigd's resident set is its shadow memory and quarantine: the bound is the
+  // Release build's (scripts/test runs this test there too).
+#else
   CHECK(after.hwm_mb < 100);
+#endif
   fs::remove_all(dir);
 }
 

@@ -79,6 +79,16 @@ TEST_CASE("kit saturation and a manual height change are seen in the records") {
   CHECK_FALSE(control(sim.path("control"), {{"cmd", "height"}, {"value", -1}})["ok"]);
   CHECK_FALSE(control(sim.path("control"), {{"cmd", "surface"}, {"name", "lava"}})["ok"]);
   CHECK_FALSE(control(sim.path("control"), {{"cmd", "height"}})["ok"]);
+  // Counts and sensor ids are whole numbers in range, refused by name otherwise (not cast).
+  for (const nlohmann::json& bad : {nlohmann::json{{"device", "evalkit"}, {"kind", "no-echo"}, {"sensor", 1e300}},
+                                    nlohmann::json{{"device", "evalkit"}, {"kind", "drift"}, {"sensor", 0.5}},
+                                    nlohmann::json{{"device", "stand"}, {"kind", "garbage"}, {"bytes", -4}},
+                                    nlohmann::json{{"device", "crazyflie"}, {"kind", "link-loss"}, {"ms", 1e12}}}) {
+    const auto r = fault(sim, bad);
+    INFO(bad.dump() << " -> " << r.dump());
+    CHECK_FALSE(r["ok"].get<bool>());
+    CHECK_THAT(r.value("error", ""), Catch::Contains("must be a whole number"));
+  }
 }
 
 TEST_CASE("mocap goes silent and resumes, the Crazyflie serial link drops") {

@@ -107,7 +107,7 @@ TEST_CASE("the stream decoder separates lines and frames and resynchronises afte
   }
 }
 
-TEST_CASE("the stream decoder's items do not depend on how the bytes arrive; a torn line keeps the frame after it") {
+TEST_CASE("the stream decoder's items do not depend on how the bytes arrive and a torn line keeps the frame after it") {
   ek::BinaryRecord r;
   r.log_id = 2;
   r.rx_id = 1;

@@ -36,6 +36,14 @@ TEST_CASE("router: literal and captured segments, 405 versus 404, HEAD as GET") 
   CHECK_FALSE(none.route);
   CHECK_FALSE(none.path_known);  // 404
   CHECK_FALSE(r.match("GET", "/api/v1/runs/42/export/more").route);
+  // Segments are split before they are decoded: an encoded '/' stays in its parameter (the route
+  // does not change), a decoded literal matches, a malformed escape matches nothing.
+  auto slash = r.match("GET", "/api/v1/runs/..%2Fetc/export");
+  REQUIRE(slash.route);
+  CHECK(slash.route->pattern == "/api/v1/runs/{id}/export");
+  CHECK(slash.params.at("id") == "../etc");
+  CHECK(r.match("GET", "/api/v1/run%73/7").route);
+  CHECK_FALSE(r.match("GET", "/api/v1/runs/%zz").route);
 }
 
 TEST_CASE("url decoding and query strings, malformed escapes refused") {

@@ -58,7 +58,13 @@ void Router::add(std::string method, std::string pattern, Access access, Handler
 
 Router::Match Router::match(const std::string& method, const std::string& path) const {
   Match m;
-  const auto ps = segments(path);
+  // Split first, then decode each segment: an encoded '/' (%2F) stays inside its segment.
+  std::vector<std::string> ps;
+  for (auto raw : segments(path)) {
+    auto seg = url_decode(raw, false);
+    if (!seg) return m;  // a malformed escape matches nothing
+    ps.push_back(std::move(*seg));
+  }
   for (const Route& r : routes_) {
     const auto rs = segments(r.pattern);
     if (rs.size() != ps.size()) continue;
@@ -66,7 +72,7 @@ Router::Match Router::match(const std::string& method, const std::string& path) 
     bool ok = true;
     for (std::size_t i = 0; i < rs.size() && ok; ++i) {
       if (rs[i].size() > 2 && rs[i].front() == '{' && rs[i].back() == '}') {
-        params[std::string(rs[i].substr(1, rs[i].size() - 2))] = std::string(ps[i]);
+        params[std::string(rs[i].substr(1, rs[i].size() - 2))] = ps[i];
       } else {
         ok = rs[i] == ps[i];
       }

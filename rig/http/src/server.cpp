@@ -511,7 +511,7 @@ void Session<S>::handle(bh::request<bh::string_body> raw, double t0) {
                  {"Access-Control-Max-Age", "600"}};
     return reply(std::move(r), "preflight", t0, keep, head);
   }
-  auto m = srv_->router.match(rq.method, rq.path);
+  auto m = srv_->router.match(rq.method, rq.target.substr(0, qpos));
   if (!m.route) {
     if (m.path_known) {
       return reply(Response::error(405, "method " + rq.method + " not allowed on " + rq.path), "unmatched", t0, keep,

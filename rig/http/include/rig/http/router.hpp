@@ -98,6 +98,9 @@ class Router {
     std::map<std::string, std::string> params;
     bool path_known = false;  ///< some route has this path (another method): 405, not 404
   };
+  /// `path` as it arrived, still percent-encoded: it is split into segments first and each
+  /// segment decoded, so a parameter may hold an encoded '/' ("%2F") without changing the route.
+  /// A segment with a malformed escape matches no route.
   Match match(const std::string& method, const std::string& path) const;
   const std::vector<Route>& routes() const { return routes_; }
 
