@@ -250,10 +250,19 @@ std::optional<Reply> parse_reply(std::string_view line) {
         return t.substr(key.size() + 1);
     return {};
   };
+  // A field that is missing, not a whole number, or beyond its type reads 0 (from_chars leaves a
+  // prefix's value behind when the rest of the token is not a number).
   auto u64 = [&](std::string_view key) {
     uint64_t v = 0;
-    num(kv(key), v);
-    return v;
+    return num(kv(key), v) ? v : 0;
+  };
+  auto u32 = [&](std::string_view key) {
+    const uint64_t v = u64(key);
+    return v <= UINT32_MAX ? static_cast<uint32_t>(v) : 0u;
+  };
+  auto i32 = [&](std::string_view key) {
+    const uint64_t v = u64(key);
+    return v <= INT32_MAX ? static_cast<int>(v) : 0;
   };
   if (tok[0] == "ok" && tok.size() >= 2) return OkReply{std::string(tok[1])};
   if (tok[0] == "err" && tok.size() >= 2) {
@@ -275,20 +284,19 @@ std::optional<Reply> parse_reply(std::string_view line) {
   if (tok[0] == "status") {
     StatusReply s;
     s.running = kv("state") == "run";
-    s.log_id = static_cast<uint32_t>(u64("log_id"));
+    s.log_id = u32("log_id");
     s.records = u64("records");
     s.overruns = u64("overruns");
-    s.odr_div = static_cast<int>(u64("odr"));
-    s.samples = static_cast<int>(u64("samples"));
-    s.first = static_cast<int>(u64("first"));
-    s.count = static_cast<int>(u64("count"));
+    s.odr_div = i32("odr");
+    s.samples = i32("samples");
+    s.first = i32("first");
+    s.count = i32("count");
     s.binary = kv("mode") == "binary";
     s.fault = kv("fault") == "none" ? "" : std::string(kv("fault"));
     return s;
   }
   if (tok[0] == "timing") {
-    return TimingReply{static_cast<uint32_t>(u64("min_gap_us")), static_cast<uint32_t>(u64("overhead_us")),
-                       static_cast<uint32_t>(u64("link_Bps")), static_cast<uint32_t>(u64("record_bytes"))};
+    return TimingReply{u32("min_gap_us"), u32("overhead_us"), u32("link_Bps"), u32("record_bytes")};
   }
   if (tok[0] == "done") return DoneReply{u64("records")};
   return std::nullopt;

@@ -212,6 +212,13 @@ bool to_double(std::string_view s, double& v) {
   return ec == std::errc() && p == s.data() + s.size();
 }
 
+// Grbl prints buffer counts and override percentages as small unsigned integers (uint8/uint16);
+// anything else makes the report malformed.
+bool to_count(std::string_view s, int& v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  return ec == std::errc() && p == s.data() + s.size() && v >= 0 && v <= 65535;
+}
+
 bool triple(std::string_view s, std::array<double, 3>& out) {
   auto v = split(s, ',');
   if (v.size() < 2 || v.size() > 3) return false;  // 2-axis builds send two values
@@ -253,20 +260,20 @@ std::optional<Status> parse_status(std::string_view line) {
       if (v.size() > 1 && !to_double(v[1], st.spindle)) return std::nullopt;
     } else if (key == "Bf") {
       auto v = split(val, ',');
-      double a = 0, b = 0;
-      if (v.size() != 2 || !to_double(v[0], a) || !to_double(v[1], b)) return std::nullopt;
-      st.buffer = {static_cast<int>(a), static_cast<int>(b)};
+      int a = 0, b = 0;
+      if (v.size() != 2 || !to_count(v[0], a) || !to_count(v[1], b)) return std::nullopt;
+      st.buffer = {a, b};
     } else if (key == "WCO") {
       std::array<double, 3> w{};
       if (!triple(val, w)) return std::nullopt;
       st.wco = w;
     } else if (key == "Ov") {
       auto v = split(val, ',');
-      std::array<double, 3> o{};
+      std::array<int, 3> o{};
       if (v.size() != 3) return std::nullopt;
       for (std::size_t k = 0; k < 3; ++k)
-        if (!to_double(v[k], o[k])) return std::nullopt;
-      st.overrides = std::array<int, 3>{static_cast<int>(o[0]), static_cast<int>(o[1]), static_cast<int>(o[2])};
+        if (!to_count(v[k], o[k])) return std::nullopt;
+      st.overrides = o;
     } else if (key == "Pn") {
       st.pins = std::string(val);
     }  // Ln, A and unknown fields are accepted and ignored

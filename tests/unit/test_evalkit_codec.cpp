@@ -138,3 +138,13 @@ TEST_CASE("the stream decoder's items do not depend on how the bytes arrive and 
     CHECK(describe(chunk) == whole);
   }
 }
+
+TEST_CASE("a status reply's field that is not a whole number in range reads 0") {
+  const auto r = ek::parse_reply("#rig status state=run log_id=3 first=125666666666666666x count=4294967296 odr=4");
+  REQUIRE(r);
+  const auto& s = std::get<ek::StatusReply>(*r);
+  CHECK(s.first == 0);  // not the prefix's value cast to int
+  CHECK(s.count == 0);  // beyond int
+  CHECK(s.odr_div == 4);
+  CHECK(s.log_id == 3);
+}

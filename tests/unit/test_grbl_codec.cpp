@@ -104,3 +104,10 @@ TEST_CASE("settings: which exist, how $$ prints them, what differs from a bench"
   CHECK(g::describe(d[1]) == "$100=80.001 (X steps/mm; wanted 80.000)");
   CHECK(g::describe(d[2]) == "$110 missing (X max rate (mm/min); wanted 90000.000)");
 }
+
+TEST_CASE("status reports with buffer counts or overrides that are not small whole numbers are malformed") {
+  CHECK(g::parse_status("<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|Ov:100,100,100>"));
+  CHECK_FALSE(g::parse_status("<Idle|MPos:0.000,0.000,0.000|Bf:1e30,128>"));  // was cast to int (undefined)
+  CHECK_FALSE(g::parse_status("<Idle|MPos:0.000,0.000,0.000|Bf:15.5,128>"));
+  CHECK_FALSE(g::parse_status("<Idle|MPos:0.000,0.000,0.000|Ov:100,-1,100>"));
+}
