@@ -353,108 +353,120 @@ namespace {
 constexpr std::size_t kMaxTextLine = 64 * 1024;  ///< a longer "line" is garbage
 }  // namespace
 
+// Each step consumes what it can at pos_ and returns false when it needs more bytes.
+
+// Neither text nor a frame start: skip to the next frame magic or line end. A run that reaches
+// the end of what arrived goes on with the next bytes and is reported once it ends, so the items
+// do not depend on how the bytes were split.
+bool KitStreamDecoder::skip_garbage(const uint8_t* b, std::size_t avail) {
+  std::size_t k = garbage_run_ > 0 ? 0 : 1;
+  while (k < avail && b[k] != kFrameMagic0 && b[k] != '\n') ++k;
+  pos_ += k;
+  garbage_run_ += k;
+  if (k == avail) return false;
+  ++resyncs_;
+  out_.push_back(Garbage{std::to_string(garbage_run_) + " byte(s) of garbage skipped"});
+  garbage_run_ = 0;
+  return true;
+}
+
+bool KitStreamDecoder::take_frame(const uint8_t* b, std::size_t avail) {
+  if (avail < 2) return false;
+  if (b[1] != kFrameMagic1) {
+    ++resyncs_;
+    out_.push_back(Garbage{"0xA5 not followed by 0x5A: resynchronising"});
+    ++pos_;
+    return true;
+  }
+  if (avail < 6) return false;
+  const std::size_t len = get(b + 4, 2);
+  if (b[2] != kFrameVersion || b[3] != kFrameRecord || len > kMaxPayload || len < 24) {
+    ++resyncs_;
+    out_.push_back(Garbage{"frame header with version " + std::to_string(b[2]) + ", type " + std::to_string(b[3]) +
+                           ", length " + std::to_string(len) + ": resynchronising"});
+    pos_ += 2;
+    return true;
+  }
+  if (avail < 6 + len + 2) return false;
+  const uint16_t crc = static_cast<uint16_t>(get(b + 6 + len, 2));
+  if (crc16_ccitt(b + 2, 4 + len) != crc) {
+    ++crc_errors_;
+    ++resyncs_;
+    out_.push_back(Garbage{"frame CRC mismatch: dropped"});
+    pos_ += 2;
+    return true;
+  }
+  pos_ += 6 + len + 2;
+  const uint8_t* p = b + 6;
+  BinaryRecord r;
+  r.log_id = p[0];
+  r.slot = p[1];
+  r.tx_id = p[2];
+  r.rx_id = p[3];
+  r.time_us = get(p + 4, 8);
+  r.range_q5 = static_cast<uint32_t>(get(p + 12, 4));
+  r.amplitude = static_cast<uint16_t>(get(p + 16, 2));
+  r.first = static_cast<uint16_t>(get(p + 18, 2));
+  const std::size_t n = get(p + 20, 2);
+  if (24 + 4 * n != len) {
+    ++resyncs_;
+    out_.push_back(Garbage{"frame sample count disagrees with its length: dropped"});
+    return true;
+  }
+  r.iq.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    r.iq[k].q = static_cast<int16_t>(get(p + 24 + 4 * k, 2));
+    r.iq[k].i = static_cast<int16_t>(get(p + 26 + 4 * k, 2));
+  }
+  out_.push_back(Frame{std::move(r)});
+  return true;
+}
+
+bool KitStreamDecoder::take_line(const uint8_t* b, std::size_t avail) {
+  const void* nl = std::memchr(b, '\n', avail);
+  // A frame magic inside the line: the kit never prints it in text, so the line was torn (a
+  // reset mid-line) and the frame after it is kept.
+  const std::size_t scan = nl ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - b) : avail;
+  const uint8_t* magic = static_cast<const uint8_t*>(std::memchr(b, kFrameMagic0, scan));
+  while (magic && magic + 1 < b + avail && magic[1] != kFrameMagic1)
+    magic = static_cast<const uint8_t*>(std::memchr(magic + 1, kFrameMagic0, scan - (magic + 1 - b)));
+  if (magic && magic + 1 == b + avail) return false;  // is it a frame? the next byte tells
+  if (magic) {
+    ++resyncs_;
+    out_.push_back(Garbage{"text line torn by a frame: " + std::to_string(magic - b) + " byte(s) dropped"});
+    pos_ += static_cast<std::size_t>(magic - b);
+    return true;
+  }
+  if (!nl) {
+    if (avail > kMaxTextLine) {  // a text line this long is garbage
+      out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
+      pos_ = buf_.size();
+    }
+    return false;
+  }
+  const std::size_t n = scan;
+  pos_ += n + 1;
+  if (n > kMaxTextLine) {  // however it arrived
+    out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
+    return true;
+  }
+  std::string text(reinterpret_cast<const char*>(b), n);
+  if (!text.empty() && text.back() == '\r') text.pop_back();
+  out_.push_back(Line{std::move(text)});
+  return true;
+}
+
 void KitStreamDecoder::parse() {
-  while (pos_ < buf_.size()) {
+  for (bool more = true; more && pos_ < buf_.size();) {
     const auto* b = reinterpret_cast<const uint8_t*>(buf_.data()) + pos_;
     const std::size_t avail = buf_.size() - pos_;
     const bool printable = (b[0] >= 0x20 && b[0] < 0x7f) || b[0] == '\r' || b[0] == '\n' || b[0] == '\t';
-    if (garbage_run_ > 0 || (!printable && b[0] != kFrameMagic0)) {
-      // Neither text nor a frame start: skip to the next frame magic or line end. A run that
-      // reaches the end of what arrived goes on with the next bytes and is reported once it
-      // ends, so the items do not depend on how the bytes were split.
-      std::size_t k = garbage_run_ > 0 ? 0 : 1;
-      while (k < avail && b[k] != kFrameMagic0 && b[k] != '\n') ++k;
-      pos_ += k;
-      garbage_run_ += k;
-      if (k == avail) break;
-      ++resyncs_;
-      out_.push_back(Garbage{std::to_string(garbage_run_) + " byte(s) of garbage skipped"});
-      garbage_run_ = 0;
-      continue;
-    }
-    if (b[0] == kFrameMagic0) {
-      if (avail < 2) break;
-      if (b[1] != kFrameMagic1) {
-        ++resyncs_;
-        out_.push_back(Garbage{"0xA5 not followed by 0x5A: resynchronising"});
-        ++pos_;
-        continue;
-      }
-      if (avail < 6) break;
-      const std::size_t len = get(b + 4, 2);
-      if (b[2] != kFrameVersion || b[3] != kFrameRecord || len > kMaxPayload || len < 24) {
-        ++resyncs_;
-        out_.push_back(Garbage{"frame header with version " + std::to_string(b[2]) + ", type " + std::to_string(b[3]) +
-                               ", length " + std::to_string(len) + ": resynchronising"});
-        pos_ += 2;
-        continue;
-      }
-      if (avail < 6 + len + 2) break;
-      const uint16_t crc = static_cast<uint16_t>(get(b + 6 + len, 2));
-      if (crc16_ccitt(b + 2, 4 + len) != crc) {
-        ++crc_errors_;
-        ++resyncs_;
-        out_.push_back(Garbage{"frame CRC mismatch: dropped"});
-        pos_ += 2;
-        continue;
-      }
-      const uint8_t* p = b + 6;
-      BinaryRecord r;
-      r.log_id = p[0];
-      r.slot = p[1];
-      r.tx_id = p[2];
-      r.rx_id = p[3];
-      r.time_us = get(p + 4, 8);
-      r.range_q5 = static_cast<uint32_t>(get(p + 12, 4));
-      r.amplitude = static_cast<uint16_t>(get(p + 16, 2));
-      r.first = static_cast<uint16_t>(get(p + 18, 2));
-      const std::size_t n = get(p + 20, 2);
-      if (24 + 4 * n != len) {
-        ++resyncs_;
-        out_.push_back(Garbage{"frame sample count disagrees with its length: dropped"});
-        pos_ += 6 + len + 2;
-        continue;
-      }
-      r.iq.resize(n);
-      for (std::size_t k = 0; k < n; ++k) {
-        r.iq[k].q = static_cast<int16_t>(get(p + 24 + 4 * k, 2));
-        r.iq[k].i = static_cast<int16_t>(get(p + 26 + 4 * k, 2));
-      }
-      out_.push_back(Frame{std::move(r)});
-      pos_ += 6 + len + 2;
-      continue;
-    }
-    const void* nl = std::memchr(b, '\n', avail);
-    // A frame magic inside the line: the kit never prints it in text, so the line was torn (a
-    // reset mid-line) and the frame after it is kept.
-    const std::size_t scan = nl ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - b) : avail;
-    const uint8_t* magic = static_cast<const uint8_t*>(std::memchr(b, kFrameMagic0, scan));
-    while (magic && magic + 1 < b + avail && magic[1] != kFrameMagic1)
-      magic = static_cast<const uint8_t*>(std::memchr(magic + 1, kFrameMagic0, scan - (magic + 1 - b)));
-    if (magic && magic + 1 == b + avail) break;  // is it a frame? the next byte tells
-    if (magic) {
-      ++resyncs_;
-      out_.push_back(Garbage{"text line torn by a frame: " + std::to_string(magic - b) + " byte(s) dropped"});
-      pos_ += static_cast<std::size_t>(magic - b);
-      continue;
-    }
-    if (!nl) {
-      if (avail > kMaxTextLine) {  // a text line this long is garbage
-        out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
-        pos_ = buf_.size();
-      }
-      break;
-    }
-    const std::size_t n = static_cast<const uint8_t*>(nl) - b;
-    if (n > kMaxTextLine) {  // however it arrived
-      out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
-      pos_ += n + 1;
-      continue;
-    }
-    std::string text(reinterpret_cast<const char*>(b), n);
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    out_.push_back(Line{std::move(text)});
-    pos_ += n + 1;
+    if (garbage_run_ > 0 || (!printable && b[0] != kFrameMagic0))
+      more = skip_garbage(b, avail);
+    else if (b[0] == kFrameMagic0)
+      more = take_frame(b, avail);
+    else
+      more = take_line(b, avail);
   }
   if (pos_ > 0 && (pos_ >= buf_.size() || pos_ > 1 << 16)) {
     buf_.erase(0, pos_);

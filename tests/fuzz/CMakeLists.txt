@@ -20,6 +20,11 @@ set(seeds ${PROJECT_BINARY_DIR}/fuzz-seeds)
 add_test(NAME fuzz.seeds COMMAND fuzz-seeds ${seeds})
 set_tests_properties(fuzz.seeds PROPERTIES FIXTURES_SETUP fuzz_seeds LABELS "unit")
 
+# Boost 1.81's Beast asserts n >= 5 in parse_chunk_header where 3 bytes are a valid resume
+# (boostorg/beast#2861, fixed upstream in 2024): the code after it handles the case, and a
+# Release rigd has no asserts. The HTTP harness leaves Boost's asserts out so the fuzzer gets past it.
+set(fuzz_defs_http BOOST_DISABLE_ASSERTS)
+
 foreach(h IN LISTS RIG_FUZZ_HARNESSES)
   foreach(kind IN ITEMS replay fuzz)
     if(kind STREQUAL "fuzz" AND NOT RIG_FUZZ)
@@ -34,7 +39,8 @@ foreach(h IN LISTS RIG_FUZZ_HARNESSES)
       target_link_options(${t} PRIVATE -fsanitize=fuzzer)
     endif()
     target_link_libraries(${t} PRIVATE rig::warnings ${fuzz_libs_${h}})
-    target_compile_definitions(${t} PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+    target_compile_definitions(${t} PRIVATE RIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ${fuzz_defs_${h}})
     set_target_properties(${t} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
   endforeach()
   add_test(NAME fuzz.replay.${h}

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "fuzz_support.hpp"
+#include "percent_encode.hpp"
 #include "rig/http/router.hpp"
 #include "rig/http/server.hpp"
 
@@ -36,27 +37,12 @@ const rig::http::Router& api_router() {
   return r;
 }
 
-std::string percent_encode(std::string_view s) {
-  static const char* kHex = "0123456789ABCDEF";
-  std::string out;
-  for (unsigned char c : s) {
-    if (std::isalnum(c) || c == '/' || c == '-' || c == '_' || c == '.' || c == '~') {
-      out += static_cast<char>(c);
-    } else {
-      out += '%';
-      out += kHex[c >> 4];
-      out += kHex[c & 15];
-    }
-  }
-  return out;
-}
-
 void route(const std::string& method, std::string_view target) {
   const std::size_t q = target.find('?');
   const auto path = rig::http::url_decode(target.substr(0, q), false);
   const auto query = rig::http::parse_query(q == std::string_view::npos ? std::string_view() : target.substr(q + 1));
   if (!path) return;
-  FUZZ_CHECK(rig::http::url_decode(percent_encode(*path), false) == *path);
+  FUZZ_CHECK(rig::http::url_decode(rig::test::percent_encode(*path, "/"), false) == *path);
   if (query)
     for (const auto& [k, v] : *query) FUZZ_CHECK(k.size() + v.size() <= target.size());
   const auto m = api_router().match(method, std::string(target.substr(0, q)));

@@ -15,6 +15,7 @@
 #include <random>
 #include <set>
 
+#include "percent_encode.hpp"
 #include "rigd_process.hpp"
 
 namespace {
@@ -136,20 +137,7 @@ class Generator {
                        "2026-12-01T00:00:00Z", "../etc/passwd", "a b", "\xc3\xa9"});
   }
 
-  std::string encode(const std::string& s) {
-    static const char* kHex = "0123456789ABCDEF";
-    std::string out;
-    for (unsigned char c : s) {
-      if (std::isalnum(c) || c == '-' || c == '_' || c == '.') {
-        out += static_cast<char>(c);
-      } else {
-        out += '%';
-        out += kHex[c >> 4];
-        out += kHex[c & 15];
-      }
-    }
-    return out;
-  }
+  std::string encode(const std::string& s) { return rig::test::percent_encode(s); }
   std::string text(const json& v) { return v.is_string() ? v.get<std::string>() : v.dump(); }
 
   // The request line's target and the body for one operation.

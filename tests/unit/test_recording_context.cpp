@@ -91,4 +91,11 @@ TEST_CASE("a damaged recording context is refused naming the field") {
   bad_sensor["header"]["sensors"][0].erase("fop_hz");
   refused(bad_sensor, "'fop_hz'");
   refused(nlohmann::json::array(), "'height_m'");
+  // Integer fields beyond their type are refused, not cast (found by fuzzing).
+  auto huge = j;
+  huge["header"]["decimation"] = 1.3e25;
+  refused(huge, "'decimation' must be a whole number in range");
+  auto negative = j;
+  negative["clocks"]["evalkit"]["n"] = -1;
+  refused(negative, "'n' must be a whole number in range");
 }

@@ -160,6 +160,9 @@ class KitStreamDecoder {
 
  private:
   void parse();
+  bool skip_garbage(const uint8_t* b, std::size_t avail);
+  bool take_frame(const uint8_t* b, std::size_t avail);
+  bool take_line(const uint8_t* b, std::size_t avail);
   std::string buf_;
   std::size_t pos_ = 0;
   std::vector<Item> out_;

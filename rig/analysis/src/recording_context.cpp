@@ -1,7 +1,9 @@
 #include "rig/analysis/recording_context.hpp"
 
+#include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace rig::analysis {
 namespace {
@@ -42,6 +44,16 @@ const json& field(const json& j, const char* name, const std::string& where) {
 template <class T>
 T get(const json& j, const char* name, const std::string& where) {
   const json& v = field(j, name, where);
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    // nlohmann converts any number to an integer type by a cast (undefined beyond its range).
+    const bool fits =
+        v.is_number_integer() &&
+        (v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                                : v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
+                                      v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max()));
+    if (!fits)
+      throw std::invalid_argument(where + ": '" + name + "' must be a whole number in range (" + v.dump() + ")");
+  }
   try {
     return v.get<T>();
   } catch (const json::exception&) {
