@@ -98,6 +98,11 @@ rig_add_integration_test(test_rigd_health SOURCES integration/test_rigd_health.c
 add_dependencies(test_rigd_health rigd rigctl)
 rig_add_integration_test(test_api_fuzz SOURCES integration/test_api_fuzz.cpp TIMEOUT 300)
 add_dependencies(test_api_fuzz rigd)
+# Random command lines from each tool's own --help (docs/hardening.md §5): label cli, so the loaded
+# stage (timing under load) leaves it out and the release and ASan stages run it.
+rig_add_test(test_cli_fuzz SOURCES integration/test_cli_fuzz.cpp LABELS cli TIMEOUT 600)
+target_link_libraries(test_cli_fuzz PRIVATE rig_test_sim)
+add_dependencies(test_cli_fuzz rigd rigctl rig-sim rig-synth rig-estimate)
 rig_add_integration_test(test_rigd_service SOURCES integration/test_rigd_service.cpp LIBS rig::http rig::protocols)
 add_dependencies(test_rigd_service rigd rigctl)
 # A million rows through rigd and parsed back: about 14 s here, several times that beside busy

@@ -20,19 +20,17 @@ T get(std::string_view s) {
   return v;
 }
 
-// A value to an integer type as a C cast truncates it, saturating instead of the undefined
-// behaviour of a value beyond the type (NaN: 0).
-int64_t truncate(double v) {
-  constexpr double kTwo63 = 9223372036854775808.0;
+// A value to an integer type T as a C cast truncates it (towards 0), but saturating at T's range
+// instead of the undefined behaviour beyond it (NaN: 0): 300 packs as 255 in a uint8, -1e30 as
+// -128 in an int8.
+template <class T>
+T saturate(double v) {
   if (!(v == v)) return 0;
-  if (v >= kTwo63) return INT64_MAX;
-  if (v < -kTwo63) return INT64_MIN;
-  return static_cast<int64_t>(v);
-}
-uint64_t truncate_unsigned(double v) {
-  constexpr double kTwo64 = 18446744073709551616.0;
-  if (!(v > 0)) return static_cast<uint64_t>(truncate(v));
-  return v >= kTwo64 ? UINT64_MAX : static_cast<uint64_t>(v);
+  // 2^digits exactly: the first value beyond T (T's max itself may not be a double).
+  constexpr double kBeyond = static_cast<double>(uint64_t{1} << (std::numeric_limits<T>::digits - 1)) * 2.0;
+  if (v >= kBeyond) return std::numeric_limits<T>::max();
+  if (v <= static_cast<double>(std::numeric_limits<T>::min())) return std::numeric_limits<T>::min();
+  return static_cast<T>(v);
 }
 
 // The firmware's float → fp16 for log variables (its single2half in utils/num.c): NaN is 0x7E00,
@@ -92,22 +90,22 @@ int log_size(uint8_t t) {
 void pack_log_value(std::string& o, uint8_t t, double v) {
   switch (t & 0x0F) {
     case ltype::kUint8:
-      put<uint8_t>(o, static_cast<uint8_t>(truncate(v)));
+      put<uint8_t>(o, saturate<uint8_t>(v));
       break;
     case ltype::kUint16:
-      put<uint16_t>(o, static_cast<uint16_t>(truncate(v)));
+      put<uint16_t>(o, saturate<uint16_t>(v));
       break;
     case ltype::kUint32:
-      put<uint32_t>(o, static_cast<uint32_t>(truncate(v)));
+      put<uint32_t>(o, saturate<uint32_t>(v));
       break;
     case ltype::kInt8:
-      put<int8_t>(o, static_cast<int8_t>(truncate(v)));
+      put<int8_t>(o, saturate<int8_t>(v));
       break;
     case ltype::kInt16:
-      put<int16_t>(o, static_cast<int16_t>(truncate(v)));
+      put<int16_t>(o, saturate<int16_t>(v));
       break;
     case ltype::kInt32:
-      put<int32_t>(o, static_cast<int32_t>(truncate(v)));
+      put<int32_t>(o, saturate<int32_t>(v));
       break;
     case ltype::kFloat:
       put<float>(o, static_cast<float>(v));
@@ -156,11 +154,10 @@ void pack_param_value(std::string& o, uint8_t t, double v) {
       put<uint16_t>(o, to_half(static_cast<float>(v)));
     return;
   }
-  const int64_t i = truncate(v);
-  if (n == 1) un ? put<uint8_t>(o, static_cast<uint8_t>(i)) : put<int8_t>(o, static_cast<int8_t>(i));
-  if (n == 2) un ? put<uint16_t>(o, static_cast<uint16_t>(i)) : put<int16_t>(o, static_cast<int16_t>(i));
-  if (n == 4) un ? put<uint32_t>(o, static_cast<uint32_t>(i)) : put<int32_t>(o, static_cast<int32_t>(i));
-  if (n == 8) un ? put<uint64_t>(o, truncate_unsigned(v)) : put<int64_t>(o, i);
+  if (n == 1) un ? put<uint8_t>(o, saturate<uint8_t>(v)) : put<int8_t>(o, saturate<int8_t>(v));
+  if (n == 2) un ? put<uint16_t>(o, saturate<uint16_t>(v)) : put<int16_t>(o, saturate<int16_t>(v));
+  if (n == 4) un ? put<uint32_t>(o, saturate<uint32_t>(v)) : put<int32_t>(o, saturate<int32_t>(v));
+  if (n == 8) un ? put<uint64_t>(o, saturate<uint64_t>(v)) : put<int64_t>(o, saturate<int64_t>(v));
 }
 
 std::optional<double> unpack_param_value(std::string_view b, uint8_t t) {

@@ -422,35 +422,68 @@ bool KitStreamDecoder::take_frame(const uint8_t* b, std::size_t avail) {
   return true;
 }
 
-bool KitStreamDecoder::take_line(const uint8_t* b, std::size_t avail) {
+namespace {
+// The end of the text at b: the first '\n' or frame magic (0xA5 0x5A), or avail when neither
+// came yet; `torn` says it is a frame. `wait`: a 0xA5 is the last byte, the next one tells.
+struct LineEnd {
+  std::size_t at;
+  bool newline, torn, wait;
+};
+LineEnd line_end(const uint8_t* b, std::size_t avail) {
   const void* nl = std::memchr(b, '\n', avail);
-  // A frame magic inside the line: the kit never prints it in text, so the line was torn (a
-  // reset mid-line) and the frame after it is kept.
   const std::size_t scan = nl ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - b) : avail;
   const uint8_t* magic = static_cast<const uint8_t*>(std::memchr(b, kFrameMagic0, scan));
   while (magic && magic + 1 < b + avail && magic[1] != kFrameMagic1)
     magic = static_cast<const uint8_t*>(std::memchr(magic + 1, kFrameMagic0, scan - (magic + 1 - b)));
-  if (magic && magic + 1 == b + avail) return false;  // is it a frame? the next byte tells
-  if (magic) {
-    ++resyncs_;
-    out_.push_back(Garbage{"text line torn by a frame: " + std::to_string(magic - b) + " byte(s) dropped"});
-    pos_ += static_cast<std::size_t>(magic - b);
-    return true;
-  }
-  if (!nl) {
-    if (avail > kMaxTextLine) {  // a text line this long is garbage
-      out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
-      pos_ = buf_.size();
-    }
+  if (magic && magic + 1 == b + avail) return {static_cast<std::size_t>(magic - b), false, false, true};
+  if (magic) return {static_cast<std::size_t>(magic - b), false, true, false};
+  return {scan, nl != nullptr, false, false};
+}
+}  // namespace
+
+// A text line longer than kMaxTextLine is one garbage item however it arrived: whole, or in
+// pieces that are dropped as they come (long_line_) until its '\n' or a frame ends it.
+bool KitStreamDecoder::end_long_line(std::size_t consumed) {
+  pos_ += consumed;
+  long_line_ = false;
+  ++resyncs_;
+  out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
+  return true;
+}
+
+bool KitStreamDecoder::skip_long_line(const uint8_t* b, std::size_t avail) {
+  const LineEnd e = line_end(b, avail);
+  if (e.wait) {
+    pos_ += e.at;  // keep the 0xA5
     return false;
   }
-  const std::size_t n = scan;
-  pos_ += n + 1;
-  if (n > kMaxTextLine) {  // however it arrived
-    out_.push_back(Garbage{"text line longer than 64 kB: dropped"});
+  if (e.torn || e.newline) return end_long_line(e.at + (e.newline ? 1 : 0));  // a frame after it is kept
+  pos_ += avail;
+  return false;
+}
+
+bool KitStreamDecoder::take_line(const uint8_t* b, std::size_t avail) {
+  const LineEnd e = line_end(b, avail);
+  if (e.at > kMaxTextLine) {
+    if (e.wait || (!e.torn && !e.newline)) {  // more of it to come: drop what is here
+      long_line_ = true;
+      pos_ += e.at;
+      return false;
+    }
+    return end_long_line(e.at + (e.newline ? 1 : 0));
+  }
+  if (e.wait) return false;
+  // A frame magic inside the line: the kit never prints it in text, so the line was torn (a
+  // reset mid-line) and the frame after it is kept.
+  if (e.torn) {
+    ++resyncs_;
+    out_.push_back(Garbage{"text line torn by a frame: " + std::to_string(e.at) + " byte(s) dropped"});
+    pos_ += e.at;
     return true;
   }
-  std::string text(reinterpret_cast<const char*>(b), n);
+  if (!e.newline) return false;
+  pos_ += e.at + 1;
+  std::string text(reinterpret_cast<const char*>(b), e.at);
   if (!text.empty() && text.back() == '\r') text.pop_back();
   out_.push_back(Line{std::move(text)});
   return true;
@@ -461,7 +494,9 @@ void KitStreamDecoder::parse() {
     const auto* b = reinterpret_cast<const uint8_t*>(buf_.data()) + pos_;
     const std::size_t avail = buf_.size() - pos_;
     const bool printable = (b[0] >= 0x20 && b[0] < 0x7f) || b[0] == '\r' || b[0] == '\n' || b[0] == '\t';
-    if (garbage_run_ > 0 || (!printable && b[0] != kFrameMagic0))
+    if (long_line_)
+      more = skip_long_line(b, avail);
+    else if (garbage_run_ > 0 || (!printable && b[0] != kFrameMagic0))
       more = skip_garbage(b, avail);
     else if (b[0] == kFrameMagic0)
       more = take_frame(b, avail);

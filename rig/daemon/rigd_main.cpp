@@ -122,7 +122,13 @@ void define_options(CLI::App& app, Args& a) {
   app.add_flag("--debug-hooks", a.debug_hooks,
                "tests only: POST /api/v1/debug/stall blocks the I/O thread, /api/v1/debug/clock sets the job clock");
   app.set_version_flag("--version", std::string("rigd ") + kVersion);
-  for (CLI::Option* o : app.get_options()) o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // later wins
+  // An empty value is a mistake, not "unset": `--dry-run ''` served instead of planning (found by
+  // the CLI fuzz, tests/integration/test_cli_fuzz.cpp).
+  const CLI::Validator non_empty([](const std::string& v) { return v.empty() ? "must not be empty" : ""; }, "");
+  for (CLI::Option* o : app.get_options()) {
+    o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // later wins
+    if (o->get_type_size() > 0) o->check(non_empty);
+  }
   app.footer(
       "Logs go to the journal under systemd, else to stderr. Exit status: 0 ok (serving: also stopped by "
       "SIGTERM), 1 --run: a point missed its limits, 2 bad usage, an error, or a --run stopped. See rigd(1).");
@@ -163,7 +169,8 @@ std::optional<DataPaths> data_paths(const Args& a) {
   const fs::path dir = !a.data_dir.empty() ? fs::path(a.data_dir)
                        : env               ? fs::path(env)
                                            : exe_dir().parent_path() / "share" / "batrig";
-  if (fs::exists(dir / "openapi.json"))
+  std::error_code ec;
+  if (fs::exists(dir / "openapi.json", ec))
     return DataPaths{dir / "web", dir / "web" / "vendor" / "uplot", dir / "openapi.json"};
   if (a.data_dir.empty() && !env && exe_dir() == fs::path(RIG_BUILD_BIN_DIR)) {
     const fs::path src = RIG_SOURCE_DIR;

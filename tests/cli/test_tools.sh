@@ -67,6 +67,7 @@ expect 2 "--bench FILE is required" -- "$bin/rigd"
 expect 2 "give at most one of --run, --resume, --dry-run" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --run "$src/fixtures/sweeps/demo.json" --dry-run "$src/fixtures/sweeps/demo.json"
 expect 2 "unknown option '--control'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --control x
 expect 2 "--seed must be a whole number >= 0, not 'x'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --seed x --dry-run "$src/fixtures/sweeps/demo.json"
+expect 2 "--dry-run: must not be empty" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --dry-run ""
 expect 2 "--http must be ADDR:PORT with a port in 0..65535, not '127.0.0.1:99999'" -- "$bin/rigd" --bench "$src/fixtures/bench-sim.json" --http 127.0.0.1:99999
 sed 's/"baseline_m": 0.038/"baseline_m": 7/' "$src/fixtures/bench-sim.json" >"$tmp/bench_bad.json"
 expect 2 "field 'evalkit.baseline_m'" -- "$bin/rigd" --bench "$tmp/bench_bad.json" --dry-run "$src/fixtures/sweeps/demo.json"

@@ -203,8 +203,10 @@ TEST_CASE("random requests from the API document: documented statuses, bodies th
     const auto& responses = o.op["responses"];
     const std::string code = std::to_string(r.status);
     // A refusal for a missing token is documented where the operation needs one; any operation
-    // may get 413/415 for a body it cannot take.
-    const bool generic = (!auth && (r.status == 401 || r.status == 403)) || r.status == 413 || r.status == 415;
+    // may get 413/415 for a body it cannot take, any read 503 while the query queue is full
+    // (docs/protocols.md).
+    const bool generic = (!auth && (r.status == 401 || r.status == 403)) || r.status == 413 || r.status == 415 ||
+                         (o.method == "GET" && r.status == 503);
     if (!responses.contains(code) && !generic) {
       violations.push_back(what + ": status " + code + " is not in the document (" + r.raw.substr(0, 200) + ")");
       continue;

@@ -98,12 +98,8 @@ TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished po
   int committed_pulses = 0;
   {
     Proc p(rigd("--run", db));
-    REQUIRE(p.read_until("point 2/4"));  // point 1 analysed and handed to the writer
-    // The commit is the event: poll for the row (each query is a real read of the database).
-    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-    while (std::chrono::steady_clock::now() < until &&
-           count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1) {
-    }
+    // rigd logs a point's verdict once the writer has committed it.
+    REQUIRE(p.read_until(", MSE batrig "));
     REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
     committed_pulses = count(db, "SELECT COUNT(*) FROM pulses");
     ::kill(p.pid(), SIGKILL);
@@ -127,11 +123,8 @@ TEST_CASE("a resumed run's outcome, exit code and table cover the points of both
   const std::string db = temp_db();
   {
     Proc p(rigd("--run", db, "paper"));
-    REQUIRE(p.read_until("point 2/2"));  // point 1 analysed and handed to the writer
-    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-    while (std::chrono::steady_clock::now() < until &&
-           count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") < 1) {
-    }
+    // rigd logs a point's verdict once the writer has committed it.
+    REQUIRE(p.read_until(", MSE batrig "));
     REQUIRE(count(db, "SELECT COUNT(*) FROM points WHERE status = 'done'") == 1);
     ::kill(p.pid(), SIGKILL);
   }
@@ -144,10 +137,17 @@ TEST_CASE("a resumed run's outcome, exit code and table cover the points of both
   {
     auto d = rig::storage::Db::open(db, true);
     rig::test::query(**d, "SELECT outcome FROM points", [&](const auto& row) {
+      REQUIRE(row[0]);
       if (*row[0] == "fail" || (*row[0] == "marginal" && worst == "pass")) worst = *row[0];
     });
-    rig::test::query(**d, "SELECT outcome FROM runs", [&](const auto& row) { outcome = *row[0]; });
+    rig::test::query(**d, "SELECT outcome FROM runs", [&](const auto& row) {
+      REQUIRE(row[0]);  // the resumed process finished the run
+      outcome = *row[0];
+    });
   }
+  // On the simulated bench (seed 1) a point grades marginal: the case where the outcome used to
+  // be "fail".
+  CHECK(worst != "pass");
   CHECK(outcome == worst);
   CHECK(code == (worst == "pass" ? 0 : 1));
   // The table printed at the end holds both surfaces: the killed process's table point and the

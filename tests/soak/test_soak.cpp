@@ -267,19 +267,28 @@ class Soak {
     return out;
   }
 
+  // Every point committed so far must still be there as it was: the same row (a re-recorded
+  // point would get a new id from INSERT OR REPLACE) with the same status. Run at each kill, just
+  // after each restart and at the end, against every point seen at any earlier check.
+  void check_committed(const char* when) {
+    const auto now = committed();
+    for (const auto& [key, row] : seen_) {
+      const auto it = now.find(key);
+      if (it == now.end() || it->second != row)
+        f_.violations.push_back("point " + std::to_string(key.second) + " of run " + std::to_string(key.first) +
+                                " (id " + std::to_string(row.first) + ", " + row.second + ") " +
+                                (it == now.end() ? "vanished" : "was stored again or changed") + " " + when);
+    }
+    for (const auto& [key, row] : now) seen_.try_emplace(key, row);
+  }
+
   void kill_and_restart() {
-    const auto before = committed();
+    check_committed("before a kill");
     ::kill(rigd_->pid(), SIGKILL);
     rigd_->wait(10);
     ++f_.kills;
     start_rigd(true);
-    const auto after_restart = committed();
-    for (const auto& [key, row] : before) {
-      const auto it = after_restart.find(key);
-      if (it == after_restart.end() || it->second != row)
-        f_.violations.push_back("point " + std::to_string(key.second) + " of run " + std::to_string(key.first) +
-                                " committed before a kill changed or vanished");
-    }
+    check_committed("across a kill");
   }
 
   // rigd's resident set and open files, from a baseline once it has warmed up (its caches,
@@ -312,14 +321,12 @@ class Soak {
   void finish() {
     for (auto& c : clears_) c.first = Clock::now();
     clear_due();
+    check_committed("by the end");
     auto db = rig::storage::Db::open(db_, true);
     REQUIRE(db);
     rig::test::query(
         **db, "SELECT run_id, idx FROM points WHERE status = 'failed' AND (reason IS NULL OR reason = '')",
         [&](const auto& r) { f_.violations.push_back("failed point without a reason: run " + *r[0] + " #" + *r[1]); });
-    rig::test::query(
-        **db, "SELECT run_id, idx, COUNT(*) FROM points GROUP BY run_id, idx HAVING COUNT(*) > 1",
-        [&](const auto& r) { f_.violations.push_back("point stored twice: run " + *r[0] + " #" + *r[1]); });
     std::string check;
     rig::test::query(**db, "PRAGMA integrity_check", [&](const auto& r) { check = *r[0]; });
     if (check != "ok") f_.violations.push_back("integrity_check: " + check);
@@ -337,6 +344,7 @@ class Soak {
   std::string db_;
   rig::test::SimProcess sim_{RIG_SOURCE_DIR "/fixtures/sim.json"};
   std::unique_ptr<rig::test::Rigd> rigd_;
+  std::map<std::pair<int, int>, std::pair<int, std::string>> seen_;  ///< (run, idx) -> (id, status)
   Clock::time_point started_{};
   int watched_pid_ = 0;
   std::set<std::string> reported_;

@@ -73,6 +73,30 @@ TEST_CASE("a generic setpoint of the wrong size is rejected (the firmware's ASSE
   CHECK_FALSE(crtp::decode_generic_setpoint(""));
 }
 
+TEST_CASE("integer log and parameter values saturate at their type's range") {
+  auto log = [](uint8_t t, double v) {
+    std::string o;
+    crtp::pack_log_value(o, t, v);
+    return *crtp::unpack_log_value(o, t);
+  };
+  auto param = [](uint8_t t, double v) {
+    std::string o;
+    crtp::pack_param_value(o, t, v);
+    return *crtp::unpack_param_value(o, t);
+  };
+  // Before, these wrapped once they were cast to 64 bits: 300 packed as 44, 3e9 went negative.
+  CHECK(log(crtp::ltype::kUint8, 300) == 255);
+  CHECK(log(crtp::ltype::kUint8, -4) == 0);
+  CHECK(log(crtp::ltype::kInt8, -1e30) == -128);
+  CHECK(log(crtp::ltype::kInt16, 40000.7) == 32767);
+  CHECK(log(crtp::ltype::kInt32, 3e9) == 2147483647);
+  CHECK(log(crtp::ltype::kUint32, NAN) == 0);
+  CHECK(log(crtp::ltype::kInt16, -123.9) == -123);  // in range: truncated towards 0, as a C cast
+  CHECK(param(crtp::ptype::kUint8, 256) == 255);
+  CHECK(param(crtp::ptype::kInt32, -3e9) == -2147483648.0);
+  CHECK(param(crtp::ptype::kUint32, 5e9) == 4294967295.0);
+}
+
 TEST_CASE("fp16 log values: the firmware's encoder (no subnormals, NaN 0x7E00) and cflib's IEEE decoder") {
   auto pack = [](double v) {
     std::string o;

@@ -139,6 +139,39 @@ TEST_CASE("the stream decoder's items do not depend on how the bytes arrive and 
   }
 }
 
+TEST_CASE("a text line over 64 kB is one garbage item however it arrives, and a frame after it is kept") {
+  ek::BinaryRecord r;
+  r.iq = {{1, 2}};
+  std::string frame;
+  ek::encode_frame(frame, r);
+  // Ended by its newline, then torn by a frame: before, a line fed in pieces lost its start and
+  // its tail came out as a line of its own (it could have read as a reply).
+  const std::string stream =
+      std::string(70000, 'x') + "\n#rig ok\n" + std::string(66000, 'y') + frame + "#rig done 1\n";
+  auto describe = [&](std::size_t chunk) {
+    ek::KitStreamDecoder d;
+    std::string out;
+    for (std::size_t i = 0; i < stream.size(); i += chunk) {
+      d.feed(stream.substr(i, chunk));
+      while (auto it = d.poll()) {
+        if (const auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) out += "line '" + l->text + "'; ";
+        if (const auto* g = std::get_if<ek::KitStreamDecoder::Garbage>(&*it)) out += "garbage " + g->reason + "; ";
+        if (std::holds_alternative<ek::KitStreamDecoder::Frame>(*it)) out += "frame; ";
+      }
+    }
+    CHECK(d.resyncs() == 2);
+    return out;
+  };
+  const std::string whole = describe(stream.size());
+  CHECK(whole ==
+        "garbage text line longer than 64 kB: dropped; line '#rig ok'; garbage text line longer than 64 kB: dropped; "
+        "frame; line '#rig done 1'; ");
+  for (std::size_t chunk : {7u, 1000u, 4096u, 65536u, 65537u}) {
+    INFO("chunk " << chunk);
+    CHECK(describe(chunk) == whole);
+  }
+}
+
 TEST_CASE("a status reply's field that is not a whole number in range reads 0") {
   const auto r = ek::parse_reply("#rig status state=run log_id=3 first=125666666666666666x count=4294967296 odr=4");
   REQUIRE(r);

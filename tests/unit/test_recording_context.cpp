@@ -98,4 +98,10 @@ TEST_CASE("a damaged recording context is refused naming the field") {
   auto negative = j;
   negative["clocks"]["evalkit"]["n"] = -1;
   refused(negative, "'n' must be a whole number in range");
+  // A size_t field held as a signed integer (as nlohmann stores an int64) is in range: it was
+  // compared against SIZE_MAX cast to int64 (-1) and refused.
+  auto signed_n = j;
+  signed_n["clocks"]["evalkit"]["n"] = int64_t{5};
+  CHECK_NOTHROW(rig::analysis::recording_from_context(signed_n, out));
+  CHECK(out.kit_clock.n == 5);
 }

@@ -64,6 +64,15 @@ TEST_CASE("bad bench and sweep files are refused with the file and field named")
   CHECK_THROWS_WITH(sweep_from_json(sw, "s.json"), Catch::Contains("first + count exceeds samples"));
 }
 
+TEST_CASE("range errors show numbers as a person writes them") {
+  // std::to_string printed 1e308 as 309 digits and 1e-9 as 0.000000 (found by the CLI fuzz).
+  const nlohmann::json j{{"a", 1e308}, {"b", 1e-9}, {"c", {0.5, -7.25}}};
+  const rig::protocols::JsonReader r(j, "f.json");
+  CHECK_THROWS_WITH(r.number("a", 0.01, 86400), "f.json: field 'a' = 1e+308 is outside [0.01, 86400]");
+  CHECK_THROWS_WITH(r.number("b", 1e-6, 1), "f.json: field 'b' = 1e-09 is outside [1e-06, 1]");
+  CHECK_THROWS_WITH(r.numbers("c", 0, 9e15), "f.json: field 'c' has -7.25 outside [0, 9e+15]");
+}
+
 TEST_CASE("planning snakes heights across surfaces and lists every manual changeover") {
   const Bench b = load_bench(kFix + "/bench-sim.json");  // no Z axis: heights are manual
   const Sweep s = load_sweep(kFix + "/sweeps/demo.json");
@@ -102,4 +111,14 @@ TEST_CASE("planning refuses what the bench cannot do") {
   CHECK(grade(0.004, {0.005, 0.03}) == Verdict::kPass);
   CHECK(grade(0.02, {0.005, 0.03}) == Verdict::kMarginal);
   CHECK(grade(NAN, {0.005, 0.03}) == Verdict::kFail);
+}
+
+TEST_CASE("odr_div 0 records each height with the fastest ODR whose record holds the echo") {
+  PulseSpec p;
+  p.odr_div = 0;
+  CHECK(effective_odr_div(p, 0.56) == 2);  // echo at 286 samples (+40 tail) at ODR 2
+  CHECK(effective_odr_div(p, 1.0) == 4);   // 510 at ODR 2, 255 at ODR 4
+  CHECK(effective_odr_div(p, 3.0) == 8);   // fits none: the slowest
+  p.odr_div = 4;
+  CHECK(effective_odr_div(p, 0.2) == 4);  // a fixed ODR stays
 }

@@ -108,7 +108,8 @@ Scenario scenario_from_json(const nlohmann::json& j, const std::string& origin, 
       (surf.find('/') != std::string::npos || surf.ends_with(".json"))
           ? fs::path(base_dir) / surf
           : (surfaces_dir.empty() ? fs::path(base_dir) / ".." / "surfaces" : fs::path(surfaces_dir)) / (surf + ".json");
-  if (!fs::exists(sp)) r.fail("surface", "'" + surf + "': no surface file " + sp.lexically_normal().string());
+  std::error_code ec;  // not the throwing overload: its error would name neither file nor field
+  if (!fs::exists(sp, ec)) r.fail("surface", "'" + surf + "': no surface file " + sp.lexically_normal().string());
   s.surface = load_surface(sp.lexically_normal().string());
 
   if (auto m = r.object("motors")) {

@@ -163,7 +163,8 @@ const Surface& World::surface(const std::string& name) {
   auto it = surfaces_.find(name);
   if (it != surfaces_.end()) return it->second;
   const auto path = cfg_.surfaces_dir + "/" + name + ".json";
-  if (!std::filesystem::exists(path)) throw std::runtime_error("unknown surface '" + name + "' (no " + path + ")");
+  std::error_code ec;  // not the throwing overload: a name too long for the filesystem is just unknown
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error("unknown surface '" + name + "' (no " + path + ")");
   return surfaces_.emplace(name, load_surface(path)).first->second;
 }
 

@@ -163,11 +163,14 @@ class KitStreamDecoder {
   bool skip_garbage(const uint8_t* b, std::size_t avail);
   bool take_frame(const uint8_t* b, std::size_t avail);
   bool take_line(const uint8_t* b, std::size_t avail);
+  bool skip_long_line(const uint8_t* b, std::size_t avail);
+  bool end_long_line(std::size_t consumed);
   std::string buf_;
   std::size_t pos_ = 0;
   std::vector<Item> out_;
   std::size_t out_pos_ = 0;
   std::size_t garbage_run_ = 0;  ///< garbage bytes skipped at the end of what arrived, not yet reported
+  bool long_line_ = false;       ///< dropping a text line longer than 64 kB until its end
   uint64_t crc_errors_ = 0, resyncs_ = 0;
 };
 

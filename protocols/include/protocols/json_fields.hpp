@@ -5,6 +5,7 @@
 // header in protocols/ that needs nlohmann_json. Throws std::runtime_error: for start-up and
 // validation code, not for device I/O.
 
+#include <cstdio>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -27,6 +28,14 @@ class JsonReader {
     throw std::runtime_error(origin_ + ": field '" + where(field) + "' " + what);
   }
 
+  /// A number as a person reads it in an error: 1e+308, 0.0001, 86400 (std::to_string printed
+  /// 309 digits for the first and 0.000000 for 1e-9).
+  static std::string shown(double d) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", d);
+    return buf;
+  }
+
   bool has(const std::string& k) const { return j_.contains(k) && !j_.at(k).is_null(); }
 
   double number(const std::string& k, double def, double lo, double hi) const {
@@ -39,7 +48,7 @@ class JsonReader {
     if (!v.is_number()) fail(k, "must be a number");
     double d = v.get<double>();
     if (!(d >= lo && d <= hi)) {
-      fail(k, "= " + std::to_string(d) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      fail(k, "= " + shown(d) + " is outside [" + shown(lo) + ", " + shown(hi) + "]");
     }
     return d;
   }
@@ -59,8 +68,7 @@ class JsonReader {
     for (const auto& v : j_.at(k)) {
       if (!v.is_number()) fail(k, "must contain numbers only");
       const double d = v.get<double>();
-      if (!(d >= lo && d <= hi))
-        fail(k, "has " + std::to_string(d) + " outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+      if (!(d >= lo && d <= hi)) fail(k, "has " + shown(d) + " outside [" + shown(lo) + ", " + shown(hi) + "]");
       out.push_back(d);
     }
     return out;

@@ -4,6 +4,7 @@
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include <utility>
 
 namespace rig::analysis {
 namespace {
@@ -46,11 +47,9 @@ T get(const json& j, const char* name, const std::string& where) {
   const json& v = field(j, name, where);
   if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
     // nlohmann converts any number to an integer type by a cast (undefined beyond its range).
-    const bool fits =
-        v.is_number_integer() &&
-        (v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
-                                : v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<T>::min()) &&
-                                      v.get<int64_t>() <= static_cast<int64_t>(std::numeric_limits<T>::max()));
+    // std::in_range compares across signedness (a size_t's max as int64 would be -1).
+    const bool fits = v.is_number_integer() && (v.is_number_unsigned() ? std::in_range<T>(v.get<uint64_t>())
+                                                                       : std::in_range<T>(v.get<int64_t>()));
     if (!fits)
       throw std::invalid_argument(where + ": '" + name + "' must be a whole number in range (" + v.dump() + ")");
   }

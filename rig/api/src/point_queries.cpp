@@ -6,6 +6,7 @@
 
 #include "protocols/redswallow.hpp"
 #include "query_params.hpp"
+#include "rig/sweep/sweep.hpp"
 
 namespace rig::api {
 
@@ -87,24 +88,27 @@ nlohmann::json point_series(storage::Db& db, int64_t point, const Query& q) {
 namespace {
 
 // The receiver's IQ rate f_op / ODR: its f_op from the point's stored kit header (nominal for a
-// point recorded before schema v6), the ODR from the run's sweep (the kit's default 2 if unset).
+// point recorded before schema v6), the ODR the point recorded with (the run's sweep's, the
+// kit's default 2 if unset, or for 0 the one chosen for the point's height).
 double sample_rate_hz(storage::Db& db, int64_t point, int64_t rx) {
   storage::Statement s(db,
-                       "SELECT p.recording_json, r.sweep_json FROM points p JOIN runs r ON r.id = p.run_id "
-                       "WHERE p.id = ?");
+                       "SELECT p.recording_json, r.sweep_json, json_extract(p.params_json, '$.height_m') "
+                       "FROM points p JOIN runs r ON r.id = p.run_id WHERE p.id = ?");
   s.bind(1, point);
-  double fop = protocols::kRsNominalFopHz, odr = 2;
-  if (!s.step()) return fop / odr;
+  double fop = protocols::kRsNominalFopHz;
+  sweep::PulseSpec pulses;  // odr_div 2 unless the sweep says otherwise
+  if (!s.step()) return fop / pulses.odr_div;
   const auto rec = nlohmann::json::parse(s.text(0), nullptr, false);
   if (rec.is_object() && rec.contains("header") && rec["header"].value("sensors", nlohmann::json()).is_array()) {
     for (const auto& sensor : rec["header"]["sensors"])
       if (sensor.value("id", -1) == rx && sensor.value("fop_hz", 0.0) > 0) fop = sensor["fop_hz"].get<double>();
   }
   const auto sweep = nlohmann::json::parse(s.text(1), nullptr, false);
-  if (sweep.is_object() && sweep.contains("pulses") && sweep["pulses"].is_object() &&
-      sweep["pulses"].value("odr_div", nlohmann::json()).is_number())
-    odr = sweep["pulses"]["odr_div"].get<double>();
-  return fop / odr;
+  if (sweep.is_object() && sweep.contains("pulses") && sweep["pulses"].is_object()) {
+    const auto& odr = sweep["pulses"].value("odr_div", nlohmann::json());
+    if (odr.is_number_integer() && (odr == 0 || odr == 2 || odr == 4 || odr == 8)) pulses.odr_div = odr.get<int>();
+  }
+  return fop / sweep::effective_odr_div(pulses, s.is_null(2) ? 0.0 : s.num(2));
 }
 
 }  // namespace

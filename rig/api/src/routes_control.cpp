@@ -22,7 +22,8 @@ sweep::Sweep sweep_from_body(const ApiContext& ctx, const nlohmann::json& b) {
       if (f.empty() || f.find('/') != std::string::npos || f.find('\\') != std::string::npos || f[0] == '.')
         throw ApiError(400, "field 'file' must be a file name in the sweeps directory, e.g. demo.json", "file");
       const auto path = ctx.sweeps_dir / f;
-      if (!std::filesystem::is_regular_file(path)) throw ApiError(404, "no sweep file '" + f + "'", "file");
+      std::error_code ec;  // the overload that throws would for a name too long for the filesystem
+      if (!std::filesystem::is_regular_file(path, ec)) throw ApiError(404, "no sweep file '" + f + "'", "file");
       return sweep::load_sweep(path.string());
     }
     if (!b["sweep"].is_object()) throw ApiError(400, "field 'sweep' must be an object", "sweep");

@@ -21,7 +21,8 @@ void send_heartbeats(ApiContext& ctx) {
   ctx.heartbeat->expires_after(std::chrono::seconds(15));
   ctx.heartbeat->async_wait([&ctx](boost::system::error_code ec) {
     if (ec) return;
-    for (const auto& s : ctx.streams) s->send(": keep-alive\n\n");
+    const auto streams = ctx.streams;  // a copy: a send may close a stream, erasing it from the set
+    for (const auto& s : streams) s->send(": keep-alive\n\n");
     send_heartbeats(ctx);
   });
 }
@@ -51,6 +52,7 @@ void add_event_routes(http::Router& r, ApiContext& ctx) {
     for (const auto& e : d.recent_events())
       if (e.id > after) s->send(sse(e));
     ctx.streams.insert(s);
+    ctx.status_push->stream_opened();
     const int id = d.subscribe([s](const Event& e) { s->send(sse(e)); });
     std::weak_ptr<http::Stream> ws = s;
     s->on_close([&ctx, &d, id, ws]() {

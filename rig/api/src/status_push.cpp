@@ -21,8 +21,9 @@ void StatusPush::push_soon() {
   soon_pending_ = true;
   soon_.expires_after(kCoalesce);
   soon_.async_wait([this](boost::system::error_code ec) {
+    if (ec) return;  // cancelled: this may be gone
     soon_pending_ = false;
-    if (!ec) push_if_changed();
+    push_if_changed();
   });
 }
 
@@ -39,8 +40,15 @@ void StatusPush::push_if_changed() {
   if (ctx_.streams.empty()) return;
   std::string now = ctx_.daemon.status().dump();
   if (now == last_) return;
-  for (const auto& s : ctx_.streams) s->send("event: status\ndata: " + now + "\n\n");
+  // A copy: a send to a client that stopped reading closes its stream, which erases it from
+  // ctx_.streams (on_close) while this loop would still be walking the set.
+  const auto streams = ctx_.streams;
+  for (const auto& s : streams) s->send("event: status\ndata: " + now + "\n\n");
   last_ = std::move(now);
+}
+
+void StatusPush::stream_opened() {
+  last_.clear();  // it got its own snapshot; the next push goes to all, even if back to last_
 }
 
 }  // namespace rig::api

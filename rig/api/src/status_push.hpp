@@ -19,6 +19,9 @@ class StatusPush {
   StatusPush(const StatusPush&) = delete;
   StatusPush& operator=(const StatusPush&) = delete;
 
+  /// A stream connected (and was sent the current status itself).
+  void stream_opened();
+
  private:
   void push_soon();
   void on_tick();

@@ -36,7 +36,8 @@ void CalibrationService::became_active(const json& record) {
 }
 
 void CalibrationService::run_ended(int64_t run, std::function<void()> then) {
-  const bool queued = readers_.post([this, run, then, alive = std::weak_ptr<int>(alive_)](storage::Db& db) {
+  // Reader and writer completions capture the io_context, not this service (which may be gone).
+  const bool queued = readers_.post([this, &io = io_, run, then, alive = std::weak_ptr<int>(alive_)](storage::Db& db) {
     std::optional<json> record;
     std::string error;
     bool applies = true;
@@ -48,7 +49,7 @@ void CalibrationService::run_ended(int64_t run, std::function<void()> then) {
     } catch (const std::exception& e) {
       error = e.what();
     }
-    asio::post(io_, [this, run, record, error, applies, then, alive] {
+    asio::post(io, [this, run, record, error, applies, then, alive] {
       if (alive.expired()) return;
       if (record) return store(*record, run, then);
       if (applies) {
@@ -76,8 +77,8 @@ void CalibrationService::store(json record, int64_t run, std::function<void()> t
           throw;
         }
       },
-      [this, out, run, then, alive = std::weak_ptr<int>(alive_)](Status st) {
-        asio::post(io_, [this, out, run, st, then, alive] {
+      [this, &io = io_, out, run, then, alive = std::weak_ptr<int>(alive_)](Status st) {
+        asio::post(io, [this, out, run, st, then, alive] {
           if (alive.expired()) return;
           if (!st) {
             emit_({{"event", "failed"}, {"run", run}, {"error", st.error().message}}, "rigd");
@@ -103,8 +104,8 @@ void CalibrationService::activate(int64_t id, const std::string& who, const std:
           *out = Error{other ? Errc::kRejected : Errc::kNotFound, e.what()};
         }
       },
-      [this, out, who, done, alive = std::weak_ptr<int>(alive_)](Status st) {
-        asio::post(io_, [this, out, who, st, done, alive] {
+      [this, &io = io_, out, who, done, alive = std::weak_ptr<int>(alive_)](Status st) {
+        asio::post(io, [this, out, who, st, done, alive] {
           if (alive.expired()) return;
           if (!st) return done(st.error());
           if (auto* e = std::get_if<Error>(out.get())) return done(*e);

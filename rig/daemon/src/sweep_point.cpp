@@ -67,18 +67,7 @@ devices::KitSettings SweepRunner::kit_settings(const sweep::Sweep& sw, double he
   devices::KitSettings ks;
   const auto& ps = sw.pulses;
   ks.binary = ps.binary;
-  // ODR: the sweep's, or (0) the fastest one whose 340-sample record still holds this echo.
-  ks.odr_div = ps.odr_div;
-  if (ks.odr_div == 0) {
-    ks.odr_div = 8;
-    for (int n : {2, 4, 8}) {
-      if (static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * protocols::kRsNominalFopHz / n) + 40 <=
-          protocols::kRsMaxSamples) {
-        ks.odr_div = n;
-        break;
-      }
-    }
-  }
+  ks.odr_div = sweep::effective_odr_div(ps, height_m);
   const double fs = protocols::kRsNominalFopHz / ks.odr_div;
   const int echo = static_cast<int>(2 * height_m / protocols::kRsSoundSpeedMps * fs);
   if (ps.count > 0 && ps.first == 0) {  // "count" without "first": a window that follows the height

@@ -628,7 +628,7 @@ std::optional<Response> Server::Impl::serve_static(const Request& rq) const {
   if (ec) return Response::error(404, "no such resource: " + rq.path);
   const fs::path full = fs::canonical(base / rel, ec);
   const std::string b = base.string() + "/";
-  if (ec || full.string().rfind(b, 0) != 0 || !fs::is_regular_file(full)) {
+  if (ec || full.string().rfind(b, 0) != 0 || !fs::is_regular_file(full, ec)) {
     return Response::error(404, "no such resource: " + rq.path);
   }
   std::ifstream in(full, std::ios::binary);

@@ -29,15 +29,18 @@ JobRunner::JobRunner(asio::io_context& io, storage::Writer& writer, JobHost host
       host_(std::move(host)),
       clock_(std::move(clock)),
       timer_(std::make_unique<asio::steady_timer>(io)) {
-  webhooks_ = std::make_unique<WebhookSender>(webhooks, [this, alive = std::weak_ptr<int>(alive_)](const Delivery& d) {
-    asio::post(io_, [this, alive, d] {
-      if (alive.expired()) return;
-      HistoryEntry h{d.body.value("job", ""), clock_(), std::nullopt, "notified", d.body.value("run", int64_t{0})};
-      h.detail = {{"url", d.url}, {"attempts", d.attempts}, {"status", d.status}, {"delivered", d.delivered()}};
-      if (!d.delivered()) h.detail["error"] = d.error;
-      record(std::move(h));
-    });
-  });
+  // The completions below run on other threads (the webhook sender's, the writer's): they capture
+  // the io_context itself, never read a member of this runner, which may be gone by then.
+  webhooks_ =
+      std::make_unique<WebhookSender>(webhooks, [this, &io, alive = std::weak_ptr<int>(alive_)](const Delivery& d) {
+        asio::post(io, [this, alive, d] {
+          if (alive.expired()) return;
+          HistoryEntry h{d.body.value("job", ""), clock_(), std::nullopt, "notified", d.body.value("run", int64_t{0})};
+          h.detail = {{"url", d.url}, {"attempts", d.attempts}, {"status", d.status}, {"delivered", d.delivered()}};
+          if (!d.delivered()) h.detail["error"] = d.error;
+          record(std::move(h));
+        });
+      });
 }
 
 JobRunner::~JobRunner() = default;
@@ -265,9 +268,9 @@ void JobRunner::reported(const std::string& name, int64_t run, int exit_code, nl
 void JobRunner::record(HistoryEntry h) {
   auto entry = std::make_shared<const HistoryEntry>(std::move(h));
   writer_.post([entry](storage::Db& db) { add_history(db, *entry); },
-               [this, entry, alive = std::weak_ptr<int>(alive_)](Status st) {
+               [this, &io = io_, entry, alive = std::weak_ptr<int>(alive_)](Status st) {
                  if (!st) return;  // the writer logged it; the entry is not in the history
-                 asio::post(io_, [this, entry, alive] {
+                 asio::post(io, [this, entry, alive] {
                    if (!alive.expired() && host_.on_record) host_.on_record(*entry);
                  });
                });

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "protocols/json_fields.hpp"
+#include "protocols/redswallow.hpp"
 
 namespace rig::sweep {
 using protocols::JsonReader;
@@ -268,6 +269,15 @@ Verdict grade(double value, const Limit& l) {
   if (!std::isfinite(value)) return Verdict::kFail;
   if (value <= l.pass) return Verdict::kPass;
   return value <= l.marginal ? Verdict::kMarginal : Verdict::kFail;
+}
+
+int effective_odr_div(const PulseSpec& p, double height_m) {
+  if (p.odr_div != 0) return p.odr_div;
+  for (int n : {2, 4, 8}) {
+    const double echo = 2 * height_m / protocols::kRsSoundSpeedMps * protocols::kRsNominalFopHz / n;
+    if (static_cast<int>(echo) + 40 <= protocols::kRsMaxSamples) return n;
+  }
+  return 8;
 }
 
 }  // namespace rig::sweep

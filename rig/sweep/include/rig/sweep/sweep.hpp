@@ -62,8 +62,12 @@ struct Sweep {
   /// point's own static lead, then a calibration record is derived from the run: docs/calibration.md).
   std::string kind = "test";
   bool is_calibration() const { return kind == "calibration"; }
-  nlohmann::json source;               ///< the file as read (stored with the run)
+  nlohmann::json source;  ///< the file as read (stored with the run)
 };
+
+/// The ODR divider a point at `height_m` records with: the sweep's, or for 0 the fastest of
+/// 2, 4, 8 whose 340-sample record still holds the echo at 2h/c and its tail (else 8).
+int effective_odr_div(const PulseSpec& p, double height_m);
 
 Sweep sweep_from_json(const nlohmann::json& j, const std::string& origin);
 Sweep load_sweep(const std::string& path);
