@@ -227,6 +227,7 @@ int main(int argc, char** argv) {
                     {"height_m", t.sensor_height_m},
                     {"pitch_rad", t.body.pitch},
                     {"thrust", t.thrust},
+                    {"motors_stopped_t", world.motors_stopped_t()},
                     {"cf_supervisor", cf.supervisor_bits()},
                     {"cf_log_blocks", cf.log_blocks()},
                     {"surface", t.surface},
@@ -278,7 +279,7 @@ int main(int argc, char** argv) {
               } else {
                 throw std::runtime_error("field 'kind': unknown stand fault '" + kind + "'");
               }
-              return {};
+              return {{"t", now}};  // when it took effect, in sim time
             }
             if (dev == "crazyflie") {
               if (kind == "link-loss") {

@@ -257,3 +257,38 @@ TEST_CASE("a stand that reboots on a lost EEPROM mid-run: later points are refus
                                    Catch::Contains("$110=500.000 (X max rate (mm/min); wanted 90000.000)") &&
                                    Catch::Contains("error:7 (EEPROM read failed"));
 }
+
+TEST_CASE("a hard-limit alarm while the motors settle stops them at once and not at the next move") {
+  // One point that settles for 20 s with the motors on: no stand request is in flight then.
+  nlohmann::json sw;
+  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+  sw["axes"] = {{"surface", {"table"}}, {"height_m", {0.56}}, {"speed_mps", {0.6}}, {"thrust", {0.6}}};
+  constexpr double kSettleS = 20;
+  sw["profile"]["settle_s"] = kSettleS;
+  const std::string db = temp_db();
+  const std::string sweep = std::filesystem::path(db).parent_path() / "settle.json";
+  std::ofstream(sweep) << sw.dump();
+  auto d = run_demo(db, sweep);
+  REQUIRE(d.read_until("point 1/1"));
+  const std::string sim_ctl = d.sim_control();
+  auto truth = [&] { return rig::test::control(sim_ctl, {{"cmd", "truth"}}); };
+  auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until && truth()["thrust"].get<double>() < 0.5) {  // control round trips
+  }
+  REQUIRE(truth()["thrust"].get<double>() > 0.5);
+  const auto fault = rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}});
+  REQUIRE(fault["ok"]);
+  until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (std::chrono::steady_clock::now() < until && truth()["thrust"].get<double>() > 0) {
+  }
+  const auto t = truth();
+  REQUIRE(t["thrust"].get<double>() == 0.0);
+  // Stopped by the alarm itself, long before the settle would have ended and the next move found
+  // it (sim time; before the fix the motors ran on for the rest of the settle).
+  const double after_s = t["motors_stopped_t"].get<double>() - fault["t"].get<double>();
+  WARN("motors stopped " << after_s * 1e3 << " ms after the limit alarm");
+  CHECK(after_s >= 0);
+  CHECK(after_s < kSettleS / 2);
+  REQUIRE(d.read_until("motors stopped"));
+  CHECK_THAT(d.text(), Catch::Contains("ALARM:1"));
+}

@@ -98,11 +98,18 @@ class Soak {
   void run() {
     start_rigd(false);
     auto next_fault = after(2, 6), next_kill = after(25, 50), next_request = after(0.05, 0.3);
+    auto next_aimed = after(10, 20);
     while (Clock::now() < deadline_) {
       keep_running();
       clear_due();
       if (Clock::now() > next_fault) {
-        inject();
+        inject(false);
+        next_fault = after(3, 9);
+      } else if (Clock::now() > next_aimed && !motors_off()) {
+        // The motors run for a few seconds of each point, so faults at random times seldom find
+        // them running: every 20-40 s one that must stop them is aimed at a point with them on.
+        inject(true);
+        next_aimed = after(20, 40);
         next_fault = after(3, 9);
       }
       if (Clock::now() > next_request) {
@@ -163,21 +170,21 @@ class Soak {
     }
   }
 
-  // A random fault; while the motors run, a third of them are ones that must stop the motors
-  // (rare otherwise: the motors run for a few seconds of each point).
-  const Fault& pick(bool spinning) {
+  // A random fault; while the motors run, a third of them (all when aimed) are ones that must
+  // stop the motors.
+  const Fault& pick(bool spinning, bool aimed) {
     std::vector<const Fault*> from;
-    const bool stopping = spinning && std::uniform_real_distribution<>(0, 1)(rng_) < 1.0 / 3;
+    const bool stopping = spinning && (aimed || std::uniform_real_distribution<>(0, 1)(rng_) < 1.0 / 3);
     for (const Fault& f : kFaults)
       if (!stopping || f.motors_off) from.push_back(&f);
     return *from[std::uniform_int_distribution<std::size_t>(0, from.size() - 1)(rng_)];
   }
 
-  void inject() {
+  void inject(bool aimed) {
     const auto truth = control({{"cmd", "truth"}});
     const double t0 = truth.value("t", 0.0);
     const bool spinning = truth.value("thrust", 0.0) > 0;
-    const Fault& fault = pick(spinning);
+    const Fault& fault = pick(spinning, aimed);
     nlohmann::json req = fault.params.is_object() ? fault.params : nlohmann::json::object();
     req["cmd"] = "fault";
     req["device"] = fault.device;
@@ -185,7 +192,8 @@ class Soak {
     const auto reply = control(req);
     if (!reply.value("ok", false)) f_.violations.push_back("rig-sim refused " + req.dump() + ": " + reply.dump());
     ++f_.faults[fault.device + " " + fault.kind];
-    if (fault.motors_off && spinning) watch_motors(fault, t0);
+    // From the sim time the fault took effect (the stand's reply says), not from when it was sent.
+    if (fault.motors_off && spinning) watch_motors(fault, reply.value("t", t0));
     if (!fault.clear.empty()) clears_.push_back({after(0.3, 2.5), &fault});
   }
 
@@ -201,13 +209,16 @@ class Soak {
     }
   }
 
-  // Polls rig-sim's truth until the thrust is 0; the delay is in rig-sim's time.
+  // Polls rig-sim's truth until the thrust is 0; the delay is in rig-sim's time, to the moment the
+  // motors stopped (motors_stopped_t), so a soak process the scheduler kept waiting does not
+  // lengthen it (it did: 1.42 s measured on a loaded machine).
   void watch_motors(const Fault& fault, double t0) {
     const auto until = Clock::now() + std::chrono::seconds(10);
     while (Clock::now() < until) {
       const auto t = control({{"cmd", "truth"}});
       if (t.value("thrust", 1.0) == 0.0) {
-        const double dt = t.value("t", t0) - t0;
+        const double stopped = t.value("motors_stopped_t", -1.0);
+        const double dt = (stopped >= t0 ? stopped : t.value("t", t0)) - t0;
         f_.motors_off_s.emplace_back(dt, fault.device + " " + fault.kind);
         if (dt > kMotorsOffS)
           f_.violations.push_back(fault.device + " " + fault.kind + ": motors off after " + std::to_string(dt) + " s");

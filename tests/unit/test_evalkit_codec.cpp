@@ -27,6 +27,20 @@ std::vector<std::pair<std::string, std::string>> vectors() {
   }
   return v;
 }
+// The decoder's items for `stream` fed `chunk` bytes at a time, one line of text, and its resync count.
+std::pair<std::string, uint64_t> items_of(const std::string& stream, std::size_t chunk) {
+  ek::KitStreamDecoder d;
+  std::string out;
+  for (std::size_t i = 0; i < stream.size(); i += chunk) {
+    d.feed(stream.substr(i, chunk));
+    while (auto it = d.poll()) {
+      if (const auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) out += "line '" + l->text + "'; ";
+      if (const auto* g = std::get_if<ek::KitStreamDecoder::Garbage>(&*it)) out += "garbage " + g->reason + "; ";
+      if (std::holds_alternative<ek::KitStreamDecoder::Frame>(*it)) out += "frame; ";
+    }
+  }
+  return {out, d.resyncs()};
+}
 }  // namespace
 
 TEST_CASE("eval-kit golden vectors round-trip and bad lines name their error") {
@@ -116,19 +130,7 @@ TEST_CASE("the stream decoder's items do not depend on how the bytes arrive and 
   ek::encode_frame(frame, r);
   // A line torn by a kit reset runs into a frame; a garbage run spans the chunk boundaries.
   const std::string stream = "#rig ok st" + frame + std::string(40, '\x01') + "\n#rig done 1\n";
-  auto describe = [&](std::size_t chunk) {
-    ek::KitStreamDecoder d;
-    std::string out;
-    for (std::size_t i = 0; i < stream.size(); i += chunk) {
-      d.feed(stream.substr(i, chunk));
-      while (auto it = d.poll()) {
-        if (const auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) out += "line '" + l->text + "'; ";
-        if (const auto* g = std::get_if<ek::KitStreamDecoder::Garbage>(&*it)) out += "garbage " + g->reason + "; ";
-        if (std::holds_alternative<ek::KitStreamDecoder::Frame>(*it)) out += "frame; ";
-      }
-    }
-    return out;
-  };
+  auto describe = [&](std::size_t chunk) { return items_of(stream, chunk).first; };
   const std::string whole = describe(stream.size());
   CHECK(whole ==
         "garbage text line torn by a frame: 10 byte(s) dropped; frame; garbage 40 byte(s) of garbage skipped; "
@@ -149,18 +151,9 @@ TEST_CASE("a text line over 64 kB is one garbage item however it arrives, and a 
   const std::string stream =
       std::string(70000, 'x') + "\n#rig ok\n" + std::string(66000, 'y') + frame + "#rig done 1\n";
   auto describe = [&](std::size_t chunk) {
-    ek::KitStreamDecoder d;
-    std::string out;
-    for (std::size_t i = 0; i < stream.size(); i += chunk) {
-      d.feed(stream.substr(i, chunk));
-      while (auto it = d.poll()) {
-        if (const auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) out += "line '" + l->text + "'; ";
-        if (const auto* g = std::get_if<ek::KitStreamDecoder::Garbage>(&*it)) out += "garbage " + g->reason + "; ";
-        if (std::holds_alternative<ek::KitStreamDecoder::Frame>(*it)) out += "frame; ";
-      }
-    }
-    CHECK(d.resyncs() == 2);
-    return out;
+    const auto [items, resyncs] = items_of(stream, chunk);
+    CHECK(resyncs == 2);
+    return items;
   };
   const std::string whole = describe(stream.size());
   CHECK(whole ==

@@ -197,7 +197,9 @@ double World::lift(double t) const {
 void World::set_thrust(double t, double thrust) {
   lift_at_change_ = lift(t);
   thrust_t_ = t;
-  thrust_ = std::clamp(thrust, 0.0, 1.0);
+  const double next = std::clamp(thrust, 0.0, 1.0);
+  if (thrust_ > 0 && next == 0) stopped_t_ = t;
+  thrust_ = next;
 }
 
 void World::advance_jitter(Jitter& j, double t, double f0, double rate_rms, Rng& rng) {

@@ -5,6 +5,7 @@
 
 #include "rig/core/await.hpp"
 #include "rig/core/time.hpp"
+#include "rig/log/log.hpp"
 
 namespace rig::daemon {
 namespace asio = boost::asio;
@@ -52,6 +53,14 @@ DeviceSet::DeviceSet(asio::io_context& io, const sweep::Bench& bench, const Endp
   const auto [dh, dp] = host_port(ep.drone);
   drone_ = std::make_unique<devices::CrtpDrone>(io, dh, dp);
   up_timer_ = std::make_unique<asio::steady_timer>(io);
+  // A stand fault stops spinning motors at once, whatever the sweep is doing: between moves (the
+  // settle and the static lead) no stand request is in flight to fail, and the aimed soak measured
+  // 1.42 s before the next move found the alarm.
+  stand_->on_fault([this](const std::string& why) {
+    if (!drone_->motors_on()) return;
+    log::get("rigd")->warn("{}: motors stopped", why);
+    drone_->stop_motors();
+  });
   mocap_->set_sink([this](const devices::MocapSample& m) {
     mocap_clock_.add(m.t_exposure_s, m.host_time_s);  // all frames, between points too
     if (!recording_) return;

@@ -36,6 +36,7 @@ GrblLinearStage::~GrblLinearStage() {
 
 void GrblLinearStage::fault(std::string reason) {
   health_ = {HealthLevel::kFaulted, "stand: " + std::move(reason)};
+  if (on_fault_) on_fault_(health_.reason);
 }
 
 void GrblLinearStage::connect(Done done) {

@@ -80,6 +80,9 @@ class World {
 
   void set_thrust(double t_now, double thrust);  ///< 0..1, from the Crazyflie's motors
   double thrust() const { return thrust_; }
+  /// Sim time [s] the motors last stopped (thrust from above 0 to 0); -1 if they never ran. The
+  /// soak measures rigd's reaction with it, whatever delays the one who asks.
+  double motors_stopped_t() const { return stopped_t_; }
   void set_default_surface(const std::string& name);  ///< a technician swapping the floor
   /// Loads (and caches) a surface by name; throws std::runtime_error if unknown.
   const Surface& surface(const std::string& name);
@@ -111,7 +114,7 @@ class World {
 
   WorldConfig cfg_;
   Trajectory stand_;
-  double thrust_ = 0, thrust_t_ = 0, lift_at_change_ = 0;
+  double thrust_ = 0, thrust_t_ = 0, lift_at_change_ = 0, stopped_t_ = -1;
   std::string default_surface_;
   std::map<std::string, Surface> surfaces_;
   std::map<std::string, DeviceClock> clocks_;

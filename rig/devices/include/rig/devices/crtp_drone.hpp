@@ -64,6 +64,8 @@ class CrtpDrone {
   /// setpoints, so the supervisor's setpoint watchdog never locks a drone that was only stopped.
   /// The e-stop watchdog ticks go on. No effect before the first spin().
   void stop_motors();
+  /// The motors were told to run: spin() above 0, and no stop_motors() or estop() since.
+  bool motors_on() const { return thrust_ > 0 && !commander_released_; }
   static constexpr int kStopSetpoints = 3;
   /// Emergency stop: latching until the drone reboots.
   void estop();

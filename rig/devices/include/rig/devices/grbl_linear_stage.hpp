@@ -108,6 +108,10 @@ class GrblLinearStage {
   /// Degraded for 5 s after a garbled line (a corrupted reply may have been an "ok"), with the
   /// line; faults and timeouts as they happened.
   Health health() const;
+  /// Called on the I/O thread each time the stand faults (an alarm, a lost port, a reset by
+  /// itself, settings that differ), with the reason. A fault while no request is in flight (the
+  /// sweep waiting for the motors to settle) reaches the caller only this way.
+  void on_fault(std::function<void(const std::string& reason)> f) { on_fault_ = std::move(f); }
   uint64_t garbled_lines() const { return garbled_; }
   /// A command timed out, an alarm or a reset happened: replies may be lost or misread, so
   /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
@@ -150,6 +154,7 @@ class GrblLinearStage {
   StageState state_;
   Lifecycle lifecycle_ = Lifecycle::kUnconfigured;
   Health health_;
+  std::function<void(const std::string&)> on_fault_;
   uint64_t garbled_ = 0;
   protocols::grbl::Settings settings_, reading_;  ///< the last `$$`; one being read
   bool reading_settings_ = false;
