@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <memory>
 
@@ -29,6 +30,17 @@ using rig::test::temp_db;
 
 Rigd run_demo(const std::string& db, const std::string& sweep = kSrc + "/fixtures/sweeps/demo.json") {
   return Rigd({"--run", sweep, "--db", db});
+}
+
+// The demo sweep as `edit` changes it, written beside the database as `name`; returns its path.
+std::string demo_variant(const std::string& db, const std::string& name,
+                         const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json sw;
+  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
+  edit(sw);
+  const std::string path = std::filesystem::path(db).parent_path() / name;
+  std::ofstream(path) << sw.dump();
+  return path;
 }
 
 }  // namespace
@@ -194,14 +206,8 @@ TEST_CASE("a Crazyflie link lost for longer than its watchdog locks the drone: l
 }
 
 TEST_CASE("a hard-limit alarm mid-point with on_fault pause: rigd waits for resume, then recovers the stand") {
-  // The demo sweep with the pause policy.
-  nlohmann::json sw;
-  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
-  sw["on_fault"] = "pause";
   const std::string db = temp_db();
-  const std::string sweep = std::filesystem::path(db).parent_path() / "pause.json";
-  std::ofstream(sweep) << sw.dump();
-  auto d = run_demo(db, sweep);
+  auto d = run_demo(db, demo_variant(db, "pause.json", [](nlohmann::json& sw) { sw["on_fault"] = "pause"; }));
   REQUIRE(d.read_until("point 2/4"));
   const std::string sim_ctl = d.sim_control();
   REQUIRE(rig::test::control(sim_ctl, {{"cmd", "fault"}, {"device", "stand"}, {"kind", "limit"}})["ok"]);
@@ -260,15 +266,13 @@ TEST_CASE("a stand that reboots on a lost EEPROM mid-run: later points are refus
 
 TEST_CASE("a hard-limit alarm while the motors settle stops them at once and not at the next move") {
   // One point that settles for 20 s with the motors on: no stand request is in flight then.
-  nlohmann::json sw;
-  std::ifstream(kSrc + "/fixtures/sweeps/demo.json") >> sw;
-  sw["axes"] = {{"surface", {"table"}}, {"height_m", {0.56}}, {"speed_mps", {0.6}}, {"thrust", {0.6}}};
   constexpr double kSettleS = 20;
-  sw["profile"]["settle_s"] = kSettleS;
   const std::string db = temp_db();
-  const std::string sweep = std::filesystem::path(db).parent_path() / "settle.json";
-  std::ofstream(sweep) << sw.dump();
-  auto d = run_demo(db, sweep);
+  auto d =
+      run_demo(db, demo_variant(db, "settle.json", [&](nlohmann::json& sw) {
+                 sw["axes"] = {{"surface", {"table"}}, {"height_m", {0.56}}, {"speed_mps", {0.6}}, {"thrust", {0.6}}};
+                 sw["profile"]["settle_s"] = kSettleS;
+               }));
   REQUIRE(d.read_until("point 1/1"));
   const std::string sim_ctl = d.sim_control();
   auto truth = [&] { return rig::test::control(sim_ctl, {{"cmd", "truth"}}); };
