@@ -55,6 +55,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SERIALPORT REQUIRED IMPORTED_TARGET libserialport)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)  # sd_notify, the journal sink
+pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)    # the Crazyradio dongle
 find_package(OpenSSL 3 REQUIRED)                                 # HTTPS in rigd (Beast's ssl_stream)
 find_package(CURL REQUIRED)                                      # rigctl's and the tests' HTTP client
 find_package(CLI11 2.1 REQUIRED)                                 # rigd's and rigctl's options

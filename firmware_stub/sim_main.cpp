@@ -86,6 +86,20 @@ nlohmann::json sim_status(const EvalKitDevice& kit, const NatNetDevice& mocap, c
            {{"evalkit", kit.lag().to_json()}, {"natnet", mocap.lag().to_json()}, {"crazyflie", cf.lag().to_json()}}}};
 }
 
+// crazyflie.radio: what the Crazyflie's radio is tuned to, and the air's loss.
+void read_radio(const rig::protocols::JsonReader& r, CrazyflieRadioConfig& rc) {
+  r.only({"udp_port", "uri", "loss"});
+  rc.port = static_cast<uint16_t>(r.number("udp_port", rc.port, 0, 65535));
+  std::string why;
+  const std::string uri = r.string("uri", rc.tuned.to_string());
+  if (auto u = rig::protocols::crazyradio::parse_uri(uri, &why)) {
+    rc.tuned = *u;
+  } else {
+    r.fail("uri", why);
+  }
+  rc.loss = r.number("loss", rc.loss, 0, 1);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -169,15 +183,18 @@ int main(int argc, char** argv) {
       nc.also_to_data_port = n->boolean("also_to_data_port", nc.also_to_data_port);
     }
     CrazyflieConfig cc;
+    CrazyflieRadioConfig rc;
+    rc.tuned = *rig::protocols::crazyradio::parse_uri("radio://0/80/2M/E7E7E7E7E7");
     if (auto c = top.object("crazyflie")) {
-      c->only({"udp_port", "link_timeout_ms", "protocol_version", "light", "hover_thrust"});
+      c->only({"udp_port", "link_timeout_ms", "protocol_version", "light", "hover_thrust", "radio"});
+      if (auto r = c->object("radio")) read_radio(*r, rc);
       cc.hover_thrust = c->number("hover_thrust", cc.hover_thrust, 0, 1);
       cc.udp_port = static_cast<uint16_t>(c->number("udp_port", cc.udp_port, 0, 65535));
       cc.link_timeout_s = c->number("link_timeout_ms", cc.link_timeout_s * 1e3, 10, 1e6) * 1e-3;
       cc.protocol_version = static_cast<uint8_t>(c->number("protocol_version", cc.protocol_version, 1, 255));
       cc.light = c->number("light", cc.light, 0, 1);
     }
-    if (opt.count("--ephemeral-ports")) nc.command_port = nc.data_port = cc.udp_port = 0;
+    if (opt.count("--ephemeral-ports")) nc.command_port = nc.data_port = cc.udp_port = rc.port = 0;
     GrblConfig gc;
     gc.has_z = wc.has_z;
     if (auto s = top.object("stand")) {
@@ -206,6 +223,7 @@ int main(int argc, char** argv) {
     NatNetDevice mocap(io, world, time, nc, seed);
     Crazyflie cf(io, world, time, cc, seed);
     CrazyflieUdp cf_udp(io, cf, cc.udp_port);
+    CrazyflieRadio cf_radio(io, cf, rc, seed);
     CrazyflieCpx cf_serial(io, cf, dir + "/cf_serial");
 
     ControlServer control(
@@ -230,6 +248,12 @@ int main(int argc, char** argv) {
                     {"motors_stopped_t", world.motors_stopped_t()},
                     {"cf_supervisor", cf.supervisor_bits()},
                     {"cf_log_blocks", cf.log_blocks()},
+                    {"cf_radio",
+                     {{"uplinks", cf_radio.stats().uplinks},
+                      {"heard", cf_radio.stats().heard},
+                      {"acks", cf_radio.stats().acks},
+                      {"mistuned", cf_radio.stats().mistuned},
+                      {"downlink_dropped", cf_radio.stats().downlink_dropped}}},
                     {"surface", t.surface},
                     {"temperature_c", t.temperature_c},
                     {"humidity_pct", t.humidity_pct}};
@@ -288,6 +312,10 @@ int main(int argc, char** argv) {
                 cf_serial.endpoint().drop(req.contains("reopen_ms") ? num_field(req, "reopen_ms") / 1e3 : -1.0);
               } else if (kind == "reconnect") {
                 cf_serial.endpoint().reopen();
+              } else if (kind == "radio-loss") {
+                const double f = num_field(req, "fraction");
+                if (!(f >= 0 && f <= 1)) throw std::runtime_error("field 'fraction' must be in [0, 1]");
+                cf_radio.set_loss(f);
               } else {
                 throw std::runtime_error("field 'kind': unknown crazyflie fault '" + kind + "'");
               }
@@ -381,6 +409,7 @@ int main(int argc, char** argv) {
                                   {"natnet", "127.0.0.1:" + std::to_string(mocap.command_port())},
                                   {"natnet_data_port", mocap.data_port()},
                                   {"crtp_udp", "127.0.0.1:" + std::to_string(cf_udp.port())},
+                                  {"crazyradio", "127.0.0.1:" + std::to_string(cf_radio.port())},
                                   {"cf_serial", cf_serial.endpoint().link()},
                                   {"control", control.path()},
                                   {"truth_log", dir + "/truth.jsonl"},

@@ -252,7 +252,7 @@ std::string open_resources(Setup& s) {
 /// rig-sim for a simulated bench, else the bench's serial ports found by VID/PID/serial.
 std::string open_devices(Setup& s) {
   const auto& b = s.bench;
-  s.ep = daemon::Endpoints{b.stand.port.path, b.kit.port.path, b.mocap.address, b.drone.link};
+  s.ep = daemon::Endpoints{b.stand.port.path, b.kit.port.path, b.mocap.address, b.drone.link, b.drone.simulated_dongle};
   if (!b.simulated) {
     const auto ports = transport::list_ports();
     auto sp = transport::resolve_port(b.stand.port, ports);
@@ -274,7 +274,7 @@ std::string open_devices(Setup& s) {
   if (!st) return st.error().message;
   log::get("rigd")->info("simulated rig up (rig-sim pid {}, control {})", s.sim->pid(),
                          s.sim->ready().value("control", ""));
-  for (std::string* e : {&s.ep.stand, &s.ep.kit, &s.ep.mocap, &s.ep.drone}) {
+  for (std::string* e : {&s.ep.stand, &s.ep.kit, &s.ep.mocap, &s.ep.drone, &s.ep.dongle}) {
     if (auto v = s.sim->resolve(*e)) *e = v.value();
   }
   return "";

@@ -76,7 +76,7 @@ TEST_CASE("the OpenAPI document lists exactly the routes rigd serves, with their
   REQUIRE(readers);
   boost::asio::io_context io;
   auto bench = rig::sweep::load_bench(RIG_SOURCE_DIR "/fixtures/bench-sim.json");
-  rig::daemon::Daemon d(io, bench, {"/dev/null", "/dev/null", "127.0.0.1:1", "udp://127.0.0.1:1"}, **w, nullptr);
+  rig::daemon::Daemon d(io, bench, {"/dev/null", "/dev/null", "127.0.0.1:1", "udp://127.0.0.1:1", ""}, **w, nullptr);
   rig::api::ApiContext ctx(io, d, **readers);
   Router router;
   rig::api::add_api_routes(router, ctx);

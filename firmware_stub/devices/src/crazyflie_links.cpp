@@ -1,4 +1,5 @@
-// The Crazyflie's two links: UDP (cflib udp://, simulators) and CPX over UART (cflib serial://).
+// The Crazyflie's links: UDP (cflib udp://, simulators), its radio on the simulated air (the
+// Crazyradio code path) and CPX over UART (cflib serial://).
 #include <memory>
 
 #include "sim/devices/crazyflie_device.hpp"
@@ -32,6 +33,51 @@ void CrazyflieUdp::receive() {
     }
     receive();
   });
+}
+
+CrazyflieRadio::CrazyflieRadio(boost::asio::io_context& io, Crazyflie& cf, CrazyflieRadioConfig cfg, uint64_t seed)
+    : cf_(cf), cfg_(std::move(cfg)), rng_(seed ^ 0x7261646961ull), esb_(cfg_.queue_limit), sock_(io) {
+  sock_.open(udp::v4());
+  sock_.bind({boost::asio::ip::make_address("127.0.0.1"), cfg_.port});
+  receive();
+}
+
+void CrazyflieRadio::receive() {
+  sock_.async_receive_from(boost::asio::buffer(buf_), from_, [this](boost::system::error_code ec, std::size_t n) {
+    if (ec == boost::asio::error::operation_aborted) return;
+    if (!ec) {
+      if (auto u = protocols::crazyradio::air::Uplink::parse(std::string_view(buf_.data(), n))) on_uplink(*u);
+    }
+    receive();
+  });
+}
+
+void CrazyflieRadio::on_uplink(const protocols::crazyradio::air::Uplink& u) {
+  ++stats_.uplinks;
+  protocols::crazyradio::air::Downlink d;
+  d.seq = u.seq;
+  const auto& t = cfg_.tuned;
+  const bool tuned = u.channel == t.channel && u.rate == t.rate && u.address == t.address;
+  if (!tuned) ++stats_.mistuned;
+  if (tuned && !cf_.radio_silent() && !lost()) {
+    ++stats_.heard;
+    auto reply = esb_.on_uplink(u.packet);
+    if (reply.uplink) {
+      if (auto p = crtp::parse(*reply.uplink)) {
+        cf_.receive(*p, [this](const crtp::Packet& r) {
+          if (!esb_.queue(r.bytes())) ++stats_.downlink_dropped;
+        });
+      }
+    }
+    if (!lost()) {
+      ++stats_.acks;
+      d.acked = true;
+      d.power_detector = true;  // a bench: the dongle is a metre away
+      d.payload = std::move(reply.ack_payload);
+    }
+  }
+  auto b = std::make_shared<std::string>(d.bytes());
+  sock_.async_send_to(boost::asio::buffer(*b), from_, [b](boost::system::error_code, std::size_t) {});
 }
 
 CrazyflieCpx::CrazyflieCpx(boost::asio::io_context& io, Crazyflie& cf, std::string link)

@@ -48,6 +48,24 @@ void process_series(Exposition& e) {
   e.sample(std::string("rig_build_info{version=\"") + kVersion + "\"}", uint64_t{1});
 }
 
+// The Crazyradio link's quality, when the Crazyflie is reached by radio.
+void radio_series(Exposition& e, const nlohmann::json& devices) {
+  const auto cf = devices.find("crazyflie");
+  if (cf == devices.end() || !cf->contains("link")) return;
+  const auto& l = (*cf)["link"];
+  const auto count = [&](const char* k) { return l.value(k, uint64_t{0}); };
+  e.one("rigd_radio_transfers_total", "counter", "Packets sent to the Crazyradio (data and polls, resends included).",
+        count("transfers"));
+  e.one("rigd_radio_acks_total", "counter", "Transfers the Crazyflie acknowledged.", count("acked"));
+  e.one("rigd_radio_retries_total", "counter", "The dongle's retransmissions before an ACK.", count("retries"));
+  e.one("rigd_radio_power_detected_total", "counter", "ACKs received above the power detector's threshold.",
+        count("power_detected"));
+  e.one("rigd_radio_dropped_total", "counter", "Uplink packets dropped from a full queue.", count("dropped"));
+  e.one("rigd_radio_ack_ratio", "gauge", "Acknowledged transfers over all transfers.", l.value("ack_rate", 0.0));
+  e.one("rigd_radio_safelink", "gauge", "1 when the link runs safelink.",
+        uint64_t{l.value("safelink", false) ? 1u : 0u});
+}
+
 }  // namespace
 
 std::string metrics_text(const ApiContext& ctx) {
@@ -78,6 +96,7 @@ std::string metrics_text(const ApiContext& ctx) {
     const std::string h = d["health"];
     e.sample("rigd_device_health{device=\"" + dev + "\"}", uint64_t{h == "ok" ? 0u : h == "degraded" ? 1u : 2u});
   }
+  radio_series(e, st["devices"]);
   const auto& loop = ctx.daemon.loop_monitor();
   e.family("rigd_io_loop_lateness_seconds", "histogram", "How late the I/O thread ran a timer due every 20 ms.");
   for (std::size_t i = 0; i < loop.buckets().size(); ++i) {

@@ -23,6 +23,14 @@ std::pair<std::string, uint16_t> host_port(const std::string& s) {
   return {h, static_cast<uint16_t>(std::stoi(s.substr(p + 1)))};
 }
 
+nlohmann::json link_json(const devices::LinkQuality& q) {
+  return {{"uri", q.uri},           {"dongle", q.dongle},
+          {"safelink", q.safelink}, {"transfers", q.transfers},
+          {"acked", q.acked},       {"ack_rate", q.ack_rate()},
+          {"retries", q.retries},   {"power_detected", q.power_detected},
+          {"dropped", q.dropped},   {"lost_in_a_row", q.lost_in_a_row}};
+}
+
 Status named(const char* what, Status s) {
   if (s) return s;
   return Error{s.error().code, std::string(what) + ": " + s.error().message};
@@ -50,8 +58,9 @@ DeviceSet::DeviceSet(asio::io_context& io, const sweep::Bench& bench, const Endp
   kit_ = std::make_unique<devices::RedSwallowKit>(io, ep.kit, bench_.kit.baud);
   const auto [mh, mp] = host_port(ep.mocap);
   mocap_ = std::make_unique<devices::NatNetMocapSource>(io, mh, mp, bench_.mocap.rigid_body_id);
-  const auto [dh, dp] = host_port(ep.drone);
-  drone_ = std::make_unique<devices::CrtpDrone>(io, dh, dp);
+  auto link = devices::make_crtp_link(io, ep.drone, ep.dongle);
+  if (!link) throw std::invalid_argument(link.error().message);  // the bench check refuses these first
+  drone_ = std::make_unique<devices::CrtpDrone>(io, std::move(link.value()));
   up_timer_ = std::make_unique<asio::steady_timer>(io);
   // A stand fault stops spinning motors at once, whatever the sweep is doing: between moves (the
   // settle and the static lead) no stand request is in flight to fail, and the aimed soak measured
@@ -289,6 +298,7 @@ nlohmann::json DeviceSet::status() const {
                       {"evalkit", device_json(kit_->lifecycle(), kit_->health())},
                       {"mocap", device_json(mocap_->lifecycle(), mocap_->health())},
                       {"crazyflie", device_json(drone_->lifecycle(), drone_->health())}};
+  if (const auto q = drone_->link_quality()) d["crazyflie"]["link"] = link_json(*q);
   d["stand"]["x_mm"] = stand_->state().x_mm;
   d["stand"]["state"] = stand_->state().state;
   return d;

@@ -1,5 +1,6 @@
 #include "rig/sweep/bench.hpp"
 
+#include "protocols/crazyradio.hpp"
 #include "protocols/grbl_json.hpp"
 #include "protocols/json_fields.hpp"
 
@@ -111,12 +112,20 @@ Bench bench_from_json(const nlohmann::json& j, const std::string& origin) {
   b.mocap.rigid_body_id = static_cast<int32_t>(m->number("rigid_body_id", 1, 0, 1e6));
 
   auto c = r.object("crazyflie");
-  c->only({"link", "max_thrust"});
+  c->only({"link", "simulated_dongle", "max_thrust"});
   b.drone.link = c->string("link", b.drone.link);
-  if (b.drone.link.rfind("udp://", 0) != 0 && b.drone.link.rfind("serial://", 0) != 0 &&
-      b.drone.link.rfind("sim:", 0) != 0) {
-    c->fail("link", "must be udp://host:port, serial://<port> or sim:<key>");
+  if (b.drone.link.rfind("radio://", 0) == 0) {
+    std::string why;
+    if (!protocols::crazyradio::parse_uri(b.drone.link, &why)) c->fail("link", why);
+  } else if (b.drone.link.rfind("udp://", 0) != 0 && b.drone.link.rfind("sim:", 0) != 0) {
+    c->fail("link", "must be udp://host:port, radio://DEV/CHANNEL/RATE[/ADDRESS] or sim:<key>");
   }
+  b.drone.simulated_dongle = c->string("simulated_dongle", "");
+  if (!b.drone.simulated_dongle.empty() && b.drone.link.rfind("radio://", 0) != 0)
+    c->fail("simulated_dongle", "only goes with a radio:// link");
+  if (!b.drone.simulated_dongle.empty() && b.drone.simulated_dongle.rfind("sim:", 0) != 0 &&
+      b.drone.simulated_dongle.find(':') == std::string::npos)
+    c->fail("simulated_dongle", "must be host:port or sim:<key>");
   b.drone.max_thrust = c->number("max_thrust", b.drone.max_thrust, 0, 1);
 
   if (r.has("api")) {

@@ -37,6 +37,7 @@
 #include <boost/asio/ip/udp.hpp>
 #include <boost/asio/steady_timer.hpp>
 
+#include "protocols/crazyradio.hpp"
 #include "protocols/crtp.hpp"
 #include "sim/devices/evalkit_device.hpp"
 #include "sim/runtime/lag_meter.hpp"
@@ -66,6 +67,8 @@ class Crazyflie {
   void receive(const Packet& p, Sink sink);
   /// Fault: the link is dead for `seconds` (nothing in, nothing out).
   void link_loss(double seconds) { dead_until_ = time_.now() + seconds; }
+  /// The radio hears nothing now (booting, or a link-loss fault).
+  bool radio_silent() const { return time_.now() < dead_until_; }
   double thrust() const { return thrust_; }
   uint16_t supervisor_bits() const;
   std::size_t log_blocks() const { return blocks_.size(); }
@@ -169,6 +172,43 @@ class CrazyflieUdp {
   boost::asio::ip::udp::socket sock_;
   boost::asio::ip::udp::endpoint from_, peer_;
   std::array<char, 64> buf_{};
+};
+
+/// The Crazyflie's nRF51 radio on the simulated air (protocols::crazyradio::air): ESB in PRX
+/// mode, one ACK per uplink carrying a queued downlink packet or the null ACK, safelink
+/// (protocols::crazyradio::CrazyflieEsb). An uplink on another channel, rate or address is not
+/// heard; with `loss` each packet on the air (the uplink, then its ACK) is lost with that
+/// probability. The ACK's payload is chosen when the uplink arrives, before the firmware has
+/// handled it, so a reply goes out with a later ACK, as on the real radio.
+struct CrazyflieRadioConfig {
+  uint16_t port = 19851;             ///< UDP port of the air; 0: any free port
+  protocols::crazyradio::Uri tuned;  ///< channel, rate and address the Crazyflie listens on
+  double loss = 0;
+  std::size_t queue_limit = 64;  ///< downlink packets waiting (the firmware's CRTP TX queue)
+};
+
+class CrazyflieRadio {
+ public:
+  CrazyflieRadio(boost::asio::io_context& io, Crazyflie& cf, CrazyflieRadioConfig cfg, uint64_t seed);
+  uint16_t port() const { return sock_.local_endpoint().port(); }
+  void set_loss(double p) { cfg_.loss = p; }
+  struct Stats {
+    uint64_t uplinks = 0, heard = 0, acks = 0, mistuned = 0, downlink_dropped = 0;
+  };
+  const Stats& stats() const { return stats_; }
+
+ private:
+  void receive();
+  void on_uplink(const protocols::crazyradio::air::Uplink& u);
+  bool lost() { return cfg_.loss > 0 && rng_.uniform() < cfg_.loss; }
+  Crazyflie& cf_;
+  CrazyflieRadioConfig cfg_;
+  Rng rng_;
+  protocols::crazyradio::CrazyflieEsb esb_;
+  boost::asio::ip::udp::socket sock_;
+  boost::asio::ip::udp::endpoint from_;
+  std::array<char, 128> buf_{};
+  Stats stats_;
 };
 
 /// CRTP in CPX frames on a pseudo-terminal at 576000 baud, with cflib's clear-to-send tokens.

@@ -33,7 +33,8 @@ namespace rig::daemon {
 
 /// Where the devices are, after resolving ports and "sim:" endpoints.
 struct Endpoints {
-  std::string stand, kit, mocap, drone;  ///< paths; host:port for UDP
+  std::string stand, kit, mocap, drone;  ///< paths; host:port for UDP; the drone's link URI
+  std::string dongle;                    ///< host:port of a simulated dongle's air (radio:// only)
 };
 
 class DeviceSet {

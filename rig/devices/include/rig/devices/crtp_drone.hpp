@@ -74,6 +74,8 @@ class CrtpDrone {
   void close();
 
   bool has_log(const std::string& name) const { return log_toc_.count(name) > 0; }
+  /// The radio link's quality (none over UDP).
+  std::optional<LinkQuality> link_quality() const { return link_->quality(); }
   bool has_param(const std::string& name) const { return param_toc_.count(name) > 0; }
   Lifecycle lifecycle() const { return lifecycle_; }
   /// Faulted while the link is silent for more than 0.5 s with telemetry running (the drone

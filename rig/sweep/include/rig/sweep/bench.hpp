@@ -47,8 +47,12 @@ struct MocapBench {
 };
 
 struct DroneBench {
-  std::string link = "udp://127.0.0.1:19850";  ///< udp://host:port, serial://<port> (CPX) or "sim:crtp_udp"
-  double max_thrust = 0.8;                     ///< motor commands above this are refused
+  /// udp://host:port, radio://DEV/CHANNEL/RATE[/ADDRESS] (a Crazyradio), or "sim:crtp_udp"
+  std::string link = "udp://127.0.0.1:19850";
+  /// For radio://: empty for a real Crazyradio on USB; host:port or "sim:crazyradio" for the
+  /// simulated dongle whose air is rig-sim's Crazyflie radio (the radio code path without hardware).
+  std::string simulated_dongle;
+  double max_thrust = 0.8;  ///< motor commands above this are refused
 };
 
 /// rigd's REST API. The token guards every route that moves hardware or changes data.
