@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rig/core/token_file.hpp"
+#include "rig/devices/radio_dongle.hpp"
 #include "rig/http/client.hpp"
 #include "rig/transport/port_discovery.hpp"
 #include "rig/version.hpp"
@@ -227,6 +228,7 @@ int print(const json& j) {
   return kOk;
 }
 
+// Serial ports (stand, kit) and the libusb devices a radio:// link opens (Crazyradio, Crazyflie).
 int ports(const Ctx& c) {
   json all = json::array();
   for (const auto& p : rig::transport::list_ports()) {
@@ -241,6 +243,22 @@ int ports(const Ctx& c) {
     }
     std::printf("%-20s %04x:%04x %-22s %s\n", p.path.c_str(), p.vid < 0 ? 0 : p.vid, p.pid < 0 ? 0 : p.pid,
                 p.serial.c_str(), p.description.c_str());
+  }
+  for (const auto& u : rig::devices::list_usb_radio_devices()) {
+    char path[32], what[96];
+    std::snprintf(path, sizeof path, "usb:%03d:%03d", u.bus, u.address);
+    std::snprintf(what, sizeof what, "%s %x.%02x%s", u.kind.c_str(), u.bcd_device >> 8, u.bcd_device & 0xFF,
+                  u.serial.empty() ? " (no access to read its serial: udev rules?)" : "");
+    if (c.as_json) {
+      all.push_back({{"path", path},
+                     {"transport", "libusb"},
+                     {"vid", u.vid},
+                     {"pid", u.pid},
+                     {"serial", u.serial},
+                     {"description", what}});
+      continue;
+    }
+    std::printf("%-20s %04x:%04x %-22s %s\n", path, u.vid, u.pid, u.serial.c_str(), what);
   }
   return c.as_json ? print(all) : kOk;
 }

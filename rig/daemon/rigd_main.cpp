@@ -37,6 +37,7 @@
 #include "rig/daemon/event_log.hpp"
 #include "rig/daemon/service_notify.hpp"
 #include "rig/daemon/sim_launcher.hpp"
+#include "rig/devices/radio_dongle.hpp"
 #include "rig/health/service.hpp"
 #include "rig/http/client.hpp"
 #include "rig/http/server.hpp"
@@ -151,6 +152,10 @@ int list_ports() {
   for (const auto& p : transport::list_ports()) {
     std::printf("%-20s %-8s %04x:%04x %-22s %s %s\n", p.path.c_str(), p.transport.c_str(), p.vid < 0 ? 0 : p.vid,
                 p.pid < 0 ? 0 : p.pid, p.serial.c_str(), p.manufacturer.c_str(), p.description.c_str());
+  }
+  for (const auto& u : devices::list_usb_radio_devices()) {
+    std::printf("usb:%03d:%03d          %-8s %04x:%04x %-22s %s %x.%02x\n", u.bus, u.address, "libusb", u.vid, u.pid,
+                u.serial.c_str(), u.kind.c_str(), u.bcd_device >> 8, u.bcd_device & 0xFF);
   }
   return 0;
 }

@@ -10,7 +10,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <filesystem>
+#include <map>
 
 #include "child_process.hpp"
 #include "db_rows.hpp"
@@ -37,10 +39,11 @@ int count(const std::string& db, const std::string& sql) {
   return n;
 }
 
-std::vector<std::string> rigd(const std::string& mode, const std::string& db, const std::string& sweep = "demo") {
+std::vector<std::string> rigd(const std::string& mode, const std::string& db, const std::string& sweep = "demo",
+                              const std::string& bench = "bench-sim.json") {
   return {RIG_BIN_DIR "/rigd",
           "--bench",
-          kSrc + "/fixtures/bench-sim.json",
+          kSrc + "/fixtures/" + bench,
           mode,
           kSrc + "/fixtures/sweeps/" + sweep + ".json",
           "--db",
@@ -91,6 +94,62 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
   REQUIRE(drift.size() == 4);
   CHECK(drift.back() == Approx(-40).margin(10));
   CHECK(count(db, "SELECT COUNT(*) FROM events WHERE detail_json LIKE '%measured_fop_hz%'") == 1);
+}
+
+TEST_CASE("the demo sweep through the Crazyradio code path gives the UDP run's results") {
+  // The same seed over UDP and over the simulated dongle and rig-sim's Crazyflie radio. The rig
+  // runs in real time, so two runs on one link differ at the edges of a point's recording window
+  // (a pulse or a frame more or less) and in the last digits of the MSEs; what the link must not
+  // change is the rest: the points and their verdicts, every 10 ms telemetry sample exactly once,
+  // and each method's MSE.
+  struct Run {
+    std::vector<std::string> points;         ///< "index status"
+    std::vector<std::array<int, 3>> counts;  ///< pulses, mocap frames, telemetry samples
+    std::map<std::string, double> mse;       ///< "index method" → MSE
+    std::string text;
+  };
+  auto run = [&](const std::string& bench) {
+    const std::string db = temp_db();
+    Proc p(rigd("--run", db, "demo", bench));
+    const int code = p.wait();
+    INFO(p.text());
+    CHECK(code == 0);
+    Run r{{}, {}, {}, p.text()};
+    auto d = rig::storage::Db::open(db, true);
+    rig::test::query(**d,
+                     "SELECT p.idx, p.status, (SELECT COUNT(*) FROM pulses WHERE point_id = p.id), (SELECT COUNT(*) "
+                     "FROM mocap WHERE point_id = p.id), (SELECT COUNT(DISTINCT t) FROM telemetry WHERE point_id = "
+                     "p.id), (SELECT COUNT(*) FROM telemetry WHERE point_id = p.id AND name = 'range.zrange'), "
+                     "(SELECT MAX(t - prev) FROM (SELECT t, LAG(t) OVER (ORDER BY t) AS prev FROM telemetry WHERE "
+                     "point_id = p.id AND name = 'range.zrange')) FROM points p ORDER BY p.idx",
+                     [&](const auto& row) {
+                       r.points.push_back(*row[0] + " " + *row[1]);
+                       r.counts.push_back({std::stoi(*row[2]), std::stoi(*row[3]), std::stoi(*row[4])});
+                       CHECK(*row[4] == *row[5]);          // no sample twice
+                       CHECK(std::stod(*row[6]) < 0.015);  // none lost: 10 ms steps on the drone's clock
+                     });
+    rig::test::query(**d, "SELECT p.idx, m.method, m.mse FROM metrics m JOIN points p ON p.id = m.point_id",
+                     [&](const auto& row) {
+                       if (row[2]) r.mse[*row[0] + " " + *row[1]] = std::stod(*row[2]);
+                     });
+    return r;
+  };
+  const Run udp = run("bench-sim.json"), radio = run("bench-sim-radio.json");
+  CHECK_THAT(radio.text, Catch::Contains("crazyflie: radio://0/80/2M/E7E7E7E7E7 through simulated Crazyradio PA"));
+  CHECK_THAT(radio.text, Catch::Contains("safelink on"));
+  REQUIRE(udp.points.size() == 4);
+  CHECK(radio.points == udp.points);
+  REQUIRE(radio.counts.size() == udp.counts.size());
+  for (std::size_t i = 0; i < udp.counts.size(); ++i) {
+    INFO("point " << i);
+    for (std::size_t k = 0; k < 3; ++k) CHECK(std::abs(radio.counts[i][k] - udp.counts[i][k]) <= 2);
+  }
+  REQUIRE(udp.mse.size() >= 16);
+  for (const auto& [key, m] : udp.mse) {
+    INFO(key << ": UDP " << m);
+    REQUIRE(radio.mse.count(key));
+    CHECK(std::abs(radio.mse.at(key) - m) <= 0.25 * std::max(m, radio.mse.at(key)) + 0.0005);
+  }
 }
 
 TEST_CASE("kill -9 mid-sweep, then --resume continues at the first unfinished point") {

@@ -28,6 +28,27 @@ TEST_CASE("shipped bench and sweep files load") {
   CHECK(paper.points[1].height_m == 0.55);
   CHECK(paper.limits.at("batrig").mse->pass == 0.005);
   CHECK(load_sweep(kFix + "/sweeps/demo.json").points.size() == 4);
+  CHECK(real.drone.link == "radio://0/80/2M/E7E7E7E7E7");
+  CHECK(real.drone.simulated_dongle.empty());  // a real Crazyradio on USB
+  const Bench radio = load_bench(kFix + "/bench-sim-radio.json");
+  CHECK(radio.drone.simulated_dongle == "sim:crazyradio");
+}
+
+TEST_CASE("a bench's crazyflie link: udp or radio URIs, the simulated dongle only with radio") {
+  auto bench = rig::protocols::read_json_file(kFix + "/bench-sim.json");
+  bench["crazyflie"]["link"] = "radio://0/126/2M";
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"),
+                    Catch::Contains("'crazyflie.link'") && Catch::Contains("channel must be 0..125, not '126'"));
+  bench["crazyflie"]["link"] = "serial:///dev/ttyUSB0";
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("must be udp://host:port, radio://"));
+  bench["crazyflie"]["link"] = "udp://127.0.0.1:19850";
+  bench["crazyflie"]["simulated_dongle"] = "sim:crazyradio";
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("only goes with a radio:// link"));
+  bench["crazyflie"]["link"] = "radio://0/80/2M";
+  bench["crazyflie"]["simulated_dongle"] = "nowhere";
+  CHECK_THROWS_WITH(bench_from_json(bench, "b.json"), Catch::Contains("must be host:port or sim:<key>"));
+  bench["crazyflie"]["simulated_dongle"] = "127.0.0.1:19851";
+  CHECK(bench_from_json(bench, "b.json").drone.link == "radio://0/80/2M");
 }
 
 TEST_CASE("bad bench and sweep files are refused with the file and field named") {

@@ -158,6 +158,9 @@ asio::awaitable<Status> DeviceSet::connect_mocap_and_drone() {
   }
   if (drone_->lifecycle() == Lifecycle::kUnconfigured) {
     if (auto s = co_await await_status([&](auto d) { drone_->connect(d); }); !s) co_return named("crazyflie", s);
+    if (const auto q = drone_->link_quality()) {
+      log::get("rigd")->info("crazyflie: {} through {}, safelink {}", q->uri, q->dongle, q->safelink ? "on" : "off");
+    }
     if (auto s = co_await drone_telemetry(); !s) co_return named("crazyflie telemetry", s);
   }
   co_return ok_status();
