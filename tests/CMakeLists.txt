@@ -84,6 +84,8 @@ rig_add_integration_test(test_driver_grbl SOURCES integration/test_driver_grbl.c
 rig_add_integration_test(test_driver_kit SOURCES integration/test_driver_kit.cpp LIBS rig::devices)
 rig_add_integration_test(test_driver_udp SOURCES integration/test_driver_udp.cpp LIBS rig::devices)
 rig_add_integration_test(test_driver_radio SOURCES integration/test_driver_radio.cpp LIBS rig::devices)
+rig_add_integration_test(test_check_bench SOURCES integration/test_check_bench.cpp LIBS rig::protocols)
+add_dependencies(test_check_bench rigd rig-sim)
 rig_add_integration_test(test_rigd SOURCES integration/test_rigd.cpp LIBS rig::storage)
 add_dependencies(test_rigd rigd)
 rig_add_integration_test(test_rigd_control SOURCES integration/test_rigd_control.cpp LIBS rig::storage)

@@ -2,7 +2,7 @@
 # reporter, event log, systemd notification) behind a small facade, and the rig-sim launcher; rigd.
 rig_add_library(daemon
   SOURCES src/event_bus.cpp src/device_set.cpp src/sweep_runner.cpp src/sweep_point.cpp src/manual_control.cpp src/console_reporter.cpp src/loop_monitor.cpp
-          src/daemon.cpp src/sim_launcher.cpp src/event_log.cpp src/service_notify.cpp
+          src/daemon.cpp src/sim_launcher.cpp src/event_log.cpp src/service_notify.cpp src/bench_check.cpp
   DEPS rig::devices rig::analysis rig::calibration rig::sweep rig::storage rig::timesync rig::version rig::log
   PRIVATE_DEPS PkgConfig::SYSTEMD)
 

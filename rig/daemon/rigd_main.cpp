@@ -32,6 +32,7 @@
 #include "rig/calibration/service.hpp"
 #include "rig/core/time.hpp"
 #include "rig/core/token_file.hpp"
+#include "rig/daemon/bench_check.hpp"
 #include "rig/daemon/console_reporter.hpp"
 #include "rig/daemon/daemon.hpp"
 #include "rig/daemon/event_log.hpp"
@@ -79,7 +80,7 @@ std::optional<std::pair<std::string, uint16_t>> listen_address(const std::string
 
 struct Args {
   std::string bench, run, resume, dry_run, db, seed, http, web, attach, token_file, op = "sim", sched, data_dir;
-  std::string log_level, log_file, jobs_dir, reports_dir;
+  std::string log_level, log_file, jobs_dir, reports_dir, check_bench;
   bool serve = false, no_http = false, debug_hooks = false, list_ports = false;
   int modes() const { return !run.empty() + !resume.empty() + !dry_run.empty(); }
   const std::string& sweep_file() const { return !run.empty() ? run : !resume.empty() ? resume : dry_run; }
@@ -119,7 +120,12 @@ void define_options(CLI::App& app, Args& a) {
       ->type_name("DIR");
   app.add_option("--reports", a.reports_dir, "where a job's run reports go (default: reports/ beside the database)")
       ->type_name("DIR");
-  app.add_flag("--list-ports", a.list_ports, "list USB serial ports (VID:PID, serial number) and exit");
+  app.add_flag("--list-ports", a.list_ports,
+               "list USB serial ports and Crazyradios/Crazyflies on USB (VID:PID, serial number) and exit");
+  app.add_option("--check-bench", a.check_bench,
+                 "open every device of this bench file, identify it, check it against the bench, print a table "
+                 "with the fix for each failure, and exit")
+      ->type_name("FILE");
   app.add_flag("--debug-hooks", a.debug_hooks,
                "tests only: POST /api/v1/debug/stall blocks the I/O thread, /api/v1/debug/clock sets the job clock");
   app.set_version_flag("--version", std::string("rigd ") + kVersion);
@@ -132,11 +138,14 @@ void define_options(CLI::App& app, Args& a) {
   }
   app.footer(
       "Logs go to the journal under systemd, else to stderr. Exit status: 0 ok (serving: also stopped by "
-      "SIGTERM), 1 --run: a point missed its limits, 2 bad usage, an error, or a --run stopped. See rigd(1).");
+      "SIGTERM), 1 --run: a point missed its limits (--check-bench: a check failed), 2 bad usage, an error, or a "
+      "--run stopped. See rigd(1).");
 }
 
 /// A usage error's text, or empty when the arguments make sense together.
 std::string check_args(const Args& a) {
+  if (!a.check_bench.empty() && (a.modes() || a.serve))
+    return "--check-bench checks a bench and exits: drop --run/--resume/--dry-run/--serve";
   if (a.bench.empty()) return "--bench FILE is required";
   if (!a.seed.empty() && !whole_number(a.seed, UINT64_MAX))
     return "--seed must be a whole number >= 0, not '" + a.seed + "'";
@@ -283,6 +292,30 @@ std::string open_devices(Setup& s) {
     if (auto v = s.sim->resolve(*e)) *e = v.value();
   }
   return "";
+}
+
+/// --check-bench: every device opened and checked; 0 when all checks pass, 1 otherwise.
+int check_bench_mode(Setup& s) {
+  const auto& b = s.bench;
+  if (b.simulated) {
+    if (auto why = open_devices(s); !why.empty()) return fail(why);
+  } else {
+    // A port not found by its identity is a failed check, not the end of the others.
+    s.ep = daemon::Endpoints{"", "", b.mocap.address, b.drone.link, b.drone.simulated_dongle};
+    const auto ports = transport::list_ports();
+    const auto resolve = [&](const transport::PortSpec& spec) {
+      auto r = transport::resolve_port(spec, ports);
+      return r ? r.value() : "!" + r.error().message;
+    };
+    s.ep.stand = resolve(b.stand.port);
+    s.ep.kit = resolve(b.kit.port);
+  }
+  boost::asio::io_context io;
+  const auto lines = daemon::check_bench(io, b, s.ep);
+  std::cout << "bench '" << b.id << "' (" << s.args.bench << ")\n" << daemon::format_check_table(lines);
+  for (const auto& l : lines)
+    if (!l.pass) return 1;
+  return 0;
 }
 
 Result<http::ServerConfig> server_config(const Setup& s) {
@@ -589,6 +622,7 @@ int main(int argc, char** argv) {
     return fail(std::string(e.what()) + " (see rigd --help)");
   }
   if (s.args.list_ports) return list_ports();
+  if (!s.args.check_bench.empty()) s.args.bench = s.args.check_bench;
   if (const auto why = check_args(s.args); !why.empty()) return fail(why);
   log::Options lo;
   lo.levels = s.args.log_level;  // empty: $SPDLOG_LEVEL, else info
@@ -597,6 +631,8 @@ int main(int argc, char** argv) {
   int code = 0;
   if (auto done = load_config(s)) {
     code = *done;
+  } else if (!s.args.check_bench.empty()) {
+    code = check_bench_mode(s);
   } else if (auto why = open_resources(s); !why.empty()) {
     code = fail(why);
   } else if (auto dwhy = open_devices(s); !dwhy.empty()) {

@@ -139,6 +139,7 @@ awaitable<Status> CrtpDrone::connect_sequence(std::shared_ptr<bool> alive) {
   if (!version) co_return version.error();
   if (version->data.size() < 2 || byte_at(*version, 1) < platform::kMinProtocolVersion)
     co_return Error{Errc::kPermanent, "crazyflie: protocol version below 4 (no V2 TOC)"};
+  protocol_version_ = byte_at(*version, 1);
 
   namespace L = crtp::logging;
   const Query reset_q{pk(port::kLog, L::kControlChannel, bytes(L::kReset)),
@@ -198,6 +199,26 @@ void CrtpDrone::set_param(const std::string& name, double value, Done done) {
         if (!r) return done(r.error());
         if (r->data != expect) return done(Error{Errc::kRejected, "crazyflie: writing '" + name + "' was refused"});
         done(ok_status());
+      });
+}
+
+void CrtpDrone::get_param(const std::string& name, std::function<void(Result<double>)> done) {
+  auto it = param_toc_.find(name);
+  if (it == param_toc_.end()) return done(Error{Errc::kInvalidArgument, "crazyflie: no parameter '" + name + "'"});
+  const std::string id = u16(it->second.id);
+  const uint8_t type = it->second.type;
+  request(
+      pk(port::kParam, crtp::param::kReadChannel, id),
+      [id](const Packet& r) {
+        return r.port == port::kParam && r.channel == crtp::param::kReadChannel && r.data.substr(0, 2) == id;
+      },
+      [done = std::move(done), name, type](Result<Packet> r) {
+        if (!r) return done(r.error());
+        if (r->data.size() < 3 || static_cast<uint8_t>(r->data[2]) != crtp::errno_::kOk)
+          return done(Error{Errc::kRejected, "crazyflie: reading '" + name + "' was refused"});
+        const auto v = crtp::unpack_param_value(std::string_view(r->data).substr(3), type);
+        if (!v) return done(Error{Errc::kTransient, "crazyflie: short value for '" + name + "'"});
+        done(*v);
       });
 }
 

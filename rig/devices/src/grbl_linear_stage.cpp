@@ -172,7 +172,12 @@ void GrblLinearStage::on_line(std::string_view line) {
     if (!deferred_reset_.empty()) send_reset(std::exchange(deferred_reset_, std::string()));
     return;
   }
-  if (std::holds_alternative<g::Banner>(r)) {
+  if (auto* f = std::get_if<g::Feedback>(&r)) {
+    feedback_[f->kind] = f->text;
+    return;
+  }
+  if (auto* b = std::get_if<g::Banner>(&r)) {
+    banner_version_ = b->version;
     synced_ = true;
     critical_ = false;
     if (on_banner_) {

@@ -145,8 +145,10 @@ class LibusbDongle final : public RadioDongle {
     }
     libusb_free_device_list(list, 1);
     if (!handle_ && out.error().message.empty()) {
-      out = Error{Errc::kPermanent, "no Crazyradio (1915:7777) matches " + uri_.to_string() +
-                                        (seen.empty() ? ": none is plugged in" : "; found serials " + seen)};
+      const std::string which =
+          uri_.serial.empty() ? "number " + std::to_string(uri_.index) : "with serial " + uri_.serial;
+      out = Error{Errc::kPermanent, seen.empty() ? "no Crazyradio (1915:7777) is plugged in"
+                                                 : "no Crazyradio " + which + "; found serials " + seen};
     }
     return out;
   }

@@ -53,6 +53,9 @@ class CrtpDrone {
 
   void connect(Done done);
   void set_param(const std::string& name, double value, Done done);
+  /// Reads a parameter's value: InvalidArgument for a name not in the TOC, Rejected for the
+  /// firmware's error status.
+  void get_param(const std::string& name, std::function<void(Result<double>)> done);
   /// Log block `id` with `vars` ("group.name") every `period_ms` (10..2540, multiple of 10).
   void start_log(uint8_t id, const std::vector<std::string>& vars, int period_ms, Sink sink, Done done);
   void stop_log(uint8_t id, Done done);
@@ -74,6 +77,8 @@ class CrtpDrone {
   void close();
 
   bool has_log(const std::string& name) const { return log_toc_.count(name) > 0; }
+  /// The CRTP protocol version the firmware reported at connect (0 before).
+  int protocol_version() const { return protocol_version_; }
   /// The radio link's quality (none over UDP).
   std::optional<LinkQuality> link_quality() const { return link_->quality(); }
   bool has_param(const std::string& name) const { return param_toc_.count(name) > 0; }
@@ -112,6 +117,7 @@ class CrtpDrone {
   boost::asio::steady_timer setpoint_timer_;
   Toc log_toc_, param_toc_;
   std::map<uint8_t, Block> blocks_;
+  int protocol_version_ = 0;
   uint32_t last_ts_ = 0;
   uint64_t ts_wraps_ = 0;
   double thrust_ = 0;

@@ -30,6 +30,7 @@
 // allowed). Threading: I/O thread only; no call blocks.
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -117,6 +118,13 @@ class GrblLinearStage {
   /// resynchronise (soft reset, home) before moving again. Garbled lines alone don't.
   /// Not while settling after a feed hold: that is a resynchronisation already.
   bool needs_resync() const { return health_.level != HealthLevel::kOk && !settling_ && !settle_resetting_; }
+  /// Grbl's version from its last banner ("1.1h"; empty before the first).
+  const std::string& banner_version() const { return banner_version_; }
+  /// The last value of a bracketed feedback line ("VER" after `$I`: "1.1h.20190830:"), if seen.
+  std::optional<std::string> feedback(const std::string& tag) const {
+    auto it = feedback_.find(tag);
+    return it == feedback_.end() ? std::nullopt : std::optional<std::string>(it->second);
+  }
   /// The settings of the last `$$` (empty before the first).
   const protocols::grbl::Settings& settings() const { return settings_; }
   const StageLimits& limits() const { return cfg_.limits; }
@@ -157,6 +165,8 @@ class GrblLinearStage {
   std::function<void(const std::string&)> on_fault_;
   uint64_t garbled_ = 0;
   protocols::grbl::Settings settings_, reading_;  ///< the last `$$`; one being read
+  std::string banner_version_;
+  std::map<std::string, std::string> feedback_;
   bool reading_settings_ = false;
   std::string settings_fault_;     ///< the settings differ: motion refused, this is why
   bool eeprom_lost_ = false;       ///< error:7 outside any request: the controller restored its defaults
