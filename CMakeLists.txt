@@ -1,6 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 project(batrig VERSION 0.1.0 DESCRIPTION "HIL test rig for ultrasonic ego-velocity sensing"
-        LANGUAGES CXX)
+        LANGUAGES CXX C)  # C: the eval-kit firmware (firmware_stub/evalkit)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -20,8 +20,8 @@ set_property(CACHE RIG_SANITIZE PROPERTY STRINGS "" address thread)
 # coverage instrumentation, and tests/fuzz builds a fuzz_<name> binary per harness.
 option(RIG_FUZZ "Build the libFuzzer harnesses (clang)" OFF)
 if(RIG_FUZZ)
-  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
-    message(FATAL_ERROR "RIG_FUZZ needs clang (CXX=clang++-14); this is ${CMAKE_CXX_COMPILER_ID}")
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang" OR NOT CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RIG_FUZZ needs clang (CC=clang-14 CXX=clang++-14); this is ${CMAKE_CXX_COMPILER_ID}")
   endif()
   # -fno-sanitize=function: clang 14's function sanitizer cannot compile coroutines ("Cannot
   # represent a difference across sections"); rigd's drivers are coroutines.

@@ -1,3 +1,4 @@
+add_subdirectory(evalkit)
 add_subdirectory(acoustics)
 add_subdirectory(world)
 add_subdirectory(runtime)

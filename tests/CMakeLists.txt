@@ -41,6 +41,8 @@ rig_add_test(test_evalkit_codec SOURCES unit/test_evalkit_codec.cpp LIBS rig::pr
 rig_add_test(test_grbl_codec SOURCES unit/test_grbl_codec.cpp LIBS rig::protocols)
 rig_add_test(test_crtp_codec SOURCES unit/test_crtp_codec.cpp LIBS rig::protocols)
 rig_add_test(test_crazyradio_codec SOURCES unit/test_crazyradio_codec.cpp LIBS rig::protocols)
+rig_add_test(test_kit_firmware SOURCES unit/test_kit_firmware.cpp LIBS rig::kitfw rig::protocols)
+target_include_directories(test_kit_firmware PRIVATE ${PROJECT_SOURCE_DIR}/firmware_stub/evalkit/src)
 rig_add_test(test_natnet_codec SOURCES unit/test_natnet_codec.cpp LIBS rig::protocols)
 rig_add_test(test_physics SOURCES unit/test_physics.cpp LIBS rig::sim_acoustics rig::analysis)
 rig_add_test(test_estimator SOURCES unit/test_estimator.cpp LIBS rig::sim_acoustics rig::analysis)

@@ -7,14 +7,38 @@
 #include "fuzz_support.hpp"
 #include "protocols/evalkit.hpp"
 
+extern "C" {
+#include "kit_internal.h"  // the kit firmware's parser (firmware_stub/evalkit, C)
+}
+
 namespace k = rig::protocols::evalkit;
 
 namespace {
+
+// The kit firmware refuses a line exactly as the codec does, with the same code and words, and
+// accepts what it accepts. Both see the line as the firmware's UART does: '\r' dropped.
+void same_as_firmware(std::string_view line) {
+  std::string seen;
+  for (char c : line)
+    if (c != '\r') seen += c;
+  if (seen.empty() || seen.find('\0') != std::string::npos) return;  // the firmware prints C strings
+  const auto ref = k::parse_command(seen);
+  static kit_cmd_t fw;
+  kit_parse(seen.data(), seen.size(), &fw);
+  if (const auto* e = std::get_if<k::EvalKitError>(&ref)) {
+    FUZZ_CHECK(fw.kind == KIT_CMD_ERROR);
+    FUZZ_CHECK(fw.err_code == static_cast<int>(e->code));
+    FUZZ_CHECK(fw.err == e->reason);
+  } else {
+    FUZZ_CHECK(fw.kind != KIT_CMD_ERROR);
+  }
+}
 
 // A command or reply that parses prints to a line that parses to the same print.
 void lines(std::string_view in) {
   for (auto line : rig::fuzz::lines(in)) {
     const auto cmd = k::parse_command(line);
+    same_as_firmware(line);
     if (const auto* c = std::get_if<k::Command>(&cmd)) {
       const std::string printed = k::format_command(*c);
       const auto again = k::parse_command(printed);

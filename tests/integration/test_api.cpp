@@ -121,6 +121,26 @@ TEST_CASE("API: /metrics is valid Prometheus text with integer counters, process
   CHECK(s.at("rig_build_info{version=\"" + std::string(rig::kVersion) + "\"}") == "1");
 }
 
+TEST_CASE("API: over the Crazyradio the status carries the link's quality and /metrics its rigd_radio series") {
+  Rigd d({"--serve", "--db", temp_db(), "--bench", std::string(RIG_SOURCE_DIR) + "/fixtures/bench-sim-radio.json"});
+  REQUIRE(d.wait_event("state", [](const nlohmann::json& e) { return e.value("event", "") == "devices_up"; }));
+  const auto st = d.api("GET", "/api/v1/status");
+  REQUIRE(st.status == 200);
+  const auto& link = st.body["devices"]["crazyflie"]["link"];
+  CHECK(link["uri"] == "radio://0/80/2M/E7E7E7E7E7");
+  CHECK(link["safelink"] == true);
+  CHECK(link["acked"].get<uint64_t>() > 0);
+  CHECK(link["ack_rate"].get<double>() > 0.9);
+  const auto s = parse_prometheus(d.api("GET", "/metrics", nullptr, false).raw);
+  CHECK(std::stoull(s.at("rigd_radio_acks_total")) > 0);
+  CHECK(std::stoull(s.at("rigd_radio_transfers_total")) >= std::stoull(s.at("rigd_radio_acks_total")));
+  CHECK(s.at("rigd_radio_safelink") == "1");
+  CHECK(std::stod(s.at("rigd_radio_ack_ratio")) > 0.9);
+  // Over UDP there is no radio: no such series.
+  Rigd u({"--serve", "--db", temp_db()});
+  CHECK(parse_prometheus(u.api("GET", "/metrics", nullptr, false).raw).count("rigd_radio_acks_total") == 0);
+}
+
 TEST_CASE("API: with reads protected, /healthz and /metrics stay open to scrapers unless protect_monitoring") {
   auto bench = json::parse(std::ifstream(kSrc + "/fixtures/bench-sim.json"));
   bench["sim_config"] = kSrc + "/fixtures/sim.json";

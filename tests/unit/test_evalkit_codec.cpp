@@ -4,6 +4,7 @@
 
 #include <fstream>
 
+#include "evalkit_vectors.hpp"
 #include "protocols/evalkit.hpp"
 
 using namespace rig::protocols;
@@ -14,18 +15,6 @@ std::string unhex(const std::string& h) {
   std::string out;
   for (std::size_t i = 0; i + 1 < h.size(); i += 2) out += static_cast<char>(std::stoi(h.substr(i, 2), nullptr, 16));
   return out;
-}
-std::vector<std::pair<std::string, std::string>> vectors() {
-  std::ifstream in(std::string(RIG_SOURCE_DIR) + "/protocols/vectors/evalkit_v1.txt");
-  REQUIRE(in);
-  std::vector<std::pair<std::string, std::string>> v;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    const auto sp = line.find(' ');
-    v.emplace_back(line.substr(0, sp), line.substr(sp + 1));
-  }
-  return v;
 }
 // The decoder's items for `stream` fed `chunk` bytes at a time, one line of text, and its resync count.
 std::pair<std::string, uint64_t> items_of(const std::string& stream, std::size_t chunk) {
@@ -45,7 +34,7 @@ std::pair<std::string, uint64_t> items_of(const std::string& stream, std::size_t
 
 TEST_CASE("eval-kit golden vectors round-trip and bad lines name their error") {
   int n = 0;
-  for (const auto& [kind, text] : vectors()) {
+  for (const auto& [kind, text] : rig::test::evalkit_vectors()) {
     INFO(kind << " " << text);
     if (kind == "cmd") {
       const auto r = ek::parse_command(text);

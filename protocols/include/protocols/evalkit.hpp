@@ -16,22 +16,23 @@
 #include <variant>
 #include <vector>
 
+#include "protocols/evalkit_wire.h"
 #include "protocols/redswallow.hpp"
 
 namespace rig::protocols::evalkit {
 
-inline constexpr int kProtocolVersion = 1;
-inline constexpr std::size_t kMaxLine = 80;
+inline constexpr int kProtocolVersion = EVALKIT_PROTOCOL_VERSION;
+inline constexpr std::size_t kMaxLine = EVALKIT_MAX_LINE;
 
 /// Reply error codes ("#rig err <code> <text>").
 enum class ErrorCode : int {
-  kUnknownCommand = 1,
-  kBadArgument = 2,
-  kBusy = 3,  ///< not allowed while streaming
-  kSensorFault = 4,
-  kOverrun = 5,  ///< output buffer overflowed; records were dropped
-  kTiming = 6,   ///< the schedule is faster than the physics and the kit allow
-  kLineTooLong = 7,
+  kUnknownCommand = EVALKIT_ERR_UNKNOWN_COMMAND,
+  kBadArgument = EVALKIT_ERR_BAD_ARGUMENT,
+  kBusy = EVALKIT_ERR_BUSY,  ///< not allowed while streaming
+  kSensorFault = EVALKIT_ERR_SENSOR_FAULT,
+  kOverrun = EVALKIT_ERR_OVERRUN,  ///< output buffer overflowed; records were dropped
+  kTiming = EVALKIT_ERR_TIMING,    ///< the schedule is faster than the physics and the kit allow
+  kLineTooLong = EVALKIT_ERR_LINE_TOO_LONG,
 };
 
 struct Slot {
@@ -117,10 +118,10 @@ std::optional<Reply> parse_reply(std::string_view line);
 // --- binary data frames -------------------------------------------------------------------
 // 0xA5 0x5A | version u8 | type u8 | length u16 | payload[length] | crc16 u16
 // CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over version..payload. Little-endian.
-inline constexpr uint8_t kFrameMagic0 = 0xA5, kFrameMagic1 = 0x5A;
-inline constexpr uint8_t kFrameVersion = 1;
-inline constexpr uint8_t kFrameRecord = 1;  ///< payload: BinaryRecord
-inline constexpr std::size_t kMaxPayload = 24 + 4 * kRsMaxSamples;
+inline constexpr uint8_t kFrameMagic0 = EVALKIT_FRAME_MAGIC0, kFrameMagic1 = EVALKIT_FRAME_MAGIC1;
+inline constexpr uint8_t kFrameVersion = EVALKIT_FRAME_VERSION;
+inline constexpr uint8_t kFrameRecord = EVALKIT_FRAME_RECORD;  ///< payload: BinaryRecord
+inline constexpr std::size_t kMaxPayload = EVALKIT_RECORD_HEAD_BYTES + 4 * kRsMaxSamples;
 
 /// A record in binary mode: exact µs time (no float32 loss) and only the windowed samples.
 struct BinaryRecord {

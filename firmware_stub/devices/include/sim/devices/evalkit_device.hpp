@@ -1,16 +1,22 @@
 #pragma once
-// Simulated ultrasonic eval kit: two ICU-10201 (A = 0, B = 1) behind batrig's kit firmware,
-// speaking protocols/evalkit.hpp on a paced pseudo-terminal (921600 baud by default).
+// The simulated eval kit: batrig's kit firmware (firmware_stub/evalkit, the C code a lab flashes
+// onto the board) running against two simulated ICU-10201 (A = 0, B = 1), speaking
+// protocols/evalkit.hpp on a paced pseudo-terminal (921600 baud by default). This class is the
+// board glue only: it gives the firmware its seam (kitfw/board.h), no protocol of its own.
 //
-// Timing obeys physics: a slot needs its record window (samples / f_s) plus the kit overhead
-// (1 ms + SPI readout of the sent samples at 12 MHz) before the next trigger; a faster schedule
-// is refused with "#rig err 6", never silently slowed. Data leave as Red Swallow chlog lines
-// (text mode, after a ch_log_init header) or as CRC-checked binary frames; both carry only the
-// configured readout window. Output beyond the kit's 16 kB UART buffer is dropped and counted as
-// an overrun, as a real kit whose host reads too slowly would.
+//  * Sensors: a trigger from the firmware becomes an IQ synthesis (IqWorker) of the receiver's
+//    record at the trigger's world time; its data-ready reaches the firmware once the record
+//    window, the kit overhead and the kit's data path (4 ms) have passed, in trigger order.
+//    Faults (no echo, saturation, phase drift, lost readouts) act on the simulated sensors.
+//  * Timer: the kit's microsecond clock (the world's evalkit clock, offset and drift) and the
+//    firmware's one wake-up. While a wake-up is overdue the firmware sees the time it asked for,
+//    as a hardware compare interrupt would deliver it, so a busy host makes records late, never
+//    moves a trigger.
+//  * UART: the firmware's TX ring drains into the pty at the line rate.
 // Threading: I/O thread; synthesis through IqWorker.
 
 #include <chrono>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -18,7 +24,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
 
-#include "protocols/evalkit.hpp"
+#include "kitfw/kit.h"
 #include "sim/devices/iq_worker.hpp"
 #include "sim/runtime/lag_meter.hpp"
 #include "sim/runtime/pty_endpoint.hpp"
@@ -54,67 +60,64 @@ struct EvalKitFaults {
 
 class EvalKitDevice {
  public:
-  static constexpr std::size_t kUartBuffer = 16 * 1024;
-
   EvalKitDevice(boost::asio::io_context& io, World& world, const SimTime& time, IqWorker& worker, std::string link,
                 double baud);
+  ~EvalKitDevice();
 
   PtyEndpoint& endpoint() { return pty_; }
   EvalKitFaults& faults() { return faults_; }
   /// How late records left against their data-ready instant (+ the kit's data path).
   const LagMeter& lag() const { return lag_; }
-  /// Fault injection: raw bytes into the output stream.
+  /// Fault injection: raw bytes into the output stream (between two lines).
   void inject_garbage(std::size_t n);
 
-  // Timing rules (exposed for tests and docs).
-  double sample_rate() const;
-  double overhead_s() const;
-  double min_gap_s() const;
-
  private:
+  struct Sensor {
+    uint8_t odr = 2;
+    uint16_t samples = EVALKIT_MAX_SAMPLES;
+    kit_ch_mode_t mode = KIT_CH_MODE_IDLE;
+    std::optional<SynthRecord> last;  ///< the last measurement, as the sensor holds it
+    bool readout_fails = false;       ///< drop-records: this readout is lost
+  };
+  struct Done {  ///< a synthesised record waiting for its data-ready instant
+    uint8_t rx;
+    double t_trig;
+    SynthRecord rec;
+    std::chrono::steady_clock::time_point due;    ///< its data-ready instant
+    std::chrono::steady_clock::time_point leave;  ///< due, or later with the lag fault
+    bool ready = false;                           ///< synthesis finished
+  };
+
+  static kit_board_t board_for(EvalKitDevice* self, double baud, uint16_t tx_cycles);
   void on_bytes(std::string_view b);
-  void on_line(std::string_view line);
-  void reply(const protocols::evalkit::Reply& r);
-  void send_line(std::string s);
-  std::optional<std::string> check_timing(const protocols::evalkit::Sequence& s,
-                                          std::optional<uint32_t> period_us) const;
-  void start(std::optional<uint32_t> count, std::optional<uint32_t> period_us, bool once);
-  void stop();
-  void finish_stop();
-  void schedule_next();
-  void fire(uint64_t generation, std::size_t slot, double t_trig);
-  /// `behind_s`: how late the simulator emits this record (synthesis fell behind real time).
-  void emit(std::size_t slot, const protocols::evalkit::Slot& s, double t_trig, SynthRecord rec, double behind_s);
-  void write_header();
+  void poll();
+  uint64_t now_us();
+  void wake_at(uint64_t t_us);
+  double world_time_of(uint64_t kit_us) const;
+  void trigger();
+  void synthesise(uint8_t tx, uint8_t rx, double t_trig);
+  void deliver();
+  void apply_faults(uint8_t rx, double t_trig, SynthRecord& rec);
+  void drain();
 
   boost::asio::io_context& io_;
   World& world_;
   const SimTime& time_;
   IqWorker& worker_;
   PtyEndpoint pty_;
-  boost::asio::steady_timer timer_;
-  std::string line_;
-  bool discarding_ = false;
+  boost::asio::steady_timer wake_timer_, deliver_timer_, drain_timer_;
   EvalKitFaults faults_;
   Rng garbage_rng_{99};
-
-  // Configuration.
-  int odr_ = 2, samples_ = protocols::kRsMaxSamples, first_ = 0, count_ = 0, tx_cycles_ = 40;
-  bool pretrig_ = false, binary_ = false;
-  protocols::evalkit::Sequence seq_{{{0, 1, 0}, {1, 0, 0}}};
-
-  // Streaming state.
-  bool running_ = false;
-  uint64_t generation_ = 0;
-  std::optional<uint64_t> cycles_left_;
-  double period_s_ = 0, cycle_t0_ = 0;
-  std::size_t next_slot_ = 0;
-  uint64_t cycle_ = 0;
-  uint32_t log_id_ = 0;
-  uint64_t records_ = 0, overruns_ = 0, pending_ = 0, late_ = 0;  // late: synthesis outran kDataPathS
-  int stops_due_ = 0;  ///< stopped; records already triggered still leave, then one "ok stop" per !stop
-  boost::asio::steady_timer flush_timer_;
+  std::string garbage_;  ///< injected at the next line boundary
+  bool at_line_start_ = true, draining_ = false;
+  std::array<Sensor, KIT_MAX_SENSORS> sensors_{};
+  std::deque<Done> done_;
+  uint64_t alarm_us_ = UINT64_MAX;
+  uint64_t records_seen_ = 0;
+  kit_board_t board_;
+  std::unique_ptr<kit_t> kit_;  ///< the firmware's state (about 45 kB, static on the board)
   LagMeter lag_;
+  std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
 };
 
 }  // namespace rig::sim
