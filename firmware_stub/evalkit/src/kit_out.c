@@ -139,6 +139,13 @@ static uint16_t sent_samples(const kit_t* k) {
   return k->count ? k->count : (uint16_t)(k->samples - k->first);
 }
 
+/* The header goes out in pieces through the record scratch: ch_log_init prints synchronously,
+ * so it is never dropped (the ring's reserve holds it). */
+static void header_flush(kit_t* kit, kit_str_t* s) {
+  kit_tx_put(kit, s->p, s->len, 0);
+  s->len = 0;
+}
+
 /* One sensor's header block. The column labels: ch_log_init's arithmetic (a float numerator over
  * a double denominator), rounded to 0.1 cm. */
 static void header_sensor(kit_t* kit, kit_str_t* s, uint8_t dev) {
@@ -162,20 +169,20 @@ static void header_sensor(kit_t* kit, kit_str_t* s, uint8_t dev) {
       const float cm = (float)((float)max_mm * (float)(k + 1) / (n * 10.0));
       kit_put(s, col ? ", qdata_" : ", idata_");
       kit_put_scaled(s, (uint64_t)((double)cm * 10.0 + 0.5), 1);
+      if (s->len + 32 > s->cap) header_flush(kit, s);
     }
   }
   kit_put(s, "\r\n");
 }
 
 void kit_write_header(kit_t* kit) {
-  static char buf[KIT_TX_RESERVE - 1024];
-  kit_str_t s = kit_str(buf, sizeof buf);
+  kit_str_t s = kit_str(kit->out, sizeof kit->out);
   kit_put(&s, "# TDK InvenSense Embedded Redswallow Log\r\n# sample rate: ");
   /* records per second: the slots of one period */
   kit_put_scaled(&s, ((uint64_t)kit->seq_len * 100000000u + kit->period_us / 2) / kit->period_us, 2);
   kit_put(&s, " S/s\r\n# Decimation factor: 1\r\n# Content: iq\r\n");
   for (uint8_t d = 0; d < kit->board->num_sensors; ++d) header_sensor(kit, &s, d);
-  kit_tx_put(kit, buf, s.len, 0); /* ch_log_init prints synchronously: never dropped */
+  header_flush(kit, &s);
 }
 
 size_t kit_format_text(kit_t* kit, const kit_pending_t* p, uint32_t range_q5, uint16_t amplitude, uint16_t n) {
