@@ -161,6 +161,13 @@ TEST_CASE("30 % loss on the air: the motors keep running, log data comes once ea
   CHECK(q.ack_rate() < 0.99);  // the loss was real
   CHECK(q.ack_rate() > 0.80);  // 49 % per attempt, 4 attempts (ARC 3): about 93 % of transfers
   CHECK(q.retries > 0);
+  CHECK(cf->health().level == HealthLevel::kOk);  // lossy, but the link keeps up
+  // Most packets lost: the setpoints still get through, late; the driver says the link is poor.
+  radio_loss(sim, 0.7);
+  h.until([&] { return cf->health().level == HealthLevel::kDegraded; });
+  CHECK_THAT(cf->health().reason, Catch::Contains("radio link poor") && Catch::Contains("packets acknowledged"));
+  CHECK((supervisor(sim) & protocols::crtp::supervisor::kLocked) == 0);
+  radio_loss(sim, 0.3);
   // The host dies: the e-stop watchdog locks the drone within its second, loss or not.
   cf.reset();
   h.until([&] { return thrust(sim) == 0.0; }, 5);

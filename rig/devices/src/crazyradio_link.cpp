@@ -21,6 +21,7 @@ Status CrazyradioLink::open(OnPacket on_packet, OnProblem on_problem) {
   auto info = dongle_->open();
   if (!info) return Error{info.error().code, quality_.uri + ": " + info.error().message};
   quality_ = LinkQuality{};
+  outcome_next_ = recent_acked_ = 0;
   quality_.uri = uri_.to_string();
   quality_.dongle = info->description;
   if (info->bcd_device < cr::kMinFirmwareBcd)
@@ -115,6 +116,7 @@ void CrazyradioLink::on_in(Result<std::string> in, bool from_queue) {
     return wait_then_pump();
   }
   log::trace_bytes(*trace_, "rx", *in);
+  count_outcome(a->ack);
   if (a->ack) return on_ack(*a, from_queue);
   if (++quality_.lost_in_a_row == kLostProblem)
     problem(Error{Errc::kTimeout, "no ACK from the Crazyflie in " + std::to_string(kLostProblem) +
@@ -147,6 +149,16 @@ void CrazyradioLink::on_ack(const cr::Ack& a, bool from_queue) {
     if (auto p = protocols::crtp::parse(a.payload); p && on_packet_) on_packet_(*p);
   }
   pump();  // on_packet_ may have closed the link: pump() checks
+}
+
+void CrazyradioLink::count_outcome(bool acked) {
+  constexpr uint32_t n = LinkQuality::kRecentTransfers;
+  if (quality_.recent == n) recent_acked_ -= outcomes_[outcome_next_] ? 1 : 0;
+  outcomes_[outcome_next_] = acked;
+  outcome_next_ = (outcome_next_ + 1) % n;
+  recent_acked_ += acked ? 1 : 0;
+  quality_.recent = std::min(quality_.recent + 1, n);
+  quality_.recent_ack_rate = static_cast<double>(recent_acked_) / quality_.recent;
 }
 
 void CrazyradioLink::problem(Error e) {

@@ -357,6 +357,18 @@ Health CrtpDrone::health() const {
     std::snprintf(b, sizeof b, "crazyflie: link lost (no packet for %.1f s)", silent);
     return {HealthLevel::kFaulted, b};
   }
+  // A radio that loses most packets still carries the setpoints (each is resent until ACKed),
+  // but late: degraded, with the figure and what to do.
+  if (const auto q = link_->quality(); q && health_.level == HealthLevel::kOk &&
+                                       lifecycle_ != Lifecycle::kUnconfigured && q->recent >= kPoorLinkMinTransfers &&
+                                       q->recent_ack_rate < kPoorLinkAckRate) {
+    char b[192];
+    std::snprintf(b, sizeof b,
+                  "crazyflie: radio link poor: %.0f %% of the last %u packets acknowledged (move the Crazyradio "
+                  "closer, or to a channel free of Wi-Fi)",
+                  100 * q->recent_ack_rate, q->recent);
+    return {HealthLevel::kDegraded, b};
+  }
   return health_;
 }
 

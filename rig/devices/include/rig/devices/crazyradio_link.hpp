@@ -14,6 +14,7 @@
 // "Too many packets lost") go to on_problem; the link keeps pumping, so a Crazyflie switched
 // back on is found again. Threading: the io_context's thread only.
 
+#include <array>
 #include <deque>
 #include <memory>
 #include <string>
@@ -54,6 +55,7 @@ class CrazyradioLink final : public CrtpLink {
   void on_ack(const protocols::crazyradio::Ack& a, bool from_queue);
   void problem(Error e);
   void wait_then_pump();
+  void count_outcome(bool acked);
 
   boost::asio::io_context& io_;
   protocols::crazyradio::Uri uri_;
@@ -67,6 +69,8 @@ class CrazyradioLink final : public CrtpLink {
   bool open_ = false, busy_ = false, waiting_ = false;
   int safelink_tries_ = 0, empty_in_a_row_ = 0;
   LinkQuality quality_;
+  std::array<bool, LinkQuality::kRecentTransfers> outcomes_{};  ///< ring of the recent transfers' ACKs
+  uint32_t outcome_next_ = 0, recent_acked_ = 0;
   std::shared_ptr<bool> alive_ = std::make_shared<bool>(true);
   std::shared_ptr<spdlog::logger> trace_;
 };

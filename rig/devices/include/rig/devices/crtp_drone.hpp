@@ -84,8 +84,11 @@ class CrtpDrone {
   bool has_param(const std::string& name) const { return param_toc_.count(name) > 0; }
   Lifecycle lifecycle() const { return lifecycle_; }
   /// Faulted while the link is silent for more than 0.5 s with telemetry running (the drone
-  /// streams at ≥ 10 Hz, so silence is a lost link, not a quiet drone); otherwise as last set.
+  /// streams at ≥ 10 Hz, so silence is a lost link, not a quiet drone); degraded while a radio
+  /// link ACKs less than half of its recent packets; otherwise as last set.
   Health health() const;
+  static constexpr double kPoorLinkAckRate = 0.5;
+  static constexpr uint32_t kPoorLinkMinTransfers = 50;
 
  private:
   using Packet = protocols::crtp::Packet;

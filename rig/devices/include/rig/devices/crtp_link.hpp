@@ -36,7 +36,10 @@ struct LinkQuality {
   uint64_t power_detected = 0;  ///< ACKs with the power-detector bit (signal above about -64 dBm)
   uint64_t dropped = 0;         ///< uplink packets dropped because the queue was full
   uint64_t lost_in_a_row = 0;   ///< transfers without an ACK since the last ACK
-  bool safelink = false;        ///< the Crazyflie runs safelink (no duplicates, no lost downlink)
+  uint32_t recent = 0;          ///< transfers in the recent window (up to kRecentTransfers)
+  double recent_ack_rate = 1;   ///< ACKed share of those: the link's quality now
+  static constexpr uint32_t kRecentTransfers = 200;
+  bool safelink = false;  ///< the Crazyflie runs safelink (no duplicates, no lost downlink)
   double ack_rate() const { return transfers ? static_cast<double>(acked) / static_cast<double>(transfers) : 0; }
 };
 
