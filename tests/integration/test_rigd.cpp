@@ -99,9 +99,9 @@ TEST_CASE("rigd runs the demo sweep on the simulated rig and stores every kind o
 TEST_CASE("the demo sweep through the Crazyradio code path gives the UDP run's results") {
   // The same seed over UDP and over the simulated dongle and rig-sim's Crazyflie radio. The rig
   // runs in real time, so two runs on one link differ at the edges of a point's recording window
-  // (a pulse or a frame more or less) and in the last digits of the MSEs; what the link must not
-  // change is the rest: the points and their verdicts, every 10 ms telemetry sample exactly once,
-  // and each method's MSE.
+  // (a pulse or a frame more or less) and in their MSEs; what the link must not change is the
+  // rest: the points and their verdicts, every 10 ms telemetry sample exactly once, and each
+  // method's MSE within the spread of two runs.
   struct Run {
     std::vector<std::string> points;         ///< "index status"
     std::vector<std::array<int, 3>> counts;  ///< pulses, mocap frames, telemetry samples
@@ -148,7 +148,10 @@ TEST_CASE("the demo sweep through the Crazyradio code path gives the UDP run's r
   for (const auto& [key, m] : udp.mse) {
     INFO(key << ": UDP " << m);
     REQUIRE(radio.mse.count(key));
-    CHECK(std::abs(radio.mse.at(key) - m) <= 0.25 * std::max(m, radio.mse.at(key)) + 0.0005);
+    // Two UDP runs under 4 busy loops differed by up to 31 % on a point (batrig 0.0013 vs 0.0009);
+    // under ASan the radio run's onboard MSE was 0.0147 against UDP's 0.0097. Half, plus 0.002:
+    // the same regime, which a lost or duplicated sample stream would leave.
+    CHECK(std::abs(radio.mse.at(key) - m) <= 0.5 * std::max(m, radio.mse.at(key)) + 0.002);
   }
 }
 
