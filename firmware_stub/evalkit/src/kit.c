@@ -8,9 +8,6 @@
 
 /* ---- timing rules ----------------------------------------------------------------------------- */
 
-static uint16_t sent(const kit_t* k) {
-  return k->count ? k->count : (uint16_t)(k->samples - k->first);
-}
 static uint32_t fop0(const kit_t* k) {
   const uint32_t f = k->board->ch_get_frequency(k->board->ctx, 0);
   return f ? f : 1;
@@ -20,7 +17,8 @@ static uint64_t record_ns(const kit_t* k) {
   return (uint64_t)k->samples * k->odr_div * 1000000000u / fop0(k);
 }
 static uint64_t overhead_ns(const kit_t* k) {
-  return (uint64_t)EVALKIT_OVERHEAD_US * 1000u + (uint64_t)4 * sent(k) * 1000000000u / EVALKIT_SPI_BYTES_PER_S;
+  return (uint64_t)EVALKIT_OVERHEAD_US * 1000u +
+         (uint64_t)4 * kit_sent_samples(k) * 1000000000u / EVALKIT_SPI_BYTES_PER_S;
 }
 uint32_t kit_overhead_us(const kit_t* k) {
   return (uint32_t)((overhead_ns(k) + 999) / 1000);
@@ -195,7 +193,7 @@ static void run_sequencer(kit_t* k) {
 /* One record: read the receiver's window, range and amplitude, print it. */
 static void emit(kit_t* k, const kit_pending_t* p) {
   const kit_board_t* b = k->board;
-  const uint16_t n = sent(k);
+  const uint16_t n = kit_sent_samples(k);
   const int ok = b->ch_get_iq_data(b->ctx, p->rx, k->iq, k->first, n) == KIT_RET_OK;
   uint32_t range;
   if (p->tx == p->rx) {
@@ -312,7 +310,8 @@ static void cmd_timing(kit_t* k) {
   kit_put(&s, " link_Bps=");
   kit_put_u64(&s, k->board->uart_baud / 10);
   kit_put(&s, " record_bytes=");
-  kit_put_u64(&s, k->binary ? 8u + EVALKIT_RECORD_HEAD_BYTES + 4u * sent(k) : 60u + 13u * sent(k));
+  kit_put_u64(&s,
+              k->binary ? 8u + EVALKIT_RECORD_HEAD_BYTES + 4u * kit_sent_samples(k) : 60u + 13u * kit_sent_samples(k));
   buf[s.len] = 0;
   kit_reply(k, buf);
 }

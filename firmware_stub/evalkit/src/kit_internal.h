@@ -52,6 +52,11 @@ typedef struct {
   uint32_t start_count, period_us;
 } kit_cmd_t;
 
+/* Samples a record sends: the readout window, or from `first` to the end. */
+static inline uint16_t kit_sent_samples(const kit_t* k) {
+  return k->count ? k->count : (uint16_t)(k->samples - k->first);
+}
+
 /* One host line (without '\n' and '\r'). */
 void kit_parse(const char* line, size_t n, kit_cmd_t* cmd);
 

@@ -135,10 +135,6 @@ void kit_reply_err(kit_t* kit, int code, const char* text) {
 
 /* ---- Red Swallow text ----------------------------------------------------------------------- */
 
-static uint16_t sent_samples(const kit_t* k) {
-  return k->count ? k->count : (uint16_t)(k->samples - k->first);
-}
-
 /* The header goes out in pieces through the record scratch: ch_log_init prints synchronously,
  * so it is never dropped (the ring's reserve holds it). */
 static void header_flush(kit_t* kit, kit_str_t* s) {
@@ -151,7 +147,7 @@ static void header_flush(kit_t* kit, kit_str_t* s) {
 static void header_sensor(kit_t* kit, kit_str_t* s, uint8_t dev) {
   const kit_board_t* b = kit->board;
   const uint32_t fop = b->ch_get_frequency(b->ctx, dev);
-  const int n = kit->first + sent_samples(kit);
+  const int n = kit->first + kit_sent_samples(kit);
   const double max_mm = n * 343.0 / ((double)fop / kit->odr_div) / 2.0 * 1000.0;
   kit_put(s, "# Sensors ID: ");
   kit_put_u64(s, dev);

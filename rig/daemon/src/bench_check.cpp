@@ -10,6 +10,7 @@
 #include <boost/asio/use_awaitable.hpp>
 
 #include "rig/core/await.hpp"
+#include "rig/core/host_port.hpp"
 #include "rig/devices/crtp_drone.hpp"
 #include "rig/devices/grbl_linear_stage.hpp"
 #include "rig/devices/natnet_mocap_source.hpp"
@@ -108,9 +109,12 @@ asio::awaitable<void> check_kit(asio::io_context& io, const sweep::Bench& b, con
 }
 
 asio::awaitable<void> check_mocap(asio::io_context& io, const sweep::Bench& b, const std::string& address, Lines& out) {
-  const auto colon = address.rfind(':');
-  const auto port = colon == std::string::npos ? 0 : std::atoi(address.c_str() + colon + 1);
-  devices::NatNetMocapSource mocap(io, address.substr(0, colon), static_cast<uint16_t>(port), b.mocap.rigid_body_id);
+  const auto hp = parse_host_port(address);
+  if (!hp) {
+    out.push_back({"mocap", "NatNet server", "'" + address + "' is not host:port", false, "fix mocap.address"});
+    co_return;
+  }
+  devices::NatNetMocapSource mocap(io, hp->first, hp->second, b.mocap.rigid_body_id);
   const Status s = co_await await_status([&](auto d) { mocap.connect(d); });
   co_await unwind(io);
   const bool server = s.ok() || s.error().message.find("rigid body") != std::string::npos;

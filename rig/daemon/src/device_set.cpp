@@ -4,6 +4,7 @@
 #include <boost/asio/detached.hpp>
 
 #include "rig/core/await.hpp"
+#include "rig/core/host_port.hpp"
 #include "rig/core/time.hpp"
 #include "rig/log/log.hpp"
 
@@ -14,13 +15,6 @@ namespace {
 
 nlohmann::json device_json(Lifecycle l, const Health& h) {
   return {{"lifecycle", to_string(l)}, {"health", to_string(h.level)}, {"reason", h.reason}};
-}
-
-std::pair<std::string, uint16_t> host_port(const std::string& s) {
-  const auto p = s.rfind(':');
-  std::string h = s.substr(0, p);
-  if (h.rfind("udp://", 0) == 0) h = h.substr(6);
-  return {h, static_cast<uint16_t>(std::stoi(s.substr(p + 1)))};
 }
 
 nlohmann::json link_json(const devices::LinkQuality& q) {
@@ -56,8 +50,9 @@ DeviceSet::DeviceSet(asio::io_context& io, const sweep::Bench& bench, const Endp
   gc.write_settings = bench_.stand.write_settings;
   stand_ = std::make_unique<devices::GrblLinearStage>(io, gc);
   kit_ = std::make_unique<devices::RedSwallowKit>(io, ep.kit, bench_.kit.baud);
-  const auto [mh, mp] = host_port(ep.mocap);
-  mocap_ = std::make_unique<devices::NatNetMocapSource>(io, mh, mp, bench_.mocap.rigid_body_id);
+  const auto mocap = parse_host_port(ep.mocap);
+  if (!mocap) throw std::invalid_argument("mocap address '" + ep.mocap + "': must be host:port");
+  mocap_ = std::make_unique<devices::NatNetMocapSource>(io, mocap->first, mocap->second, bench_.mocap.rigid_body_id);
   auto link = devices::make_crtp_link(io, ep.drone, ep.dongle);
   if (!link) throw std::invalid_argument(link.error().message);  // the bench check refuses these first
   drone_ = std::make_unique<devices::CrtpDrone>(io, std::move(link.value()));
