@@ -23,9 +23,10 @@ namespace {
 
 using Lines = std::vector<CheckLine>;
 
-// A driver's completion resumes the coroutine inside the driver's own read handler: go back to
-// the event loop before a driver on this frame is closed or destroyed, so the handler unwinds
-// first (DeviceSet's drivers live as long as rigd and never meet this).
+// A driver's completion resumes the coroutine inside the driver's own read handler. The serial
+// drivers stop touching themselves once destroyed there; the UDP ones (mocap, the Crazyflie's
+// links) re-arm their socket after the callback. Going back to the event loop before a driver on
+// this frame is closed or destroyed lets every handler unwind first.
 asio::awaitable<void> unwind(asio::io_context& io) {
   co_await asio::post(io, asio::use_awaitable);
 }

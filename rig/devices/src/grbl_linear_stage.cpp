@@ -119,11 +119,13 @@ void GrblLinearStage::banner_done(Status s) {
 void GrblLinearStage::on_data(std::string_view b) {
   rx_.append(b);
   std::size_t p;
+  const auto alive = alive_;  // a completion run by on_line may destroy this driver
   while ((p = rx_.find('\n')) != std::string::npos) {
     std::string line = rx_.substr(0, p);
     rx_.erase(0, p + 1);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (!line.empty()) on_line(line);
+    if (!*alive) return;
   }
   if (rx_.size() > 4096) rx_.clear();  // garbage without line ends
 }

@@ -82,6 +82,7 @@ Error RedSwallowKit::timed_out(const Requests::Request& r) {
 
 void RedSwallowKit::on_data(std::string_view b) {
   decoder_.feed(b);
+  const auto alive = alive_;  // a completion or the sink may destroy this driver
   while (auto it = decoder_.poll()) {
     if (auto* l = std::get_if<ek::KitStreamDecoder::Line>(&*it)) {
       on_text(l->text);
@@ -97,6 +98,7 @@ void RedSwallowKit::on_data(std::string_view b) {
       ++stats_.bad_frames;
       last_bad_s_ = steady_now_s();
     }
+    if (!*alive) return;
   }
 }
 

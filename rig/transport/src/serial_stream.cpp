@@ -48,6 +48,7 @@ void SerialStream::read_loop() {
                            if (ec) return fail("read", ec);
                            if (trace_) log::trace_bytes(*trace_, "rx", std::string_view(buf_.data(), n));
                            if (on_data_) on_data_(std::string_view(buf_.data(), n));
+                           if (!*alive || gen != gen_) return;  // the reader closed or destroyed us
                            read_loop();
                          });
 }
